@@ -1,0 +1,15 @@
+//! PyramidBench harness library: one concern per module, under the thin `bench` binary.
+//!
+//! - [`cli`]: one file per subcommand (argument parsing and printing only).
+//! - [`errors`]: the typed errors every module returns.
+//! - [`paths`]: where the project, its Python environment and its caches live.
+//! - [`python`]: the embedded interpreter (initialised as the project's venv python).
+//! - [`sim`]: the environment boundary: a Rust-owned episode loop over Python simulators.
+//! - [`workers`]: worker processes (`bench` re-executed), a typed protocol over stdio.
+//! - [`mixture`]: mixture strategies, each registered by name.
+//! - [`theory`]: the paper's closed forms, the exact mixture loss and the scaling-law fit.
+//! - [`stats`]: Welch's t-test, Wilson intervals, detectable effects, sequential tests.
+pub mod cli;
+pub mod errors;
+pub mod paths;
+pub mod seed;
