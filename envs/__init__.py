@@ -1,0 +1,1 @@
+"""PyramidBench simulator side: tasks, scripted experts, data collection."""
