@@ -11,5 +11,9 @@
 //! - [`stats`]: Welch's t-test, Wilson intervals, detectable effects, sequential tests.
 pub mod cli;
 pub mod errors;
+pub mod jobs;
 pub mod paths;
+pub mod python;
 pub mod seed;
+pub mod sim;
+pub mod workers;

@@ -2,6 +2,10 @@
 //! Adding a subcommand = one file here + one variant and one match arm below.
 use clap::{Parser, Subcommand};
 
+pub mod common;
+pub mod envs;
+pub mod worker;
+
 #[derive(Debug, Parser)]
 #[command(
     name = "bench",
@@ -14,10 +18,19 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Tasks x embodiments: list them, check their scripted experts.
+    Envs(envs::Args),
+    /// Worker process entry point (internal).
+    #[command(hide = true)]
+    Worker(worker::Args),
+}
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {}
+    match cli.command {
+        Command::Envs(a) => envs::run(a),
+        Command::Worker(a) => worker::run(a),
+    }
 }
 
 /// Formats an error chain on one line: `outer: inner: root`.

@@ -1,0 +1,329 @@
+//! The pool: N worker processes fed from one queue, with replacement and one retry.
+use super::protocol::{Reply, Request};
+use super::Job;
+use crate::errors::{BenchError, Result};
+use std::collections::VecDeque;
+use std::io::{BufRead, BufReader, Write};
+use std::path::PathBuf;
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
+use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
+
+/// The outcome of one unit: its output, or the reason it failed.
+pub type UnitResult<T> = std::result::Result<T, String>;
+
+/// Worker count default: the number of cores.
+pub fn default_workers() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
+
+#[derive(Debug, Clone)]
+pub struct PoolOptions {
+    pub workers: usize,
+    pub root: PathBuf,
+    /// Worker stderr (Python's prints and warnings) is appended to `worker-<i>.log` here.
+    pub log_dir: PathBuf,
+    /// The binary to re-execute; defaults to the running one.
+    pub exe: Option<PathBuf>,
+    /// How often a unit whose worker died is tried again.
+    pub retries: u32,
+}
+
+impl PoolOptions {
+    pub fn new(root: PathBuf, workers: usize) -> Result<Self> {
+        if workers == 0 {
+            return Err(BenchError::invalid("--workers", "must be at least 1"));
+        }
+        let log_dir = crate::paths::cache_dir(&root).join("logs");
+        Ok(PoolOptions {
+            workers,
+            root,
+            log_dir,
+            exe: None,
+            retries: 1,
+        })
+    }
+}
+
+pub struct Pool {
+    opts: PoolOptions,
+    pids: Arc<Mutex<Vec<Option<u32>>>>,
+}
+
+struct Proc {
+    child: Child,
+    stdin: ChildStdin,
+    stdout: BufReader<ChildStdout>,
+}
+
+enum Event {
+    Result(usize, UnitResult<serde_json::Value>),
+    Fatal(String),
+}
+
+impl Pool {
+    pub fn new(opts: PoolOptions) -> Result<Self> {
+        if opts.workers == 0 {
+            return Err(BenchError::invalid("--workers", "must be at least 1"));
+        }
+        std::fs::create_dir_all(&opts.log_dir).map_err(|e| BenchError::io(&opts.log_dir, e))?;
+        let n = opts.workers;
+        Ok(Pool {
+            opts,
+            pids: Arc::new(Mutex::new(vec![None; n])),
+        })
+    }
+
+    pub fn workers(&self) -> usize {
+        self.opts.workers
+    }
+
+    /// Live worker pids by slot (for tests that kill a worker, and for diagnostics).
+    pub fn pids(&self) -> Arc<Mutex<Vec<Option<u32>>>> {
+        self.pids.clone()
+    }
+
+    /// Runs every unit; `on_result(index, outcome)` is called on this thread as each finishes
+    /// (in completion order), so callers can append to logs and advance progress bars.
+    pub fn run<J: Job>(
+        &self,
+        units: Vec<J>,
+        mut on_result: impl FnMut(usize, UnitResult<J::Output>),
+    ) -> Result<()> {
+        let total = units.len();
+        if total == 0 {
+            return Ok(());
+        }
+        let mut payloads = Vec::with_capacity(total);
+        for u in &units {
+            payloads.push(serde_json::to_value(u).map_err(|e| BenchError::Worker {
+                worker: 0,
+                reason: format!("cannot encode {} unit: {e}", J::KIND),
+            })?);
+        }
+        let payloads = Arc::new(payloads);
+        let queue: Arc<Mutex<VecDeque<(usize, u32)>>> =
+            Arc::new(Mutex::new((0..total).map(|i| (i, 0)).collect()));
+        let (tx, rx) = mpsc::channel::<Event>();
+        let n = self.opts.workers.min(total);
+        let mut handles = Vec::new();
+        for slot in 0..n {
+            let (tx, queue, payloads, opts, pids) = (
+                tx.clone(),
+                queue.clone(),
+                payloads.clone(),
+                self.opts.clone(),
+                self.pids.clone(),
+            );
+            handles.push(std::thread::spawn(move || {
+                drive(slot, J::KIND, &opts, &queue, &payloads, &tx, &pids)
+            }));
+        }
+        drop(tx);
+        let mut done = 0usize;
+        let mut fatal: Option<String> = None;
+        for ev in rx {
+            match ev {
+                Event::Result(i, r) => {
+                    done += 1;
+                    let r = r.and_then(|v| {
+                        serde_json::from_value::<J::Output>(v)
+                            .map_err(|e| format!("bad {} output: {e}", J::KIND))
+                    });
+                    on_result(i, r);
+                }
+                Event::Fatal(m) => {
+                    fatal.get_or_insert(m);
+                    // Stop handing out work; running units finish.
+                    if let Ok(mut q) = queue.lock() {
+                        q.clear();
+                    }
+                }
+            }
+        }
+        for h in handles {
+            let _ = h.join();
+        }
+        if let Some(m) = fatal {
+            return Err(BenchError::Worker {
+                worker: 0,
+                reason: m,
+            });
+        }
+        if done < total {
+            return Err(BenchError::Worker {
+                worker: 0,
+                reason: format!("{} of {total} units did not finish", total - done),
+            });
+        }
+        Ok(())
+    }
+}
+
+fn spawn(slot: usize, opts: &PoolOptions) -> std::result::Result<Proc, String> {
+    let exe = match &opts.exe {
+        Some(e) => e.clone(),
+        None => std::env::current_exe().map_err(|e| format!("cannot find own binary: {e}"))?,
+    };
+    let log = opts.log_dir.join(format!("worker-{slot}.log"));
+    let err = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log)
+        .map_err(|e| format!("cannot open {}: {e}", log.display()))?;
+    let mut child = Command::new(exe)
+        .arg("worker")
+        .arg("--root")
+        .arg(&opts.root)
+        .arg("--index")
+        .arg(slot.to_string())
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::from(err))
+        .spawn()
+        .map_err(|e| format!("cannot start worker: {e}"))?;
+    let stdin = child.stdin.take().ok_or("no worker stdin")?;
+    let stdout = BufReader::new(child.stdout.take().ok_or("no worker stdout")?);
+    let mut p = Proc {
+        child,
+        stdin,
+        stdout,
+    };
+    match read_reply(&mut p.stdout) {
+        Some(Reply::Ready { .. }) => Ok(p),
+        _ => {
+            let status = p.child.wait().ok();
+            Err(format!(
+                "worker {slot} failed to start ({}): {}",
+                status.map(|s| s.to_string()).unwrap_or_default(),
+                log_tail(&log)
+            ))
+        }
+    }
+}
+
+fn read_reply(r: &mut BufReader<ChildStdout>) -> Option<Reply> {
+    let mut line = String::new();
+    loop {
+        line.clear();
+        match r.read_line(&mut line) {
+            Ok(0) | Err(_) => return None,
+            Ok(_) if line.trim().is_empty() => continue,
+            Ok(_) => return serde_json::from_str(&line).ok(),
+        }
+    }
+}
+
+/// The last meaningful line a worker wrote to its log (its error, usually).
+fn log_tail(path: &std::path::Path) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    text.lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && !l.contains("WARNING"))
+        .unwrap_or("no output")
+        .chars()
+        .take(300)
+        .collect()
+}
+
+fn drive(
+    slot: usize,
+    kind: &str,
+    opts: &PoolOptions,
+    queue: &Mutex<VecDeque<(usize, u32)>>,
+    payloads: &[serde_json::Value],
+    tx: &mpsc::Sender<Event>,
+    pids: &Mutex<Vec<Option<u32>>>,
+) {
+    let mut proc: Option<Proc> = None;
+    let mut start_failures = 0;
+    loop {
+        let next = queue.lock().ok().and_then(|mut q| q.pop_front());
+        let Some((idx, attempts)) = next else { break };
+        if proc.is_none() {
+            match spawn(slot, opts) {
+                Ok(p) => {
+                    if let Ok(mut v) = pids.lock() {
+                        v[slot] = Some(p.child.id());
+                    }
+                    start_failures = 0;
+                    proc = Some(p);
+                }
+                Err(m) => {
+                    start_failures += 1;
+                    if let Ok(mut q) = queue.lock() {
+                        q.push_front((idx, attempts));
+                    }
+                    if start_failures >= 2 {
+                        let _ = tx.send(Event::Fatal(m));
+                        return;
+                    }
+                    continue;
+                }
+            }
+        }
+        let Some(p) = proc.as_mut() else { continue };
+        let req = Request::Run {
+            id: idx as u64,
+            kind: kind.to_string(),
+            payload: payloads[idx].clone(),
+        };
+        let sent = serde_json::to_string(&req)
+            .map_err(|e| e.to_string())
+            .and_then(|l| {
+                writeln!(p.stdin, "{l}")
+                    .and_then(|_| p.stdin.flush())
+                    .map_err(|e| e.to_string())
+            });
+        let reply = if sent.is_ok() {
+            read_reply(&mut p.stdout)
+        } else {
+            None
+        };
+        match reply {
+            Some(Reply::Done { output, .. }) => {
+                let _ = tx.send(Event::Result(idx, Ok(output)));
+            }
+            Some(Reply::Failed { reason, .. }) => {
+                let _ = tx.send(Event::Result(idx, Err(reason)));
+            }
+            Some(Reply::Ready { .. }) | None => {
+                // The worker died (or spoke nonsense): replace it, retry the unit once.
+                let mut dead = proc.take().expect("worker present");
+                let _ = dead.child.kill();
+                let status = dead.child.wait().ok();
+                if let Ok(mut v) = pids.lock() {
+                    v[slot] = None;
+                }
+                let why = format!(
+                    "worker died ({}): {}",
+                    status.map(|s| s.to_string()).unwrap_or_default(),
+                    log_tail(&opts.log_dir.join(format!("worker-{slot}.log")))
+                );
+                if attempts < opts.retries {
+                    if let Ok(mut q) = queue.lock() {
+                        q.push_front((idx, attempts + 1));
+                    }
+                } else {
+                    let _ = tx.send(Event::Result(
+                        idx,
+                        Err(format!("failed {} times; last: {why}", attempts + 1)),
+                    ));
+                }
+            }
+        }
+    }
+    if let Some(mut p) = proc {
+        if let Ok(l) = serde_json::to_string(&Request::Shutdown) {
+            let _ = writeln!(p.stdin, "{l}");
+        }
+        drop(p.stdin);
+        let _ = p.child.wait();
+        if let Ok(mut v) = pids.lock() {
+            v[slot] = None;
+        }
+    }
+}
