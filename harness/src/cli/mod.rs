@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 
 pub mod common;
 pub mod envs;
+pub mod perf;
 pub mod worker;
 
 #[derive(Debug, Parser)]
@@ -21,6 +22,9 @@ pub struct Cli {
 pub enum Command {
     /// Tasks x embodiments: list them, check their scripted experts.
     Envs(envs::Args),
+    /// Performance measurements (medians and ratios measured side by side).
+    #[command(subcommand)]
+    Perf(perf::PerfCommand),
     /// Worker process entry point (internal).
     #[command(hide = true)]
     Worker(worker::Args),
@@ -29,6 +33,7 @@ pub enum Command {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Envs(a) => envs::run(a),
+        Command::Perf(c) => perf::run(perf::Args { command: c }),
         Command::Worker(a) => worker::run(a),
     }
 }

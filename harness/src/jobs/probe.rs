@@ -8,6 +8,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ProbeJob {
     pub hold_ms: u64,
+    /// Abort the worker process after holding (simulates a crashed simulator).
+    #[serde(default)]
+    pub crash: bool,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -46,6 +49,9 @@ impl Job for ProbeJob {
         })?;
         if self.hold_ms > 0 {
             std::thread::sleep(std::time::Duration::from_millis(self.hold_ms));
+        }
+        if self.crash {
+            std::process::abort();
         }
         Ok(report)
     }

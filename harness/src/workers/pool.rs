@@ -47,9 +47,12 @@ impl PoolOptions {
     }
 }
 
+/// Worker processes are started on first use and kept across `run` calls until the pool is
+/// dropped, so the stages of a run share warm interpreters.
 pub struct Pool {
     opts: PoolOptions,
     pids: Arc<Mutex<Vec<Option<u32>>>>,
+    slots: Vec<Arc<Mutex<Option<Proc>>>>,
 }
 
 struct Proc {
@@ -73,6 +76,7 @@ impl Pool {
         Ok(Pool {
             opts,
             pids: Arc::new(Mutex::new(vec![None; n])),
+            slots: (0..n).map(|_| Arc::new(Mutex::new(None))).collect(),
         })
     }
 
@@ -110,15 +114,29 @@ impl Pool {
         let n = self.opts.workers.min(total);
         let mut handles = Vec::new();
         for slot in 0..n {
-            let (tx, queue, payloads, opts, pids) = (
+            let (tx, queue, payloads, opts, pids, proc) = (
                 tx.clone(),
                 queue.clone(),
                 payloads.clone(),
                 self.opts.clone(),
                 self.pids.clone(),
+                self.slots[slot].clone(),
             );
             handles.push(std::thread::spawn(move || {
-                drive(slot, J::KIND, &opts, &queue, &payloads, &tx, &pids)
+                let mut guard = match proc.lock() {
+                    Ok(g) => g,
+                    Err(p) => p.into_inner(),
+                };
+                drive(
+                    slot,
+                    J::KIND,
+                    &opts,
+                    &queue,
+                    &payloads,
+                    &tx,
+                    &pids,
+                    &mut guard,
+                )
             }));
         }
         drop(tx);
@@ -229,6 +247,7 @@ fn log_tail(path: &std::path::Path) -> String {
         .collect()
 }
 
+#[allow(clippy::too_many_arguments)]
 fn drive(
     slot: usize,
     kind: &str,
@@ -237,8 +256,8 @@ fn drive(
     payloads: &[serde_json::Value],
     tx: &mpsc::Sender<Event>,
     pids: &Mutex<Vec<Option<u32>>>,
+    proc: &mut Option<Proc>,
 ) {
-    let mut proc: Option<Proc> = None;
     let mut start_failures = 0;
     loop {
         let next = queue.lock().ok().and_then(|mut q| q.pop_front());
@@ -250,7 +269,7 @@ fn drive(
                         v[slot] = Some(p.child.id());
                     }
                     start_failures = 0;
-                    proc = Some(p);
+                    *proc = Some(p);
                 }
                 Err(m) => {
                     start_failures += 1;
@@ -316,14 +335,59 @@ fn drive(
             }
         }
     }
-    if let Some(mut p) = proc {
-        if let Ok(l) = serde_json::to_string(&Request::Shutdown) {
-            let _ = writeln!(p.stdin, "{l}");
+}
+
+fn shutdown(slot: usize, proc: Proc, pids: &Mutex<Vec<Option<u32>>>) {
+    let Proc {
+        mut child,
+        mut stdin,
+        ..
+    } = proc;
+    if let Ok(l) = serde_json::to_string(&Request::Shutdown) {
+        let _ = writeln!(stdin, "{l}");
+    }
+    drop(stdin);
+    let _ = child.wait();
+    if let Ok(mut v) = pids.lock() {
+        v[slot] = None;
+    }
+}
+
+impl Drop for Pool {
+    fn drop(&mut self) {
+        for (slot, s) in self.slots.iter().enumerate() {
+            let taken = match s.lock() {
+                Ok(mut g) => g.take(),
+                Err(p) => p.into_inner().take(),
+            };
+            if let Some(p) = taken {
+                shutdown(slot, p, &self.pids);
+            }
         }
-        drop(p.stdin);
-        let _ = p.child.wait();
-        if let Ok(mut v) = pids.lock() {
-            v[slot] = None;
+    }
+}
+
+impl Pool {
+    /// Starts every worker now (one short probe each), so later timings exclude start-up.
+    pub fn warm(&self) -> Result<()> {
+        let units: Vec<crate::jobs::ProbeJob> = (0..self.opts.workers)
+            .map(|_| crate::jobs::ProbeJob {
+                hold_ms: 200,
+                crash: false,
+            })
+            .collect();
+        let mut failed = None;
+        self.run(units, |_, r| {
+            if let Err(e) = r {
+                failed.get_or_insert(e);
+            }
+        })?;
+        match failed {
+            Some(e) => Err(BenchError::Worker {
+                worker: 0,
+                reason: e,
+            }),
+            None => Ok(()),
         }
     }
 }

@@ -1,0 +1,50 @@
+//! Bad input gets a one-line error and a non-zero exit code.
+use std::process::Command;
+
+fn bench(args: &[&str], envs: &[(&str, &str)]) -> (i32, String) {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_bench"));
+    c.args(args);
+    for (k, v) in envs {
+        c.env(k, v);
+    }
+    let out = c.output().expect("bench runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).trim().to_string(),
+    )
+}
+
+fn one_line_error(stderr: &str) -> &str {
+    let last = stderr.lines().last().unwrap_or("");
+    assert!(last.starts_with("error: "), "stderr: {stderr}");
+    last
+}
+
+#[test]
+fn zero_workers_is_rejected() {
+    let (code, err) = bench(&["envs", "check", "--workers", "0"], &[]);
+    assert_ne!(code, 0);
+    assert!(one_line_error(&err).contains("--workers"), "{err}");
+}
+
+#[test]
+fn a_missing_venv_names_the_fix() {
+    let (code, err) = bench(
+        &["envs", "list"],
+        &[("PYRAMIDBENCH_VENV", "/nonexistent/venv")],
+    );
+    assert_ne!(code, 0);
+    let line = one_line_error(&err);
+    assert!(
+        line.contains("/nonexistent/venv") && line.contains("scripts/setup"),
+        "{line}"
+    );
+}
+
+#[test]
+fn an_unknown_task_is_named() {
+    let (code, err) = bench(&["envs", "check", "--tasks", "juggle"], &[]);
+    assert_ne!(code, 0);
+    let line = one_line_error(&err);
+    assert!(line.contains("unknown task 'juggle'"), "{line}");
+}
