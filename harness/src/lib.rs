@@ -16,4 +16,5 @@ pub mod paths;
 pub mod python;
 pub mod seed;
 pub mod sim;
+pub mod training;
 pub mod workers;

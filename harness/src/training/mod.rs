@@ -1,0 +1,3 @@
+//! Training under a mixture: the Rust scheduler decides each batch's composition and when the
+//! weights change; the Python trainer (`policies.trainer`) does the tensor work.
+pub mod sampler;
