@@ -11,5 +11,7 @@
 //! - [`stats`]: Welch's t-test, Wilson intervals, detectable effects, sequential tests.
 pub mod cli;
 pub mod errors;
+pub mod mixture;
 pub mod paths;
 pub mod seed;
+pub mod theory;

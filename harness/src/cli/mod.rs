@@ -2,6 +2,9 @@
 //! Adding a subcommand = one file here + one variant and one match arm below.
 use clap::{Parser, Subcommand};
 
+pub mod theory;
+pub mod weights;
+
 #[derive(Debug, Parser)]
 #[command(
     name = "bench",
@@ -14,10 +17,18 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// A mixture strategy's weights for given qualities.
+    Weights(weights::Args),
+    /// Scaling-law fit and the paper's closed forms vs the exact loss.
+    Theory(theory::Args),
+}
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {}
+    match cli.command {
+        Command::Weights(a) => weights::run(a),
+        Command::Theory(a) => theory::run(a),
+    }
 }
 
 /// Formats an error chain on one line: `outer: inner: root`.

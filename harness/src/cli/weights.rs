@@ -1,0 +1,247 @@
+//! `bench weights`: a strategy's initial weights for given qualities.
+//!
+//! Input level: `--level dataset` treats each `--quality` entry as one dataset (tiered by
+//! percentiles inside the strategy); `--level tier` treats each entry as one tier (K = the number
+//! of entries, ranked best first by q). `--level auto` (default) is `dataset` when `--sizes` or
+//! `--diversity` is given and `tier` otherwise. `--diversity` gives D per entry: per tier it is
+//! D_k; per dataset it is that dataset's number of embodiments (datasets never share one, so
+//! D_k = the sum over the tier's members; without `--diversity` each dataset has 1).
+use crate::errors::BenchError;
+use crate::mixture::{registry, Dataset, Mixture, MixtureInput, SplitRule, StrategyConfig};
+use anyhow::{Context, Result};
+use clap::ValueEnum;
+use std::collections::BTreeMap;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Level {
+    Auto,
+    Tier,
+    Dataset,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Strategy name (see the error for an unknown name for the list).
+    #[arg(long)]
+    pub method: String,
+    /// Qualities q (> 0), comma-separated, per tier or per dataset (see --level).
+    #[arg(long)]
+    pub quality: String,
+    /// Trajectory counts per entry, comma-separated.
+    #[arg(long)]
+    pub sizes: Option<String>,
+    /// Embodiment diversity D per entry (integers), comma-separated.
+    #[arg(long)]
+    pub diversity: Option<String>,
+    /// Names per entry (default t1.. per tier, d1.. per dataset).
+    #[arg(long)]
+    pub names: Option<String>,
+    #[arg(long, value_enum, default_value = "auto")]
+    pub level: Level,
+    #[arg(long, default_value_t = 0.38)]
+    pub beta: f64,
+    #[arg(long, default_value_t = 2.0)]
+    pub temperature: f64,
+    #[arg(long)]
+    pub min_coverage: Option<f64>,
+    /// Number of tiers K (per-tier input: must equal the number of entries).
+    #[arg(long)]
+    pub k: Option<usize>,
+    #[arg(long, default_value_t = 0.1)]
+    pub eta: f64,
+    /// Tier-to-dataset split: uniform or size-proportional.
+    #[arg(long, default_value = "uniform")]
+    pub split: String,
+    /// exact-optimum: largest number of epochs any dataset may be drawn.
+    #[arg(long)]
+    pub max_epochs: Option<f64>,
+    /// exact-optimum: trajectories drawn over training (default: the corpus size).
+    #[arg(long)]
+    pub draws: Option<u64>,
+    /// octo-size-weighted: name=weight,... (others 1.0).
+    #[arg(long)]
+    pub hand_weights: Option<String>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Parses a comma-separated list, naming the argument and item on failure.
+pub fn parse_list<T: std::str::FromStr>(arg: &str, s: &str) -> Result<Vec<T>, BenchError> {
+    s.split(',')
+        .enumerate()
+        .map(|(i, x)| {
+            x.trim().parse::<T>().map_err(|_| {
+                BenchError::invalid(
+                    arg,
+                    format!("item {} '{}' is not a valid number", i + 1, x.trim()),
+                )
+            })
+        })
+        .collect()
+}
+
+fn check_len(arg: &str, got: usize, want: usize) -> Result<(), BenchError> {
+    if got != want {
+        return Err(BenchError::invalid(
+            arg,
+            format!("{got} entries but --quality has {want}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Builds the strategy input and config from the arguments.
+pub fn build_input(args: &Args) -> Result<(MixtureInput, StrategyConfig, bool), BenchError> {
+    let q: Vec<f64> = parse_list("--quality", &args.quality)?;
+    crate::theory::closed_form::check_quality("--quality", &q)?;
+    let n = q.len();
+    let sizes: Vec<u64> = match &args.sizes {
+        Some(s) => parse_list("--sizes", s)?,
+        None => vec![0; n],
+    };
+    check_len("--sizes", sizes.len(), n)?;
+    let div: Option<Vec<usize>> = args
+        .diversity
+        .as_deref()
+        .map(|s| parse_list("--diversity", s))
+        .transpose()?;
+    if let Some(d) = &div {
+        check_len("--diversity", d.len(), n)?;
+    }
+    let per_tier = match args.level {
+        Level::Tier => true,
+        Level::Dataset => false,
+        Level::Auto => args.sizes.is_none() && args.diversity.is_none(),
+    };
+    let names: Vec<String> = match &args.names {
+        Some(s) => s.split(',').map(|x| x.trim().to_string()).collect(),
+        None => (1..=n)
+            .map(|i| format!("{}{i}", if per_tier { "t" } else { "d" }))
+            .collect(),
+    };
+    check_len("--names", names.len(), n)?;
+    let mut cfg = StrategyConfig {
+        beta: args.beta,
+        temperature: args.temperature,
+        eta: args.eta,
+        min_coverage: args.min_coverage,
+        max_epochs: args.max_epochs,
+        split: args.split.parse::<SplitRule>()?,
+        ..StrategyConfig::default()
+    };
+    if let Some(h) = &args.hand_weights {
+        let mut m = BTreeMap::new();
+        for item in h.split(',') {
+            let (k, v) = item.split_once('=').ok_or_else(|| {
+                BenchError::invalid("--hand-weights", format!("'{item}' is not name=weight"))
+            })?;
+            let v: f64 = v.trim().parse().map_err(|_| {
+                BenchError::invalid(
+                    "--hand-weights",
+                    format!("'{item}': weight is not a number"),
+                )
+            })?;
+            m.insert(k.trim().to_string(), v);
+        }
+        cfg.hand_weights = m;
+    }
+    // Tier ranks for per-tier input: 1 = highest q (stable for ties).
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| q[b].total_cmp(&q[a]));
+    let mut rank = vec![0; n];
+    for (r, &i) in order.iter().enumerate() {
+        rank[i] = r + 1;
+    }
+    if per_tier {
+        if let Some(k) = args.k {
+            if k != n {
+                return Err(BenchError::invalid(
+                    "--k",
+                    format!("K = {k} but --quality lists {n} tiers (K mismatch)"),
+                ));
+            }
+        }
+        cfg.k = n;
+    } else if let Some(k) = args.k {
+        cfg.k = k;
+    }
+    let datasets = (0..n)
+        .map(|i| {
+            let d = div.as_ref().map(|d| d[i]).unwrap_or(1);
+            Dataset {
+                name: names[i].clone(),
+                quality: q[i],
+                size: sizes[i],
+                embodiments: (1..=d).map(|j| format!("{}-e{j}", names[i])).collect(),
+                tier: per_tier.then_some(rank[i]),
+            }
+        })
+        .collect();
+    Ok((
+        MixtureInput {
+            datasets,
+            draws: args.draws,
+        },
+        cfg,
+        per_tier,
+    ))
+}
+
+fn fmt_opt(v: Option<f64>) -> String {
+    v.map(|x| format!("{x:.6}")).unwrap_or_else(|| "n/a".into())
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let (input, cfg, per_tier) = build_input(&args)?;
+    let strategy = registry::build(&args.method, &cfg)?;
+    let mix: Mixture = strategy
+        .initial_weights(&input)
+        .with_context(|| format!("strategy {}", args.method))?;
+    let interval = strategy.update_interval(500_000);
+    if args.json {
+        let v = serde_json::json!({
+            "method": args.method,
+            "level": if per_tier { "tier" } else { "dataset" },
+            "k": mix.tiering.k,
+            "alpha": mix.alpha,
+            "mu": mix.mu,
+            "weights": mix.dataset_weights,
+            "tier_of": mix.tiering.tier_of,
+            "tier_weights": mix.tier_weights,
+            "tier_quality": mix.tiering.quality,
+            "tier_diversity": mix.tiering.diversity,
+            "update_interval_per_500k_steps": interval,
+        });
+        println!("{v}");
+        return Ok(());
+    }
+    println!(
+        "method {}  K = {}  alpha = {}  mu = {}  update every {} of 500k steps",
+        args.method,
+        mix.tiering.k,
+        fmt_opt(mix.alpha),
+        fmt_opt(mix.mu),
+        interval
+            .map(|i| i.to_string())
+            .unwrap_or_else(|| "never (static)".into())
+    );
+    println!("tier  members  q_k        D_k  weight");
+    for t in 0..mix.tiering.k {
+        println!(
+            "{:<5} {:<8} {:<10.6} {:<4} {:.6}",
+            t + 1,
+            mix.tiering.members[t].len(),
+            mix.tiering.quality[t],
+            mix.tiering.diversity[t],
+            mix.tier_weights[t]
+        );
+    }
+    println!("entry      q          tier  weight");
+    for (i, d) in input.datasets.iter().enumerate() {
+        println!(
+            "{:<10} {:<10.6} {:<5} {:.6}",
+            d.name, d.quality, mix.tiering.tier_of[i], mix.dataset_weights[i]
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,443 @@
+//! Mixture strategies: every method the benchmark compares, behind one object-safe trait.
+//!
+//! Adding a strategy = one file here with a `pub(crate) const ENTRY: registry::Entry` and one
+//! line in [`ENTRIES`]. The trainer calls, per run:
+//! `registry::build(name, &cfg)?` → `initial_weights(&input)?` → every
+//! `update_interval(total_steps)` steps `update(&current, &signal)?`.
+use crate::errors::{BenchError, Result};
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, BTreeSet};
+
+pub mod registry;
+pub mod tiers;
+
+mod alpha_0;
+mod alpha_1;
+mod beta_025;
+mod delta_long;
+mod delta_short;
+mod exact_optimum;
+mod gradient_only;
+mod k_2;
+mod k_5;
+mod no_coverage;
+mod octo_size_weighted;
+mod pyramidmix;
+mod pyramidmix_coverage;
+mod pyramidmix_static;
+mod quality_filter;
+mod remix_dro;
+mod temperature;
+mod uniform;
+
+pub use registry::Entry;
+pub use tiers::Tiering;
+
+/// One registry line per strategy (the order `names()` lists them in).
+pub(crate) const ENTRIES: &[Entry] = &[
+    uniform::ENTRY,
+    quality_filter::ENTRY,
+    temperature::ENTRY,
+    octo_size_weighted::ENTRY,
+    pyramidmix_static::ENTRY,
+    pyramidmix_coverage::ENTRY,
+    pyramidmix::ENTRY,
+    alpha_1::ENTRY,
+    alpha_0::ENTRY,
+    no_coverage::ENTRY,
+    gradient_only::ENTRY,
+    beta_025::ENTRY,
+    delta_short::ENTRY,
+    delta_long::ENTRY,
+    k_2::ENTRY,
+    k_5::ENTRY,
+    exact_optimum::ENTRY,
+    remix_dro::ENTRY,
+];
+
+/// One source dataset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Dataset {
+    pub name: String,
+    /// Proxy quality q = 1 / held-out loss (> 0).
+    pub quality: f64,
+    /// Number of trajectories (0 = unknown; strategies that need sizes refuse it).
+    pub size: u64,
+    /// Embodiments (robots) contributing to the dataset; D_k counts distinct names per tier.
+    pub embodiments: Vec<String>,
+    /// Pre-assigned tier (1 = best); `None` lets the strategy tier by percentiles.
+    pub tier: Option<usize>,
+}
+
+/// What a strategy computes weights from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MixtureInput {
+    pub datasets: Vec<Dataset>,
+    /// Trajectories drawn over the whole training run (steps × batch). Used by `exact-optimum`'s
+    /// epoch caps; `None` means N_draw = total corpus size (the paper's n_k = w_k N, N = Σ N_k).
+    pub draws: Option<u64>,
+}
+
+impl MixtureInput {
+    pub fn new(datasets: Vec<Dataset>) -> Self {
+        MixtureInput {
+            datasets,
+            draws: None,
+        }
+    }
+
+    /// Non-empty; unique non-empty names; every quality finite and > 0.
+    pub fn validate(&self) -> Result<()> {
+        if self.datasets.is_empty() {
+            return Err(BenchError::invalid("datasets", "empty input (no datasets)"));
+        }
+        let mut seen = BTreeSet::new();
+        for d in &self.datasets {
+            if d.name.is_empty() {
+                return Err(BenchError::invalid(
+                    "datasets",
+                    "a dataset has an empty name",
+                ));
+            }
+            if !seen.insert(d.name.as_str()) {
+                return Err(BenchError::invalid(
+                    "datasets",
+                    format!("duplicate dataset name '{}'", d.name),
+                ));
+            }
+            if !d.quality.is_finite() || d.quality <= 0.0 {
+                return Err(BenchError::invalid(
+                    "quality",
+                    format!(
+                        "dataset '{}' has q = {}; qualities must be finite and > 0",
+                        d.name, d.quality
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Sizes as f64, refusing unknown (0) sizes for a strategy that needs them.
+    pub fn sizes(&self, who: &str) -> Result<Vec<f64>> {
+        for d in &self.datasets {
+            if d.size == 0 {
+                return Err(BenchError::invalid(
+                    "sizes",
+                    format!(
+                        "dataset '{}' has no size (0); {who} needs dataset sizes",
+                        d.name
+                    ),
+                ));
+            }
+        }
+        Ok(self.datasets.iter().map(|d| d.size as f64).collect())
+    }
+}
+
+/// How a tier's weight is split over its datasets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum SplitRule {
+    /// Equal share per dataset in the tier (default).
+    #[default]
+    Uniform,
+    /// Share proportional to the dataset's trajectory count.
+    SizeProportional,
+}
+
+impl std::str::FromStr for SplitRule {
+    type Err = BenchError;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "uniform" => Ok(SplitRule::Uniform),
+            "size" | "size-proportional" => Ok(SplitRule::SizeProportional),
+            _ => Err(BenchError::unknown(
+                "split rule",
+                s,
+                &["uniform", "size-proportional"],
+            )),
+        }
+    }
+}
+
+/// Shared strategy settings; each strategy reads what it needs (ablations override one).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StrategyConfig {
+    /// Scaling exponent β̂ (0.38 is the paper's value until the trainer measures one).
+    pub beta: f64,
+    /// Temperature T of `temperature` (w ∝ N^{1/T}).
+    pub temperature: f64,
+    /// Number of quality tiers K.
+    pub k: usize,
+    /// Eq. (7) step size η.
+    pub eta: f64,
+    /// Coverage floor D_min for Σ w_k D_k ≥ D_min (None: no floor, μ = 0).
+    pub min_coverage: Option<f64>,
+    /// `octo-size-weighted` hand weights by dataset name (missing names: 1.0).
+    pub hand_weights: BTreeMap<String, f64>,
+    /// `exact-optimum`: no dataset drawn more than this many epochs (None: no cap).
+    pub max_epochs: Option<f64>,
+    /// How tier weights are split over a tier's datasets.
+    pub split: SplitRule,
+    /// `remix-dro` exponentiated-gradient step size (DoReMi's 1.0).
+    pub dro_step: f64,
+    /// `remix-dro` mixing with uniform after each step (DoReMi's 1e-3).
+    pub dro_smoothing: f64,
+}
+
+impl Default for StrategyConfig {
+    fn default() -> Self {
+        StrategyConfig {
+            beta: 0.38,
+            temperature: 2.0,
+            k: 3,
+            eta: 0.1,
+            min_coverage: None,
+            hand_weights: BTreeMap::new(),
+            max_epochs: None,
+            split: SplitRule::Uniform,
+            dro_step: 1.0,
+            dro_smoothing: 1e-3,
+        }
+    }
+}
+
+impl StrategyConfig {
+    /// One-line errors naming the offending field.
+    pub fn validate(&self) -> Result<()> {
+        crate::theory::closed_form::check_beta(self.beta)?;
+        if !self.temperature.is_finite() || self.temperature <= 0.0 {
+            return Err(BenchError::invalid(
+                "temperature",
+                format!("T = {}; must be finite and > 0", self.temperature),
+            ));
+        }
+        if self.k == 0 {
+            return Err(BenchError::invalid("k", "0 tiers; K must be >= 1"));
+        }
+        if !self.eta.is_finite() || self.eta < 0.0 {
+            return Err(BenchError::invalid(
+                "eta",
+                format!("{}; must be finite and >= 0", self.eta),
+            ));
+        }
+        if let Some(d) = self.min_coverage {
+            if !d.is_finite() || d < 0.0 {
+                return Err(BenchError::invalid(
+                    "min-coverage",
+                    format!("{d}; must be finite and >= 0"),
+                ));
+            }
+        }
+        if let Some(e) = self.max_epochs {
+            if !e.is_finite() || e <= 0.0 {
+                return Err(BenchError::invalid(
+                    "max-epochs",
+                    format!("{e}; must be finite and > 0"),
+                ));
+            }
+        }
+        for (n, w) in &self.hand_weights {
+            if !w.is_finite() || *w < 0.0 {
+                return Err(BenchError::invalid(
+                    "hand-weights",
+                    format!("'{n}' = {w}; must be finite and >= 0"),
+                ));
+            }
+        }
+        if !self.dro_step.is_finite() || self.dro_step < 0.0 {
+            return Err(BenchError::invalid(
+                "dro-step",
+                format!("{}; must be finite and >= 0", self.dro_step),
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.dro_smoothing) {
+            return Err(BenchError::invalid(
+                "dro-smoothing",
+                format!("{}; must lie in [0, 1]", self.dro_smoothing),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A mixture at both levels.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Mixture {
+    pub strategy: String,
+    pub tiering: Tiering,
+    /// Weight per tier (index 0 = Tier 1); sums to 1.
+    pub tier_weights: Vec<f64>,
+    /// Weight per dataset in input order; sums to 1; dataset i = tier weight × within_tier[i].
+    pub dataset_weights: Vec<f64>,
+    /// Each dataset's share of its tier.
+    pub within_tier: Vec<f64>,
+    /// The exponent used (Eq. 3's α* or an ablation's fixed α); None where not applicable.
+    pub alpha: Option<f64>,
+    /// Coverage multiplier μ of Eq. (2); None where no coverage constraint is used.
+    pub mu: Option<f64>,
+}
+
+impl Mixture {
+    /// From tier weights (length K) and within-tier shares.
+    pub fn from_tiers(
+        strategy: &str,
+        tiering: Tiering,
+        tier_weights: Vec<f64>,
+        within_tier: Vec<f64>,
+        alpha: Option<f64>,
+        mu: Option<f64>,
+    ) -> Mixture {
+        let dataset_weights = tiering
+            .tier_of
+            .iter()
+            .zip(&within_tier)
+            .map(|(&t, &s)| tier_weights[t - 1] * s)
+            .collect();
+        Mixture {
+            strategy: strategy.to_string(),
+            tiering,
+            tier_weights,
+            dataset_weights,
+            within_tier,
+            alpha,
+            mu,
+        }
+    }
+
+    /// From dataset weights (normalised here); tier weights are the sums.
+    pub fn from_datasets(
+        strategy: &str,
+        tiering: Tiering,
+        raw: Vec<f64>,
+        alpha: Option<f64>,
+        mu: Option<f64>,
+    ) -> Result<Mixture> {
+        let s: f64 = raw.iter().sum();
+        if !(s > 0.0) || !s.is_finite() {
+            return Err(BenchError::invalid(
+                "weights",
+                format!("{strategy}: all dataset weights are zero"),
+            ));
+        }
+        let dataset_weights: Vec<f64> = raw.iter().map(|v| v / s).collect();
+        let mut tier_weights = vec![0.0; tiering.k];
+        for (i, &t) in tiering.tier_of.iter().enumerate() {
+            tier_weights[t - 1] += dataset_weights[i];
+        }
+        let within_tier = tiering
+            .tier_of
+            .iter()
+            .enumerate()
+            .map(|(i, &t)| {
+                let tw = tier_weights[t - 1];
+                if tw > 0.0 {
+                    dataset_weights[i] / tw
+                } else {
+                    1.0 / tiering.members[t - 1].len() as f64
+                }
+            })
+            .collect();
+        Ok(Mixture {
+            strategy: strategy.to_string(),
+            tiering,
+            tier_weights,
+            dataset_weights,
+            within_tier,
+            alpha,
+            mu,
+        })
+    }
+
+    /// Same within-tier shares, new tier weights.
+    pub fn with_tier_weights(&self, tier_weights: Vec<f64>) -> Mixture {
+        Mixture::from_tiers(
+            &self.strategy,
+            self.tiering.clone(),
+            tier_weights,
+            self.within_tier.clone(),
+            self.alpha,
+            self.mu,
+        )
+    }
+}
+
+/// What the trainer measured since the last update.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TrainingSignal {
+    /// Training step at which the signal was taken.
+    pub step: u64,
+    /// G_k = ⟨ĝ_k, ĝ⟩ per tier (length K, index 0 = Tier 1), for Eq. (7).
+    pub tier_alignment: Option<Vec<f64>>,
+    /// Per-dataset training loss (input order), for `remix-dro`.
+    pub dataset_losses: Option<Vec<f64>>,
+    /// Per-dataset loss of the reference policy (input order), for `remix-dro`.
+    pub reference_losses: Option<Vec<f64>>,
+}
+
+/// A mixture strategy. Object safe: the registry hands out `Box<dyn Strategy>`.
+pub trait Strategy: Send {
+    /// The registry name (the CLI's `--method`).
+    fn name(&self) -> &str;
+    /// The weights to start training with.
+    fn initial_weights(&self, input: &MixtureInput) -> Result<Mixture>;
+    /// Steps between online updates for a run of `total_steps`; None = static strategy.
+    fn update_interval(&self, total_steps: u64) -> Option<u64>;
+    /// One online update; static strategies return `current` unchanged.
+    fn update(&mut self, current: &Mixture, signal: &TrainingSignal) -> Result<Mixture>;
+}
+
+/// Δ as a fraction of the run: max(1, round(total × fraction)); None for a 0-step run.
+pub fn interval_from_fraction(total_steps: u64, fraction: f64) -> Option<u64> {
+    if total_steps == 0 {
+        return None;
+    }
+    Some(((total_steps as f64 * fraction).round() as u64).max(1))
+}
+
+/// The paper's Δ = 5k of 500k steps.
+pub const DELTA_DEFAULT: f64 = 0.01;
+/// Table 2's Δ = 1k of 500k.
+pub const DELTA_SHORT: f64 = 0.002;
+/// Table 2's Δ = 50k of 500k.
+pub const DELTA_LONG: f64 = 0.10;
+
+/// Each dataset's share of its tier under a split rule.
+pub fn within_tier_shares(
+    input: &MixtureInput,
+    tiering: &Tiering,
+    rule: SplitRule,
+    who: &str,
+) -> Result<Vec<f64>> {
+    let n = input.datasets.len();
+    let mut out = vec![0.0; n];
+    match rule {
+        SplitRule::Uniform => {
+            for m in &tiering.members {
+                for &i in m {
+                    out[i] = 1.0 / m.len() as f64;
+                }
+            }
+        }
+        SplitRule::SizeProportional => {
+            let sizes = input.sizes(&format!("{who} with the size-proportional split"))?;
+            for m in &tiering.members {
+                let s: f64 = m.iter().map(|&i| sizes[i]).sum();
+                for &i in m {
+                    out[i] = sizes[i] / s;
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Expands weights over the non-empty tiers to length K (zeros for empty tiers).
+pub fn expand(tiering: &Tiering, nonempty: &[usize], w: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; tiering.k];
+    for (j, &t) in nonempty.iter().enumerate() {
+        out[t] = w[j];
+    }
+    out
+}

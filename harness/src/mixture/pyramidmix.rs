@@ -1,0 +1,130 @@
+//! `pyramidmix`: the full method (Algorithm 1): Eq. (2) coverage initialisation with α* from
+//! Eq. (3), then the Eq. (7) update every Δ = 1% of training. The Table 2 ablations are this
+//! type with one parameter changed (see their files).
+use super::registry::Entry;
+use super::{
+    expand, interval_from_fraction, tiers, within_tier_shares, Mixture, MixtureInput, SplitRule,
+    Strategy, StrategyConfig, TrainingSignal, DELTA_DEFAULT,
+};
+use crate::errors::Result;
+use crate::theory::closed_form::{alpha_star, coverage_weights, eq7_step, power_weights, rho};
+
+pub(crate) const ENTRY: Entry = Entry {
+    name: "pyramidmix",
+    about: "Eq. (2) coverage init with alpha* (Eq. 3) + Eq. (7) update every 1% of training",
+    build: |cfg| Ok(Box::new(PyramidMix::new("pyramidmix", cfg))),
+};
+
+/// Which exponent the initialisation uses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum AlphaRule {
+    /// Eq. (3) with ρ = q_1/q_K over tier qualities.
+    Star,
+    Fixed(f64),
+}
+
+/// How the initial weights are formed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Init {
+    /// Eq. (2)/(6) over tier qualities.
+    Closed,
+    /// Uniform over datasets (the `uniform` baseline), tier weights = member fractions.
+    UniformDatasets,
+}
+
+#[derive(Debug, Clone)]
+pub(crate) struct PyramidMix {
+    pub name: &'static str,
+    pub alpha: AlphaRule,
+    pub beta: f64,
+    pub k: usize,
+    pub coverage: bool,
+    pub init: Init,
+    /// Δ as a fraction of the run; None = static.
+    pub delta: Option<f64>,
+    pub eta: f64,
+    pub min_coverage: Option<f64>,
+    pub split: SplitRule,
+}
+
+impl PyramidMix {
+    /// The full method's parameters from the config.
+    pub fn new(name: &'static str, cfg: &StrategyConfig) -> Self {
+        PyramidMix {
+            name,
+            alpha: AlphaRule::Star,
+            beta: cfg.beta,
+            k: cfg.k,
+            coverage: true,
+            init: Init::Closed,
+            delta: Some(DELTA_DEFAULT),
+            eta: cfg.eta,
+            min_coverage: cfg.min_coverage,
+            split: cfg.split,
+        }
+    }
+}
+
+impl Strategy for PyramidMix {
+    fn name(&self) -> &str {
+        self.name
+    }
+
+    fn initial_weights(&self, input: &MixtureInput) -> Result<Mixture> {
+        let tiering = tiers::tiering(input, self.k)?;
+        if self.init == Init::UniformDatasets {
+            let n = input.datasets.len();
+            return Mixture::from_datasets(self.name, tiering, vec![1.0; n], None, None);
+        }
+        let ne = tiering.nonempty();
+        let q: Vec<f64> = ne.iter().map(|&t| tiering.quality[t]).collect();
+        let d: Vec<f64> = ne.iter().map(|&t| tiering.diversity[t] as f64).collect();
+        let alpha = match self.alpha {
+            AlphaRule::Star => alpha_star(rho(&q)?, self.beta, ne.len())?,
+            AlphaRule::Fixed(a) => a,
+        };
+        // α = 0 makes μ irrelevant in Eq. (2): coverage is not enforced (reported mu = None).
+        let (w, mu) = if self.coverage && alpha > 0.0 {
+            match self.min_coverage {
+                Some(dmin) => {
+                    let s = coverage_weights(&q, &d, alpha, dmin)?;
+                    (s.weights, Some(s.mu))
+                }
+                None => (power_weights(&q, alpha)?, Some(0.0)),
+            }
+        } else {
+            (power_weights(&q, alpha)?, None)
+        };
+        let tw = expand(&tiering, &ne, &w);
+        let within = within_tier_shares(input, &tiering, self.split, self.name)?;
+        Ok(Mixture::from_tiers(
+            self.name,
+            tiering,
+            tw,
+            within,
+            Some(alpha),
+            mu,
+        ))
+    }
+
+    fn update_interval(&self, total_steps: u64) -> Option<u64> {
+        interval_from_fraction(total_steps, self.delta?)
+    }
+
+    fn update(&mut self, current: &Mixture, signal: &TrainingSignal) -> Result<Mixture> {
+        if self.delta.is_none() {
+            return Ok(current.clone());
+        }
+        let g = signal.tier_alignment.as_deref().ok_or_else(|| {
+            crate::errors::BenchError::invalid(
+                "signal",
+                format!(
+                    "{} needs per-tier alignments G_k (tier_alignment)",
+                    self.name
+                ),
+            )
+        })?;
+        let w = eq7_step(&current.tier_weights, g, self.eta)?;
+        Ok(current.with_tier_weights(w))
+    }
+}
