@@ -315,7 +315,7 @@ impl Mixture {
         mu: Option<f64>,
     ) -> Result<Mixture> {
         let s: f64 = raw.iter().sum();
-        if !(s > 0.0) || !s.is_finite() {
+        if s.is_nan() || s <= 0.0 || s.is_infinite() {
             return Err(BenchError::invalid(
                 "weights",
                 format!("{strategy}: all dataset weights are zero"),

@@ -229,7 +229,7 @@ pub fn eq7_step(w: &[f64], g: &[f64], eta: f64) -> Result<Vec<f64>> {
         .map(|(&wk, &gk)| wk * (eta * gk).exp())
         .collect();
     let s: f64 = un.iter().sum();
-    if !(s > 0.0) {
+    if s.is_nan() || s <= 0.0 {
         return Err(BenchError::invalid(
             "weights",
             "all current weights are zero",

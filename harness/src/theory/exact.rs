@@ -164,11 +164,12 @@ fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
         }
         a.swap(col, piv);
         b.swap(col, piv);
+        let prow = a[col].clone();
         for r in col + 1..n {
-            let f = a[r][col] / a[col][col];
+            let f = a[r][col] / prow[col];
             if f != 0.0 {
-                for c in col..n {
-                    a[r][c] -= f * a[col][c];
+                for (x, p) in a[r][col..].iter_mut().zip(&prow[col..]) {
+                    *x -= f * p;
                 }
                 b[r] -= f * b[col];
             }

@@ -1,0 +1,163 @@
+//! The `bench weights` / `bench theory` binaries: JSON shape, every name runs, bad input exits != 0.
+use std::process::Command;
+
+fn bench(args: &[&str]) -> (bool, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_bench"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).into(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
+}
+
+#[test]
+fn weights_json_and_every_name() {
+    let (ok, out, err) = bench(&[
+        "weights",
+        "--method",
+        "uniform",
+        "--quality",
+        "3,2,1",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(v["alpha"].is_null());
+    assert_eq!(v["weights"].as_array().unwrap().len(), 3);
+    let (ok, out, _) = bench(&[
+        "weights",
+        "--method",
+        "pyramidmix-static",
+        "--quality",
+        "1,4.1,2",
+        "--json",
+    ]);
+    assert!(ok);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let w: Vec<f64> = v["weights"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    // Input order kept: the 4.1 entry is the heaviest.
+    assert!(w[1] > w[2] && w[2] > w[0]);
+    assert!((v["alpha"].as_f64().unwrap() - 1.3617265).abs() < 1e-6);
+    for line in bench(&["weights", "--method", "?", "--quality", "1"])
+        .2
+        .split("known: ")
+        .nth(1)
+        .unwrap()
+        .trim()
+        .trim_end_matches(')')
+        .split(", ")
+    {
+        let (ok, out, err) = bench(&[
+            "weights",
+            "--method",
+            line,
+            "--quality",
+            "4,3.5,3,2,1.5,1.2,1,0.8",
+            "--sizes",
+            "100,200,300,400,500,600,700,800",
+            "--min-coverage",
+            "1.5",
+            "--json",
+        ]);
+        assert!(ok, "{line}: {err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        let s: f64 = v["weights"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .sum();
+        assert!((s - 1.0).abs() < 1e-9, "{line}");
+    }
+}
+
+#[test]
+fn bad_inputs_exit_nonzero_with_one_line() {
+    for args in [
+        vec!["weights", "--method", "pyramidmix", "--quality", "1,0,2"],
+        vec!["weights", "--method", "pyramidmix", "--quality", "1,-2,2"],
+        vec!["weights", "--method", "pyramidmix", "--quality", "1,nan,2"],
+        vec!["weights", "--method", "pyramidmix", "--quality", "1,x,2"],
+        vec![
+            "weights",
+            "--method",
+            "pyramidmix",
+            "--quality",
+            "3,2,1",
+            "--k",
+            "2",
+        ],
+        vec![
+            "weights",
+            "--method",
+            "temperature",
+            "--quality",
+            "3,2,1",
+            "--sizes",
+            "1,2,3",
+            "--temperature",
+            "0",
+        ],
+        vec![
+            "weights",
+            "--method",
+            "temperature",
+            "--quality",
+            "3,2,1",
+            "--sizes",
+            "1,2",
+        ],
+        vec!["weights", "--method", "nope", "--quality", "3,2,1"],
+        vec![
+            "weights",
+            "--method",
+            "pyramidmix-coverage",
+            "--quality",
+            "3,2,1",
+            "--diversity",
+            "1,2,3",
+            "--level",
+            "tier",
+            "--min-coverage",
+            "9",
+        ],
+        vec!["theory", "fit", "--points", "1:1,2:0.5"],
+        vec!["theory", "check", "--quality", "3,2,1", "--k", "2"],
+    ] {
+        let (ok, _, err) = bench(&args);
+        assert!(!ok, "{args:?} succeeded");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(err.starts_with("error: "), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn theory_fit_json_keys() {
+    let pts: Vec<String> = [1e3f64, 3e3, 1e4, 3e4, 1e5]
+        .iter()
+        .map(|n| format!("{n}:{}", 2.0 * n.powf(-0.38) + 0.1))
+        .collect();
+    let (ok, out, err) = bench(&[
+        "theory",
+        "fit",
+        "--points",
+        &pts.join(","),
+        "--bootstrap",
+        "50",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    for k in ["A", "beta", "L_inf", "A_ci", "beta_ci", "L_inf_ci"] {
+        assert!(!v[k].is_null(), "{k}");
+    }
+    assert!((v["beta"].as_f64().unwrap() - 0.38).abs() < 1e-3);
+}
