@@ -12,9 +12,11 @@
 pub mod cli;
 pub mod errors;
 pub mod jobs;
+pub mod mixture;
 pub mod paths;
 pub mod python;
 pub mod seed;
 pub mod sim;
 pub mod training;
 pub mod workers;
+pub mod theory;

@@ -6,6 +6,8 @@ pub mod common;
 pub mod envs;
 pub mod perf;
 pub mod worker;
+pub mod theory;
+pub mod weights;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -28,6 +30,10 @@ pub enum Command {
     /// Worker process entry point (internal).
     #[command(hide = true)]
     Worker(worker::Args),
+    /// A mixture strategy's weights for given qualities.
+    Weights(weights::Args),
+    /// Scaling-law fit and the paper's closed forms vs the exact loss.
+    Theory(theory::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -35,6 +41,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Envs(a) => envs::run(a),
         Command::Perf(c) => perf::run(perf::Args { command: c }),
         Command::Worker(a) => worker::run(a),
+        Command::Weights(a) => weights::run(a),
+        Command::Theory(a) => theory::run(a),
     }
 }
 
