@@ -12,4 +12,7 @@
 pub mod cli;
 pub mod errors;
 pub mod paths;
+pub mod report;
+pub mod results;
 pub mod seed;
+pub mod stats;

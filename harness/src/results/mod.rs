@@ -1,0 +1,607 @@
+//! The run folder: the one format the evaluation engine writes and the report and regression
+//! commands read.
+//!
+//! ```text
+//! RUN_DIR/run.json        RunMeta
+//! RUN_DIR/trials.jsonl    one TrialRecord per line, append-only (append_trial)
+//! RUN_DIR/summary.json    Summary, derived from trials.jsonl (build_summary / write_summary)
+//! RUN_DIR/weights/<method>-seed<k>.csv   step,kind,index,name,value (WeightRow, write_weights)
+//! RUN_DIR/quality.json    [QualityRow]
+//! RUN_DIR/scaling.json    optional Scaling
+//! ```
+//!
+//! The engine must write through these types and functions so the formats match: build a
+//! [`TrialRecord`] per finished trial and call [`append_trial`]; before (re)starting, read
+//! [`read_trials`] and skip every [`TrialKey`] already present (resume); at the end call
+//! [`write_summary`]. Nothing counts twice: [`build_summary`] keeps the first record of each key.
+use crate::errors::{BenchError, Result};
+use crate::paths::write_atomic;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashSet};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+pub const RUN_FILE: &str = "run.json";
+pub const TRIALS_FILE: &str = "trials.jsonl";
+pub const SUMMARY_FILE: &str = "summary.json";
+pub const QUALITY_FILE: &str = "quality.json";
+pub const SCALING_FILE: &str = "scaling.json";
+pub const WEIGHTS_DIR: &str = "weights";
+
+/// Seen or unseen embodiment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Split {
+    Seen,
+    Unseen,
+}
+
+impl Split {
+    pub const ALL: [Split; 2] = [Split::Seen, Split::Unseen];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Split::Seen => "seen",
+            Split::Unseen => "unseen",
+        }
+    }
+}
+
+impl std::fmt::Display for Split {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Which embodiments are seen in training and which are held out.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Embodiments {
+    pub seen: Vec<String>,
+    pub unseen: Vec<String>,
+}
+
+/// `run.json`: what the run was asked to do.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunMeta {
+    pub preset: String,
+    pub methods: Vec<String>,
+    pub seeds: Vec<u64>,
+    pub trials: u64,
+    pub tasks: Vec<String>,
+    pub embodiments: Embodiments,
+    pub suite: String,
+    /// When the run started (RFC 3339).
+    pub started: String,
+    /// The command line that made the run.
+    pub command: String,
+    pub git_rev: String,
+    /// Number of training datasets, for the dataset-count sweep (Fig. 4); absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub n_datasets: Option<u64>,
+}
+
+/// One finished trial: one line of `trials.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialRecord {
+    pub method: String,
+    pub seed: u64,
+    pub task: String,
+    pub embodiment: String,
+    pub split: Split,
+    pub trial: u64,
+    pub trial_seed: u64,
+    pub success: bool,
+    pub steps: u64,
+    #[serde(rename = "return")]
+    pub ret: f64,
+    pub wall_s: f64,
+    /// Why the episode failed abnormally (simulator error, NaN action...); counted as a failure.
+    pub error: Option<String>,
+}
+
+/// The identity of a trial: a resumed run skips keys already logged; summaries count each once.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct TrialKey {
+    pub method: String,
+    pub seed: u64,
+    pub task: String,
+    pub embodiment: String,
+    pub trial: u64,
+}
+
+impl TrialRecord {
+    pub fn key(&self) -> TrialKey {
+        TrialKey {
+            method: self.method.clone(),
+            seed: self.seed,
+            task: self.task.clone(),
+            embodiment: self.embodiment.clone(),
+            trial: self.trial,
+        }
+    }
+}
+
+/// One cell of `summary.json`: a method × seed × task × embodiment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SummaryCell {
+    pub method: String,
+    pub seed: u64,
+    pub task: String,
+    pub embodiment: String,
+    pub split: Split,
+    pub trials: u64,
+    pub successes: u64,
+    pub rate: f64,
+    /// Trials whose record carried an error (they are included in `trials` as failures).
+    #[serde(default)]
+    pub errors: u64,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Summary {
+    pub cells: Vec<SummaryCell>,
+}
+
+/// One row of `weights/<method>-seed<k>.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WeightRow {
+    pub step: u64,
+    pub kind: WeightKind,
+    /// Tier index (1-based, as in the paper) or dataset index (0-based), per kind; 0 for loss.
+    pub index: u64,
+    pub name: String,
+    pub value: f64,
+}
+
+/// What a weights row holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WeightKind {
+    /// w(t) summed per tier.
+    WeightTier,
+    /// w(t) per dataset.
+    WeightDataset,
+    /// G_k(t), the gradient alignment of tier k.
+    Alignment,
+    /// The training loss.
+    Loss,
+}
+
+impl WeightKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            WeightKind::WeightTier => "weight_tier",
+            WeightKind::WeightDataset => "weight_dataset",
+            WeightKind::Alignment => "alignment",
+            WeightKind::Loss => "loss",
+        }
+    }
+
+    fn parse(s: &str) -> Option<Self> {
+        match s {
+            "weight_tier" => Some(WeightKind::WeightTier),
+            "weight_dataset" => Some(WeightKind::WeightDataset),
+            "alignment" => Some(WeightKind::Alignment),
+            "loss" => Some(WeightKind::Loss),
+            _ => None,
+        }
+    }
+}
+
+/// One row of `quality.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct QualityRow {
+    pub dataset: String,
+    pub profile: String,
+    pub embodiments: Vec<String>,
+    pub size: u64,
+    pub q: f64,
+    pub tier: u64,
+}
+
+/// One point of the scaling fit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScalingPoint {
+    pub n: u64,
+    pub loss: f64,
+}
+
+/// `scaling.json`: L(N) = A·N^(−β) + L∞ fitted to points.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scaling {
+    pub points: Vec<ScalingPoint>,
+    #[serde(rename = "A")]
+    pub a: f64,
+    pub beta: f64,
+    #[serde(rename = "L_inf")]
+    pub l_inf: f64,
+}
+
+/// The CSV header of a weights file.
+pub const WEIGHTS_HEADER: &str = "step,kind,index,name,value";
+
+/// The weights file of one training run.
+pub fn weights_path(run_dir: &Path, method: &str, seed: u64) -> PathBuf {
+    run_dir
+        .join(WEIGHTS_DIR)
+        .join(format!("{method}-seed{seed}.csv"))
+}
+
+/// Appends one trial to `trials.jsonl` (one line, flushed and synced before returning).
+pub fn append_trial(run_dir: &Path, rec: &TrialRecord) -> Result<()> {
+    let path = run_dir.join(TRIALS_FILE);
+    std::fs::create_dir_all(run_dir).map_err(|e| BenchError::io(run_dir, e))?;
+    let mut line = serde_json::to_string(rec).map_err(|e| json_err(&path, e))?;
+    line.push('\n');
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&path)
+        .map_err(|e| BenchError::io(&path, e))?;
+    f.write_all(line.as_bytes())
+        .map_err(|e| BenchError::io(&path, e))?;
+    f.sync_data().map_err(|e| BenchError::io(&path, e))
+}
+
+/// Reads `trials.jsonl`. A last line cut short by a kill (no trailing newline, not valid JSON) is
+/// ignored; any other bad line is an error naming its line number.
+pub fn read_trials(run_dir: &Path) -> Result<Vec<TrialRecord>> {
+    let path = run_dir.join(TRIALS_FILE);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(BenchError::io(&path, e)),
+    };
+    let complete_last = text.ends_with('\n');
+    let lines: Vec<&str> = text.lines().collect();
+    let mut out = Vec::with_capacity(lines.len());
+    for (i, line) in lines.iter().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str::<TrialRecord>(line) {
+            Ok(r) => out.push(r),
+            Err(_) if i + 1 == lines.len() && !complete_last => {}
+            Err(e) => {
+                return Err(BenchError::Config {
+                    path: path.clone(),
+                    reason: format!("line {}: {e}", i + 1),
+                })
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The keys already logged, for resuming a run.
+pub fn done_keys(trials: &[TrialRecord]) -> HashSet<TrialKey> {
+    trials.iter().map(TrialRecord::key).collect()
+}
+
+/// Keeps the first record of every key, in order.
+pub fn dedup_trials(trials: &[TrialRecord]) -> Vec<TrialRecord> {
+    let mut seen = HashSet::new();
+    trials
+        .iter()
+        .filter(|t| seen.insert(t.key()))
+        .cloned()
+        .collect()
+}
+
+/// Builds `summary.json` from trial records, counting each (method, seed, task, embodiment,
+/// trial) once. Cells are sorted by method, seed, task, embodiment.
+pub fn build_summary(trials: &[TrialRecord]) -> Summary {
+    type CellKey = (String, u64, String, String);
+    let mut cells: BTreeMap<CellKey, SummaryCell> = BTreeMap::new();
+    for t in dedup_trials(trials) {
+        let k = (
+            t.method.clone(),
+            t.seed,
+            t.task.clone(),
+            t.embodiment.clone(),
+        );
+        let c = cells.entry(k).or_insert_with(|| SummaryCell {
+            method: t.method.clone(),
+            seed: t.seed,
+            task: t.task.clone(),
+            embodiment: t.embodiment.clone(),
+            split: t.split,
+            trials: 0,
+            successes: 0,
+            rate: 0.0,
+            errors: 0,
+        });
+        c.trials += 1;
+        c.successes += u64::from(t.success);
+        c.errors += u64::from(t.error.is_some());
+    }
+    let cells = cells
+        .into_values()
+        .map(|mut c| {
+            c.rate = c.successes as f64 / c.trials as f64;
+            c
+        })
+        .collect();
+    Summary { cells }
+}
+
+/// Rebuilds `summary.json` from `trials.jsonl`, atomically.
+pub fn write_summary(run_dir: &Path) -> Result<Summary> {
+    let s = build_summary(&read_trials(run_dir)?);
+    write_json(&run_dir.join(SUMMARY_FILE), &s)?;
+    Ok(s)
+}
+
+/// Writes any serialisable value as pretty JSON, atomically.
+pub fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<()> {
+    let mut s = serde_json::to_string_pretty(v).map_err(|e| json_err(path, e))?;
+    s.push('\n');
+    write_atomic(path, s.as_bytes())
+}
+
+/// Reads a JSON file into `T`, with the path in the error.
+pub fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(|e| BenchError::io(path, e))?;
+    serde_json::from_str(&text).map_err(|e| json_err(path, e))
+}
+
+/// Writes a weights CSV atomically.
+pub fn write_weights(path: &Path, rows: &[WeightRow]) -> Result<()> {
+    let mut s = String::from(WEIGHTS_HEADER);
+    s.push('\n');
+    for r in rows {
+        if r.name.contains([',', '\n', '"']) {
+            return Err(BenchError::invalid(
+                "weights name",
+                format!("'{}' contains a comma, quote or newline", r.name),
+            ));
+        }
+        s.push_str(&format!(
+            "{},{},{},{},{}\n",
+            r.step,
+            r.kind.as_str(),
+            r.index,
+            r.name,
+            r.value
+        ));
+    }
+    write_atomic(path, s.as_bytes())
+}
+
+/// Reads a weights CSV.
+pub fn read_weights(path: &Path) -> Result<Vec<WeightRow>> {
+    let text = std::fs::read_to_string(path).map_err(|e| BenchError::io(path, e))?;
+    let bad = |line: usize, reason: String| BenchError::Config {
+        path: path.to_path_buf(),
+        reason: format!("line {line}: {reason}"),
+    };
+    let mut lines = text.lines().enumerate();
+    match lines.next() {
+        Some((_, h)) if h.trim() == WEIGHTS_HEADER => {}
+        _ => return Err(bad(1, format!("header must be '{WEIGHTS_HEADER}'"))),
+    }
+    let mut out = Vec::new();
+    for (i, line) in lines {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 5 {
+            return Err(bad(i + 1, format!("{} fields, want 5", f.len())));
+        }
+        let step = f[0]
+            .parse()
+            .map_err(|_| bad(i + 1, format!("step '{}' is not an integer", f[0])))?;
+        let kind = WeightKind::parse(f[1]).ok_or_else(|| bad(i + 1, format!("kind '{}'", f[1])))?;
+        let index = f[2]
+            .parse()
+            .map_err(|_| bad(i + 1, format!("index '{}' is not an integer", f[2])))?;
+        let value: f64 = f[4]
+            .parse()
+            .map_err(|_| bad(i + 1, format!("value '{}' is not a number", f[4])))?;
+        out.push(WeightRow {
+            step,
+            kind,
+            index,
+            name: f[3].to_string(),
+            value,
+        });
+    }
+    Ok(out)
+}
+
+fn json_err(path: &Path, e: serde_json::Error) -> BenchError {
+    BenchError::Config {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    }
+}
+
+/// Everything read from one run folder.
+#[derive(Debug, Clone)]
+pub struct RunFolder {
+    pub dir: PathBuf,
+    pub meta: RunMeta,
+    /// De-duplicated trial records.
+    pub trials: Vec<TrialRecord>,
+    pub quality: Option<Vec<QualityRow>>,
+    pub scaling: Option<Scaling>,
+    /// (method, seed) → weights rows, for every weights file present.
+    pub weights: BTreeMap<(String, u64), Vec<WeightRow>>,
+}
+
+impl RunFolder {
+    /// Loads a run folder; `run.json` and `trials.jsonl` are required, the rest optional.
+    pub fn load(dir: &Path) -> Result<RunFolder> {
+        if !dir.is_dir() {
+            return Err(BenchError::invalid(
+                "RUN_DIR",
+                format!("{} is not a folder", dir.display()),
+            ));
+        }
+        let meta: RunMeta = read_json(&dir.join(RUN_FILE))?;
+        if !dir.join(TRIALS_FILE).is_file() {
+            return Err(BenchError::invalid(
+                "RUN_DIR",
+                format!("{} has no {TRIALS_FILE}", dir.display()),
+            ));
+        }
+        let trials = dedup_trials(&read_trials(dir)?);
+        let q = dir.join(QUALITY_FILE);
+        let quality = if q.is_file() {
+            Some(read_json(&q)?)
+        } else {
+            None
+        };
+        let s = dir.join(SCALING_FILE);
+        let scaling = if s.is_file() {
+            Some(read_json(&s)?)
+        } else {
+            None
+        };
+        let mut weights = BTreeMap::new();
+        let wdir = dir.join(WEIGHTS_DIR);
+        if wdir.is_dir() {
+            let mut entries: Vec<PathBuf> = std::fs::read_dir(&wdir)
+                .map_err(|e| BenchError::io(&wdir, e))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .collect();
+            entries.sort();
+            for p in entries {
+                let Some(stem) = p
+                    .file_name()
+                    .and_then(|n| n.to_str())
+                    .and_then(|n| n.strip_suffix(".csv"))
+                else {
+                    continue;
+                };
+                let Some((method, seed)) = stem.rsplit_once("-seed") else {
+                    continue;
+                };
+                let Ok(seed) = seed.parse::<u64>() else {
+                    continue;
+                };
+                weights.insert((method.to_string(), seed), read_weights(&p)?);
+            }
+        }
+        Ok(RunFolder {
+            dir: dir.to_path_buf(),
+            meta,
+            trials,
+            quality,
+            scaling,
+            weights,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rec(method: &str, seed: u64, trial: u64, success: bool) -> TrialRecord {
+        TrialRecord {
+            method: method.into(),
+            seed,
+            task: "stack".into(),
+            embodiment: "Panda".into(),
+            split: Split::Seen,
+            trial,
+            trial_seed: 7,
+            success,
+            steps: 10,
+            ret: 1.5,
+            wall_s: 0.25,
+            error: None,
+        }
+    }
+
+    #[test]
+    fn trial_line_has_the_contract_field_names() {
+        let v: serde_json::Value = serde_json::to_value(rec("uniform", 0, 1, true)).unwrap();
+        let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+        keys.sort();
+        assert_eq!(
+            keys,
+            [
+                "embodiment",
+                "error",
+                "method",
+                "return",
+                "seed",
+                "split",
+                "steps",
+                "success",
+                "task",
+                "trial",
+                "trial_seed",
+                "wall_s"
+            ]
+        );
+        assert_eq!(v["split"], "seen");
+        assert!(v["error"].is_null());
+    }
+
+    #[test]
+    fn summary_counts_each_trial_once_and_survives_a_torn_last_line() {
+        let d = tempfile::tempdir().unwrap();
+        for (t, s) in [(0, true), (1, false), (2, true), (1, true)] {
+            append_trial(d.path(), &rec("uniform", 0, t, s)).unwrap();
+        }
+        let mut e = rec("uniform", 0, 3, false);
+        e.error = Some("nan action".into());
+        append_trial(d.path(), &e).unwrap();
+        // A kill mid-write leaves a partial line.
+        let p = d.path().join(TRIALS_FILE);
+        let mut f = std::fs::OpenOptions::new().append(true).open(&p).unwrap();
+        f.write_all(br#"{"method":"unif"#).unwrap();
+        let s = write_summary(d.path()).unwrap();
+        assert_eq!(s.cells.len(), 1);
+        let c = &s.cells[0];
+        // trial 1 logged twice: the first record (failure) counts.
+        assert_eq!((c.trials, c.successes, c.errors), (4, 2, 1));
+        assert!((c.rate - 0.5).abs() < 1e-15);
+        let back: Summary = read_json(&d.path().join(SUMMARY_FILE)).unwrap();
+        assert_eq!(back, s);
+    }
+
+    #[test]
+    fn a_bad_line_in_the_middle_is_an_error_naming_it() {
+        let d = tempfile::tempdir().unwrap();
+        append_trial(d.path(), &rec("uniform", 0, 0, true)).unwrap();
+        let p = d.path().join(TRIALS_FILE);
+        let mut f = std::fs::OpenOptions::new().append(true).open(&p).unwrap();
+        f.write_all(b"garbage\n").unwrap();
+        drop(f);
+        append_trial(d.path(), &rec("uniform", 0, 1, true)).unwrap();
+        let e = read_trials(d.path()).unwrap_err().to_string();
+        assert!(e.contains("line 2"), "{e}");
+    }
+
+    #[test]
+    fn weights_csv_round_trips() {
+        let d = tempfile::tempdir().unwrap();
+        let p = weights_path(d.path(), "pyramidmix", 3);
+        let rows = vec![
+            WeightRow {
+                step: 0,
+                kind: WeightKind::WeightTier,
+                index: 1,
+                name: "tier1".into(),
+                value: 0.5,
+            },
+            WeightRow {
+                step: 100,
+                kind: WeightKind::Loss,
+                index: 0,
+                name: "loss".into(),
+                value: 0.125,
+            },
+        ];
+        write_weights(&p, &rows).unwrap();
+        assert_eq!(read_weights(&p).unwrap(), rows);
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert!(text.starts_with("step,kind,index,name,value\n0,weight_tier,1,tier1,0.5\n"));
+    }
+}

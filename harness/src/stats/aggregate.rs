@@ -1,0 +1,310 @@
+//! From trial records to the paper's table cells: per method × task × split, the success rate of
+//! every seed, mean ± std over seeds, a 95% Wilson interval over all trials, averages over tasks,
+//! and Welch's test of every method against the baseline (`uniform`).
+use super::describe::{mean, sample_std};
+use super::welch::{welch, WelchOutcome};
+use super::wilson::{wilson, Interval};
+use crate::results::{dedup_trials, Split, TrialRecord};
+use std::collections::{BTreeMap, BTreeSet};
+
+/// Trials of one seed in a cell, pooled over the split's embodiments.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeedCount {
+    pub seed: u64,
+    pub successes: u64,
+    pub trials: u64,
+}
+
+impl SeedCount {
+    pub fn rate(&self) -> f64 {
+        self.successes as f64 / self.trials as f64
+    }
+}
+
+/// Mean ± std over seeds and the pooled Wilson interval of a set of per-seed rates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeedStats {
+    /// (seed, rate) in seed order.
+    pub rates: Vec<(u64, f64)>,
+    pub mean: f64,
+    /// Sample std over seeds; `None` with one seed.
+    pub std: Option<f64>,
+    pub successes: u64,
+    pub trials: u64,
+    /// 95% Wilson interval over all trials pooled.
+    pub wilson: Interval,
+}
+
+impl SeedStats {
+    fn from_rates(rates: Vec<(u64, f64)>, successes: u64, trials: u64) -> Option<SeedStats> {
+        let xs: Vec<f64> = rates.iter().map(|r| r.1).collect();
+        Some(SeedStats {
+            mean: mean(&xs)?,
+            std: sample_std(&xs),
+            wilson: wilson(successes, trials, 0.95)?,
+            rates,
+            successes,
+            trials,
+        })
+    }
+
+    pub fn values(&self) -> Vec<f64> {
+        self.rates.iter().map(|r| r.1).collect()
+    }
+}
+
+/// One table cell: method × task × split.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cell {
+    pub method: String,
+    pub task: String,
+    pub split: Split,
+    pub per_seed: Vec<SeedCount>,
+    pub stats: SeedStats,
+}
+
+/// A method's average over tasks for one split.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Average {
+    pub method: String,
+    pub split: Split,
+    /// Tasks averaged over.
+    pub tasks: Vec<String>,
+    /// Per-seed averages over `tasks`, only for seeds that ran every one of them.
+    pub stats: SeedStats,
+    /// Seeds left out of the per-seed average because they lack a task.
+    pub incomplete_seeds: Vec<u64>,
+}
+
+/// Every cell and average of a set of trials.
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    pub baseline: String,
+    pub methods: Vec<String>,
+    pub tasks: Vec<String>,
+    pub cells: BTreeMap<(String, String, Split), Cell>,
+    pub averages: BTreeMap<(String, Split), Average>,
+    /// Number of distinct seeds and trials per seed-cell seen (for the design line).
+    pub seeds_per_method: BTreeMap<String, usize>,
+}
+
+impl Analysis {
+    /// Builds the analysis. `method_order` and `task_order` give the display order; methods or
+    /// tasks in the trials but not in the orders are appended sorted.
+    pub fn new(
+        trials: &[TrialRecord],
+        method_order: &[String],
+        task_order: &[String],
+        baseline: &str,
+    ) -> Analysis {
+        let trials = dedup_trials(trials);
+        type Key = (String, String, Split);
+        let mut counts: BTreeMap<Key, BTreeMap<u64, (u64, u64)>> = BTreeMap::new();
+        let mut present_m = BTreeSet::new();
+        let mut present_t = BTreeSet::new();
+        for t in &trials {
+            present_m.insert(t.method.clone());
+            present_t.insert(t.task.clone());
+            let e = counts
+                .entry((t.method.clone(), t.task.clone(), t.split))
+                .or_default()
+                .entry(t.seed)
+                .or_insert((0, 0));
+            e.0 += u64::from(t.success);
+            e.1 += 1;
+        }
+        let methods = order(method_order, &present_m);
+        let tasks = order(task_order, &present_t);
+        let mut cells = BTreeMap::new();
+        for (key, seeds) in counts {
+            let per_seed: Vec<SeedCount> = seeds
+                .iter()
+                .map(|(&seed, &(s, n))| SeedCount {
+                    seed,
+                    successes: s,
+                    trials: n,
+                })
+                .collect();
+            let rates = per_seed.iter().map(|c| (c.seed, c.rate())).collect();
+            let s: u64 = per_seed.iter().map(|c| c.successes).sum();
+            let n: u64 = per_seed.iter().map(|c| c.trials).sum();
+            if let Some(stats) = SeedStats::from_rates(rates, s, n) {
+                cells.insert(
+                    key.clone(),
+                    Cell {
+                        method: key.0,
+                        task: key.1,
+                        split: key.2,
+                        per_seed,
+                        stats,
+                    },
+                );
+            }
+        }
+        let mut averages = BTreeMap::new();
+        let mut seeds_per_method = BTreeMap::new();
+        for m in &methods {
+            let mut all_seeds = BTreeSet::new();
+            for split in Split::ALL {
+                let mine: Vec<&Cell> = tasks
+                    .iter()
+                    .filter_map(|t| cells.get(&(m.clone(), t.clone(), split)))
+                    .collect();
+                if mine.is_empty() {
+                    continue;
+                }
+                let seeds: BTreeSet<u64> = mine
+                    .iter()
+                    .flat_map(|c| c.per_seed.iter().map(|s| s.seed))
+                    .collect();
+                all_seeds.extend(seeds.iter().copied());
+                let mut rates = Vec::new();
+                let mut incomplete = Vec::new();
+                for &seed in &seeds {
+                    let r: Vec<f64> = mine
+                        .iter()
+                        .filter_map(|c| c.per_seed.iter().find(|s| s.seed == seed))
+                        .map(SeedCount::rate)
+                        .collect();
+                    if r.len() == mine.len() {
+                        rates.push((seed, r.iter().sum::<f64>() / r.len() as f64));
+                    } else {
+                        incomplete.push(seed);
+                    }
+                }
+                let s = mine.iter().map(|c| c.stats.successes).sum();
+                let n = mine.iter().map(|c| c.stats.trials).sum();
+                if let Some(stats) = SeedStats::from_rates(rates, s, n) {
+                    averages.insert(
+                        (m.clone(), split),
+                        Average {
+                            method: m.clone(),
+                            split,
+                            tasks: mine.iter().map(|c| c.task.clone()).collect(),
+                            stats,
+                            incomplete_seeds: incomplete,
+                        },
+                    );
+                }
+            }
+            seeds_per_method.insert(m.clone(), all_seeds.len());
+        }
+        Analysis {
+            baseline: baseline.to_string(),
+            methods,
+            tasks,
+            cells,
+            averages,
+            seeds_per_method,
+        }
+    }
+
+    pub fn cell(&self, method: &str, task: &str, split: Split) -> Option<&Cell> {
+        self.cells
+            .get(&(method.to_string(), task.to_string(), split))
+    }
+
+    pub fn average(&self, method: &str, split: Split) -> Option<&Average> {
+        self.averages.get(&(method.to_string(), split))
+    }
+
+    /// Welch's test of `method` against the baseline on one task's per-seed rates; `None` for the
+    /// baseline itself or when either side did not run.
+    pub fn vs_baseline_cell(&self, method: &str, task: &str, split: Split) -> Option<WelchOutcome> {
+        if method == self.baseline {
+            return None;
+        }
+        let a = self.cell(method, task, split)?;
+        let b = self.cell(&self.baseline, task, split)?;
+        Some(welch(&a.stats.values(), &b.stats.values()))
+    }
+
+    /// Welch's test of `method` against the baseline on the per-seed averages over tasks.
+    pub fn vs_baseline_avg(&self, method: &str, split: Split) -> Option<WelchOutcome> {
+        if method == self.baseline {
+            return None;
+        }
+        let a = self.average(method, split)?;
+        let b = self.average(&self.baseline, split)?;
+        Some(welch(&a.stats.values(), &b.stats.values()))
+    }
+}
+
+fn order(preferred: &[String], present: &BTreeSet<String>) -> Vec<String> {
+    let mut out: Vec<String> = preferred
+        .iter()
+        .filter(|m| present.contains(*m))
+        .cloned()
+        .collect();
+    for m in present {
+        if !out.contains(m) {
+            out.push(m.clone());
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn trials(
+        method: &str,
+        seed: u64,
+        task: &str,
+        split: Split,
+        succ: u64,
+        n: u64,
+    ) -> Vec<TrialRecord> {
+        (0..n)
+            .map(|i| TrialRecord {
+                method: method.into(),
+                seed,
+                task: task.into(),
+                embodiment: if split == Split::Seen {
+                    "Panda"
+                } else {
+                    "UR5e"
+                }
+                .into(),
+                split,
+                trial: i,
+                trial_seed: i,
+                success: i < succ,
+                steps: 1,
+                ret: 0.0,
+                wall_s: 0.0,
+                error: None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn cells_and_averages_match_hand_values() {
+        let mut t = Vec::new();
+        // uniform: stack 2/10, 4/10 ; drawer 6/10, 6/10 (seen)
+        t.extend(trials("uniform", 0, "stack", Split::Seen, 2, 10));
+        t.extend(trials("uniform", 1, "stack", Split::Seen, 4, 10));
+        t.extend(trials("uniform", 0, "drawer", Split::Seen, 6, 10));
+        t.extend(trials("uniform", 1, "drawer", Split::Seen, 6, 10));
+        t.extend(trials("pyramidmix", 0, "stack", Split::Seen, 8, 10));
+        let a = Analysis::new(&t, &[], &["drawer".into(), "stack".into()], "uniform");
+        assert_eq!(a.tasks, ["drawer", "stack"]);
+        let c = a.cell("uniform", "stack", Split::Seen).unwrap();
+        assert!((c.stats.mean - 0.3).abs() < 1e-15);
+        assert!((c.stats.std.unwrap() - (0.02f64).sqrt()).abs() < 1e-15);
+        assert_eq!((c.stats.successes, c.stats.trials), (6, 20));
+        let avg = a.average("uniform", Split::Seen).unwrap();
+        // per-seed averages: (0.2+0.6)/2 = 0.4, (0.4+0.6)/2 = 0.5
+        assert_eq!(avg.stats.rates, vec![(0, 0.4), (1, 0.5)]);
+        // pyramidmix ran one seed: no test, and the reason is given.
+        let w = a
+            .vs_baseline_cell("pyramidmix", "stack", Split::Seen)
+            .unwrap();
+        assert!(matches!(w, WelchOutcome::NotTested { .. }));
+        assert!(a
+            .vs_baseline_cell("uniform", "stack", Split::Seen)
+            .is_none());
+        assert!(a.average("uniform", Split::Unseen).is_none());
+    }
+}

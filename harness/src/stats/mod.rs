@@ -1,0 +1,18 @@
+//! Statistics for success rates, one concern per file.
+//!
+//! - [`special`]: log-gamma, incomplete beta/gamma, normal and Student-t distributions.
+//! - [`describe`]: mean and sample standard deviation.
+//! - [`wilson`]: the Wilson score interval.
+//! - [`welch`]: Welch's t-test with its degenerate cases, and the paper's † / ‡ marks.
+//! - [`fisher`]: one-sided Fisher exact test (used by `bench regress`).
+//! - [`power`]: minimum detectable effects of a design.
+//! - [`sequential`]: an anytime-valid paired sequential test to stop a comparison early.
+//! - [`aggregate`]: trial records to table cells, averages and tests against `uniform`.
+pub mod aggregate;
+pub mod describe;
+pub mod fisher;
+pub mod power;
+pub mod sequential;
+pub mod special;
+pub mod welch;
+pub mod wilson;
