@@ -1,0 +1,130 @@
+//! The statistics against scipy: harness/tests/fixtures/stats_reference.json, written by
+//! tests/reference/gen_stats_reference.py (kept in sync by tests/test_stats_reference.py).
+use pyramidbench::stats::{fisher, power, sequential, special, welch, wilson};
+use serde_json::Value;
+
+fn fixture() -> Value {
+    let p = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/stats_reference.json"
+    );
+    serde_json::from_str(&std::fs::read_to_string(p).expect("fixture")).expect("json")
+}
+
+fn f(v: &Value, k: &str) -> f64 {
+    v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"))
+}
+
+fn u(v: &Value, k: &str) -> u64 {
+    v[k].as_u64().unwrap_or_else(|| panic!("{k} in {v}"))
+}
+
+fn close(got: f64, want: f64, rel: f64, what: &str) {
+    let tol = rel * want.abs().max(1e-300) + 1e-300;
+    assert!(
+        (got - want).abs() <= tol,
+        "{what}: got {got:e}, scipy {want:e} (rel diff {:e})",
+        ((got - want) / want).abs()
+    );
+}
+
+fn cases<'a>(fx: &'a Value, key: &str) -> &'a Vec<Value> {
+    let c = fx[key].as_array().unwrap_or_else(|| panic!("{key}"));
+    assert!(!c.is_empty(), "{key} has no cases");
+    c
+}
+
+#[test]
+fn welch_matches_scipy_ttest_ind_unequal_var() {
+    let fx = fixture();
+    for c in cases(&fx, "welch") {
+        let xs = |k: &str| -> Vec<f64> {
+            c[k].as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect()
+        };
+        match welch::welch(&xs("a"), &xs("b")) {
+            welch::WelchOutcome::Tested { t, df, p } => {
+                close(t, f(c, "t"), 1e-9, "t");
+                close(df, f(c, "df"), 1e-9, "df");
+                close(p, f(c, "p"), 1e-8, "p");
+            }
+            o => panic!("{o:?} for {c}"),
+        }
+    }
+}
+
+#[test]
+fn distributions_match_scipy() {
+    let fx = fixture();
+    for c in cases(&fx, "t_sf") {
+        close(
+            special::t_sf(f(c, "t"), f(c, "df")),
+            f(c, "sf"),
+            1e-10,
+            "t.sf",
+        );
+    }
+    for c in cases(&fx, "t_ppf") {
+        close(
+            special::t_ppf(f(c, "p"), f(c, "df")),
+            f(c, "x"),
+            1e-10,
+            "t.ppf",
+        );
+    }
+    for c in cases(&fx, "norm_ppf") {
+        close(special::normal_ppf(f(c, "p")), f(c, "x"), 1e-12, "norm.ppf");
+    }
+    for c in cases(&fx, "norm_cdf") {
+        close(special::normal_cdf(f(c, "x")), f(c, "p"), 1e-12, "norm.cdf");
+    }
+    for c in cases(&fx, "betainc") {
+        let got = special::beta_inc(f(c, "a"), f(c, "b"), f(c, "x"));
+        close(got, f(c, "i"), 1e-11, "betainc");
+    }
+}
+
+#[test]
+fn wilson_matches_the_hand_formula() {
+    let fx = fixture();
+    for c in cases(&fx, "wilson95") {
+        let i = wilson::wilson(u(c, "k"), u(c, "n"), 0.95).unwrap();
+        assert!((i.lo - f(c, "lo")).abs() < 1e-13, "lo {c}");
+        assert!((i.hi - f(c, "hi")).abs() < 1e-13, "hi {c}");
+    }
+}
+
+#[test]
+fn fisher_matches_scipy_fisher_exact_less() {
+    let fx = fixture();
+    for c in cases(&fx, "fisher_less") {
+        let p = fisher::fisher_less(u(c, "x1"), u(c, "n1"), u(c, "x2"), u(c, "n2")).unwrap();
+        close(p, f(c, "p"), 1e-9, "fisher");
+    }
+}
+
+#[test]
+fn detectable_effects_match_scipy() {
+    let fx = fixture();
+    for c in cases(&fx, "mde_proportions") {
+        let d = power::mde_proportions(f(c, "p0"), u(c, "n"), 0.05, 0.8).unwrap();
+        close(d, f(c, "mde"), 1e-9, "mde_proportions");
+    }
+    for c in cases(&fx, "mde_seeds") {
+        let d = power::mde_seeds(f(c, "sd"), u(c, "seeds"), 0.05, 0.8).unwrap();
+        close(d, f(c, "mde"), 1e-9, "mde_seeds");
+    }
+}
+
+#[test]
+fn mixture_lr_matches_numerical_integration() {
+    let fx = fixture();
+    for c in cases(&fx, "msprt") {
+        let (p, m) = sequential::log_mixture_lr(u(c, "x"), u(c, "y"), f(c, "a"));
+        assert!((p - f(c, "ln_lr_plus")).abs() < 1e-9, "plus {c}: {p}");
+        assert!((m - f(c, "ln_lr_minus")).abs() < 1e-9, "minus {c}: {m}");
+    }
+}
