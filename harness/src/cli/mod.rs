@@ -2,6 +2,9 @@
 //! Adding a subcommand = one file here + one variant and one match arm below.
 use clap::{Parser, Subcommand};
 
+pub mod regress;
+pub mod report;
+
 #[derive(Debug, Parser)]
 #[command(
     name = "bench",
@@ -14,10 +17,18 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Markdown + HTML report (tables, figures, paper comparison) of one or more runs.
+    Report(report::Args),
+    /// CI check: fail on a significant drop in success rate against a baseline.
+    Regress(regress::Args),
+}
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {}
+    match cli.command {
+        Command::Report(a) => report::run(a),
+        Command::Regress(a) => regress::run(a),
+    }
 }
 
 /// Formats an error chain on one line: `outer: inner: root`.

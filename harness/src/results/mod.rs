@@ -14,6 +14,8 @@
 //! [`TrialRecord`] per finished trial and call [`append_trial`]; before (re)starting, read
 //! [`read_trials`] and skip every [`TrialKey`] already present (resume); at the end call
 //! [`write_summary`]. Nothing counts twice: [`build_summary`] keeps the first record of each key.
+pub mod baseline;
+
 use crate::errors::{BenchError, Result};
 use crate::paths::write_atomic;
 use serde::{Deserialize, Serialize};

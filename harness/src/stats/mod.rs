@@ -7,11 +7,13 @@
 //! - [`fisher`]: one-sided Fisher exact test (used by `bench regress`).
 //! - [`power`]: minimum detectable effects of a design.
 //! - [`sequential`]: an anytime-valid paired sequential test to stop a comparison early.
+//! - [`regression`]: the CI check of a run against a committed baseline.
 //! - [`aggregate`]: trial records to table cells, averages and tests against `uniform`.
 pub mod aggregate;
 pub mod describe;
 pub mod fisher;
 pub mod power;
+pub mod regression;
 pub mod sequential;
 pub mod special;
 pub mod welch;

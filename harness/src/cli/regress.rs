@@ -1,0 +1,128 @@
+//! `bench regress --baseline reports/baselines/smoke.json RUN_DIR [--update] [--alpha 0.05]`:
+//! fails (exit ≠ 0) when a method's success rate on a split dropped significantly against the
+//! committed baseline; `--update` writes the baseline from RUN_DIR instead.
+use crate::errors::BenchError;
+use crate::results::baseline::{group_counts, Baseline, BaselineSource, BASELINE_FORMAT};
+use crate::results::RunFolder;
+use crate::stats::regression::check;
+use anyhow::{bail, Context};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The baseline file (read, or written with --update).
+    #[arg(long)]
+    pub baseline: PathBuf,
+    /// The run folder to check (or to make the baseline from).
+    pub run_dir: PathBuf,
+    /// Write the baseline from RUN_DIR (atomically) instead of checking against it.
+    #[arg(long)]
+    pub update: bool,
+    /// Level of the one-sided test (Holm-adjusted over methods × splits).
+    #[arg(long, default_value_t = 0.05)]
+    pub alpha: f64,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if !(args.alpha > 0.0 && args.alpha < 1.0) {
+        return Err(BenchError::invalid("--alpha", format!("{} not in (0, 1)", args.alpha)).into());
+    }
+    let run = RunFolder::load(&args.run_dir)
+        .with_context(|| format!("reading run {}", args.run_dir.display()))?;
+    if run.trials.is_empty() {
+        return Err(BenchError::invalid(
+            "RUN_DIR",
+            format!("{} has no trials", args.run_dir.display()),
+        )
+        .into());
+    }
+    if args.update {
+        let b = Baseline {
+            format: BASELINE_FORMAT,
+            command: std::env::args().collect::<Vec<_>>().join(" "),
+            git_rev: git_rev(&crate::paths::project_root()),
+            created_unix: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_secs())
+                .unwrap_or(0),
+            source: BaselineSource {
+                run_dir: args.run_dir.display().to_string(),
+                preset: run.meta.preset.clone(),
+                run_command: run.meta.command.clone(),
+                run_git_rev: run.meta.git_rev.clone(),
+                seeds: run.meta.seeds.clone(),
+                trials: run.meta.trials,
+            },
+            groups: group_counts(&run.trials),
+        };
+        b.save(&args.baseline)
+            .with_context(|| format!("writing baseline {}", args.baseline.display()))?;
+        let gates = b.groups.iter().filter(|g| g.task.is_none()).count();
+        println!(
+            "wrote {} ({gates} method × split groups, {} per-task groups) from {}",
+            args.baseline.display(),
+            b.groups.len() - gates,
+            args.run_dir.display()
+        );
+        return Ok(());
+    }
+    if !args.baseline.is_file() {
+        bail!(
+            "no baseline at {}; make one from a real run with: bench regress --update --baseline {} RUN_DIR",
+            args.baseline.display(),
+            args.baseline.display()
+        );
+    }
+    let base = Baseline::load(&args.baseline)?;
+    let report = check(&base, &run.trials, args.alpha);
+    println!(
+        "baseline {} (from {} at {}), alpha {}\n",
+        args.baseline.display(),
+        base.source.run_dir,
+        base.git_rev,
+        args.alpha
+    );
+    println!("{}", report.markdown());
+    if report.failed() {
+        let bad = report
+            .gate
+            .iter()
+            .filter(|r| r.status != crate::stats::regression::RowStatus::Pass)
+            .map(|r| format!("{}/{}", r.method, r.split))
+            .collect::<Vec<_>>()
+            .join(", ");
+        bail!(
+            "success rate regressed against {}: {bad}",
+            args.baseline.display()
+        );
+    }
+    println!("no significant drop");
+    Ok(())
+}
+
+/// `git rev-parse HEAD` of the project, with `-dirty` when the tree has changes; "unknown"
+/// outside a git checkout.
+pub fn git_rev(root: &Path) -> String {
+    let out = |args: &[&str]| {
+        std::process::Command::new("git")
+            .arg("-C")
+            .arg(root)
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    match out(&["rev-parse", "HEAD"]) {
+        Some(rev) if !rev.is_empty() => {
+            let dirty = out(&["status", "--porcelain", "--untracked-files=no"])
+                .is_some_and(|s| !s.is_empty());
+            if dirty {
+                format!("{rev}-dirty")
+            } else {
+                rev
+            }
+        }
+        _ => "unknown".into(),
+    }
+}

@@ -1,0 +1,739 @@
+//! The report's tables and text sections, each as Markdown and HTML, from the run folders only.
+use super::paper::PaperReference;
+use super::svg::esc;
+use super::table::{Cell, Table};
+use crate::results::{QualityRow, RunFolder, Split, WeightKind, WeightRow};
+use crate::stats::aggregate::{Analysis, SeedStats};
+use crate::stats::describe::mean;
+use crate::stats::power::{mde_proportions, mde_seeds};
+use crate::stats::welch::{mark, welch, WelchOutcome};
+use std::collections::BTreeMap;
+
+/// The paper's five tasks, in its column order.
+pub const TASKS: [&str; 5] = ["pick_place", "bin_sort", "drawer", "pour", "stack"];
+/// Table 2's ablations (reported against `pyramidmix`).
+pub const ABLATIONS: [&str; 10] = [
+    "pyramidmix-static",
+    "alpha-1",
+    "alpha-0",
+    "no-coverage",
+    "gradient-only",
+    "beta-0.25",
+    "delta-short",
+    "delta-long",
+    "k-2",
+    "k-5",
+];
+pub const BASELINE: &str = "uniform";
+pub const FULL: &str = "pyramidmix";
+
+/// One rendered section.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Section {
+    pub md: String,
+    pub html: String,
+}
+
+impl Section {
+    pub fn text(t: &str) -> Section {
+        Section {
+            md: format!("{t}\n"),
+            html: format!("<p>{}</p>\n", esc(t)),
+        }
+    }
+
+    pub fn push_text(&mut self, t: &str) {
+        self.md.push_str(&format!("\n{t}\n"));
+        self.html.push_str(&format!("<p>{}</p>\n", esc(t)));
+    }
+
+    pub fn push_table(&mut self, t: &Table) {
+        self.md.push_str(&format!("\n{}", t.markdown()));
+        self.html.push_str(&t.html());
+    }
+
+    pub fn push_list(&mut self, items: &[String]) {
+        self.md.push('\n');
+        self.html.push_str("<ul>\n");
+        for i in items {
+            self.md.push_str(&format!("- {i}\n"));
+            self.html.push_str(&format!("<li>{}</li>\n", esc(i)));
+        }
+        self.html.push_str("</ul>\n");
+    }
+}
+
+/// The paper's row name for a method, else the method's own name.
+pub fn label(method: &str) -> String {
+    match method {
+        "uniform" => "Uniform".into(),
+        "quality-filter" => "Quality-filter".into(),
+        "temperature" => "Temp-T (T = 2)".into(),
+        "pyramidmix-static" => "PyramidMix (static)".into(),
+        "pyramidmix" => "PyramidMix (full)".into(),
+        m => m.into(),
+    }
+}
+
+fn task_label(task: &str) -> String {
+    match task {
+        "pick_place" => "Pick&Place".into(),
+        "bin_sort" => "Bin Sort".into(),
+        "drawer" => "Drawer".into(),
+        "pour" => "Pour".into(),
+        "stack" => "Stack".into(),
+        t => t.into(),
+    }
+}
+
+fn pct(x: f64) -> String {
+    format!("{:.1}", 100.0 * x)
+}
+
+fn mean_std(s: &SeedStats) -> String {
+    match s.std {
+        Some(sd) => format!("{} ± {}", pct(s.mean), pct(sd)),
+        None => format!("{} (1 seed)", pct(s.mean)),
+    }
+}
+
+fn welch_text(w: &Option<WelchOutcome>) -> String {
+    match w {
+        None => "—".into(),
+        Some(WelchOutcome::Tested { t, df, p }) => {
+            format!("t = {t:.2}, df = {df:.1}, p = {}", fmt_p(*p))
+        }
+        Some(WelchOutcome::NotTested { reason }) => reason.describe().into(),
+    }
+}
+
+fn fmt_p(p: f64) -> String {
+    if p < 1e-4 {
+        format!("{p:.1e}")
+    } else {
+        format!("{p:.4}")
+    }
+}
+
+/// The task columns of Table 1: the paper's five, then any other task that ran.
+pub fn table_tasks(a: &Analysis) -> Vec<String> {
+    let mut t: Vec<String> = TASKS.iter().map(|s| s.to_string()).collect();
+    for x in &a.tasks {
+        if !t.contains(x) {
+            t.push(x.clone());
+        }
+    }
+    t
+}
+
+/// Methods of Table 1: every method that is not an ablation, plus `pyramidmix-static`.
+pub fn table1_methods(a: &Analysis) -> Vec<String> {
+    a.methods
+        .iter()
+        .filter(|m| !ABLATIONS.contains(&m.as_str()) || m.as_str() == "pyramidmix-static")
+        .cloned()
+        .collect()
+}
+
+/// Table 1 (one table per split), the Welch tests behind its marks, and the per-cell details.
+pub fn table1(a: &Analysis) -> (Section, Section, Section) {
+    let tasks = table_tasks(a);
+    let methods = table1_methods(a);
+    let mut main = Section::default();
+    let mut tests = Section::default();
+    let mut detail = Section::default();
+    for split in Split::ALL {
+        let mut header: Vec<String> = vec!["Method".into()];
+        header.extend(tasks.iter().map(|t| task_label(t)));
+        header.push("Avg".into());
+        let h: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
+        let mut t = Table::new(
+            format!(
+                "Table 1 ({split} embodiments): success rate (%), mean ± std over seeds. †: p < 0.05, ‡: p < 0.01 vs Uniform (Welch t-test, two-sided). Best in bold."
+            ),
+            &h,
+        );
+        let mut pt = Table::new(format!("Welch t-tests vs Uniform, {split} embodiments"), &h);
+        // Best mean per column.
+        let col_best = |get: &dyn Fn(&str) -> Option<f64>| -> Option<f64> {
+            methods
+                .iter()
+                .filter_map(|m| get(m))
+                .fold(None, |b, x| Some(b.map_or(x, |b: f64| b.max(x))))
+        };
+        let mut rows: Vec<Vec<Cell>> = methods.iter().map(|m| vec![Cell::new(label(m))]).collect();
+        let mut prow: Vec<Vec<Cell>> = methods.iter().map(|m| vec![Cell::new(label(m))]).collect();
+        for task in &tasks {
+            let best = col_best(&|m| a.cell(m, task, split).map(|c| c.stats.mean));
+            for (i, m) in methods.iter().enumerate() {
+                let w = a.vs_baseline_cell(m, task, split);
+                let cell = match a.cell(m, task, split) {
+                    Some(c) => {
+                        let mk = mark(w.as_ref().and_then(|w| w.p()));
+                        let text = format!("{} {mk}", mean_std(&c.stats)).trim().to_string();
+                        Cell {
+                            text,
+                            bold: best.is_some_and(|b| (c.stats.mean - b).abs() < 1e-12),
+                        }
+                    }
+                    None => Cell::new("—"),
+                };
+                rows[i].push(cell);
+                prow[i].push(Cell::new(welch_text(&w)));
+            }
+        }
+        let best = col_best(&|m| a.average(m, split).map(|c| c.stats.mean));
+        for (i, m) in methods.iter().enumerate() {
+            let w = a.vs_baseline_avg(m, split);
+            let cell = match a.average(m, split) {
+                Some(avg) => {
+                    let mk = mark(w.as_ref().and_then(|w| w.p()));
+                    let mut text = format!("{} {mk}", mean_std(&avg.stats)).trim().to_string();
+                    if avg.tasks.len() < TASKS.len() {
+                        text.push_str(&format!(" ({} tasks)", avg.tasks.len()));
+                    }
+                    Cell {
+                        text,
+                        bold: best.is_some_and(|b| (avg.stats.mean - b).abs() < 1e-12),
+                    }
+                }
+                None => Cell::new("—"),
+            };
+            rows[i].push(cell);
+            prow[i].push(Cell::new(welch_text(&w)));
+        }
+        for r in rows {
+            t.push(r);
+        }
+        for r in prow {
+            pt.push(r);
+        }
+        main.push_table(&t);
+        tests.push_table(&pt);
+        let mut d = Table::new(
+            format!("Per-cell details, {split} embodiments (all methods)"),
+            &[
+                "Method",
+                "Task",
+                "Seeds",
+                "Successes / trials",
+                "Per-seed rates (%)",
+                "Mean ± std (%)",
+                "95% Wilson (%)",
+            ],
+        );
+        for m in &a.methods {
+            for task in &tasks {
+                if let Some(c) = a.cell(m, task, split) {
+                    d.push(detail_row(m, &task_label(task), &c.stats));
+                }
+            }
+            if let Some(avg) = a.average(m, split) {
+                let mut r = detail_row(m, "Avg", &avg.stats);
+                if !avg.incomplete_seeds.is_empty() {
+                    r[2].text.push_str(&format!(
+                        " (left out, missing a task: {:?})",
+                        avg.incomplete_seeds
+                    ));
+                }
+                d.push(r);
+            }
+        }
+        detail.push_table(&d);
+    }
+    (main, tests, detail)
+}
+
+fn detail_row(m: &str, task: &str, s: &SeedStats) -> Vec<Cell> {
+    let rates: Vec<String> = s
+        .rates
+        .iter()
+        .map(|(k, r)| format!("s{k}: {}", pct(*r)))
+        .collect();
+    vec![
+        Cell::new(m),
+        Cell::new(task),
+        Cell::new(s.rates.len().to_string()),
+        Cell::new(format!("{} / {}", s.successes, s.trials)),
+        Cell::new(rates.join(", ")),
+        Cell::new(mean_std(s)),
+        Cell::new(format!("[{}, {}]", pct(s.wilson.lo), pct(s.wilson.hi))),
+    ]
+}
+
+/// Table 2: the ablations that ran, against `pyramidmix`.
+pub fn table2(a: &Analysis) -> Section {
+    let ran: Vec<&str> = ABLATIONS
+        .iter()
+        .copied()
+        .filter(|m| a.methods.iter().any(|x| x == m))
+        .collect();
+    if ran.is_empty() {
+        return Section::text("No ablation ran in these run folders.");
+    }
+    let mut t = Table::new(
+        "Table 2: ablations, success rate (%) averaged over tasks, mean ± std over seeds; Δ vs PyramidMix (full) in percentage points, Welch p vs full.",
+        &[
+            "Variant",
+            "Unseen avg",
+            "Δ vs full (unseen)",
+            "p vs full (unseen)",
+            "Seen avg",
+            "Δ vs full (seen)",
+            "p vs full (seen)",
+        ],
+    );
+    let full_present = a.methods.iter().any(|m| m == FULL);
+    let mut names = vec![FULL];
+    names.extend(ran);
+    for m in names {
+        if m == FULL && !full_present {
+            continue;
+        }
+        let mut row = vec![Cell::new(label(m))];
+        for split in [Split::Unseen, Split::Seen] {
+            let (Some(avg), full) = (a.average(m, split), a.average(FULL, split)) else {
+                row.extend([Cell::new("—"), Cell::new("—"), Cell::new("—")]);
+                continue;
+            };
+            row.push(Cell::new(mean_std(&avg.stats)));
+            match full {
+                Some(f) if m != FULL => {
+                    row.push(Cell::new(format!(
+                        "{:+.1}",
+                        100.0 * (avg.stats.mean - f.stats.mean)
+                    )));
+                    row.push(Cell::new(welch_text(&Some(welch(
+                        &avg.stats.values(),
+                        &f.stats.values(),
+                    )))));
+                }
+                Some(_) => row.extend([Cell::new("—"), Cell::new("—")]),
+                None => row.extend([Cell::new("no full run"), Cell::new("—")]),
+            }
+        }
+        t.push(row);
+    }
+    let mut s = Section::default();
+    s.push_table(&t);
+    s
+}
+
+/// The quality table.
+pub fn quality(rows: Option<(&str, &[QualityRow])>) -> Section {
+    let Some((dir, rows)) = rows else {
+        return Section::text("No quality.json in these run folders.");
+    };
+    let mut rows: Vec<&QualityRow> = rows.iter().collect();
+    rows.sort_by(|a, b| a.tier.cmp(&b.tier).then(b.q.total_cmp(&a.q)));
+    let mut t = Table::new(
+        format!("Datasets, proxy quality q and tiers (from {dir}/quality.json)"),
+        &["Dataset", "Profile", "Embodiments", "Size", "q", "Tier"],
+    );
+    for r in rows {
+        t.push(vec![
+            Cell::new(r.dataset.clone()),
+            Cell::new(r.profile.clone()),
+            Cell::new(r.embodiments.join(", ")),
+            Cell::new(r.size.to_string()),
+            Cell::new(format!("{:.3}", r.q)),
+            Cell::new(r.tier.to_string()),
+        ]);
+    }
+    let mut s = Section::default();
+    s.push_table(&t);
+    s
+}
+
+/// Mean over seeds of each (index, name) at the first and at the last step, for one kind.
+pub fn start_end(
+    files: &[&Vec<WeightRow>],
+    kind: WeightKind,
+) -> BTreeMap<(u64, String), (f64, f64)> {
+    let mut acc: BTreeMap<(u64, String), (Vec<f64>, Vec<f64>)> = BTreeMap::new();
+    for rows in files {
+        let of: Vec<&WeightRow> = rows.iter().filter(|r| r.kind == kind).collect();
+        let (Some(first), Some(last)) = (
+            of.iter().map(|r| r.step).min(),
+            of.iter().map(|r| r.step).max(),
+        ) else {
+            continue;
+        };
+        for r in &of {
+            let e = acc.entry((r.index, r.name.clone())).or_default();
+            if r.step == first {
+                e.0.push(r.value);
+            }
+            if r.step == last {
+                e.1.push(r.value);
+            }
+        }
+    }
+    acc.into_iter()
+        .filter_map(|(k, (a, b))| Some((k, (mean(&a)?, mean(&b)?))))
+        .collect()
+}
+
+/// The weights of every method, tier and dataset level, at step 0 and at the end of training.
+pub fn weights(runs: &[&RunFolder], methods: &[String]) -> Section {
+    let mut by_method: BTreeMap<&str, Vec<&Vec<WeightRow>>> = BTreeMap::new();
+    let mut steps: BTreeMap<&str, (u64, usize)> = BTreeMap::new();
+    for r in runs {
+        for ((m, _seed), rows) in &r.weights {
+            by_method.entry(m.as_str()).or_default().push(rows);
+            let e = steps.entry(m.as_str()).or_insert((0, 0));
+            e.0 = e.0.max(rows.iter().map(|x| x.step).max().unwrap_or(0));
+            e.1 += 1;
+        }
+    }
+    if by_method.is_empty() {
+        return Section::text("No weights/*.csv in these run folders.");
+    }
+    let order: Vec<&str> = methods
+        .iter()
+        .map(|m| m.as_str())
+        .filter(|m| by_method.contains_key(m))
+        .chain(
+            by_method
+                .keys()
+                .copied()
+                .filter(|m| !methods.iter().any(|x| x == m)),
+        )
+        .collect();
+    let mut s = Section::default();
+    for (kind, what) in [
+        (WeightKind::WeightTier, "tier"),
+        (WeightKind::WeightDataset, "dataset"),
+    ] {
+        let per: Vec<(&str, BTreeMap<(u64, String), (f64, f64)>)> = order
+            .iter()
+            .map(|m| (*m, start_end(&by_method[m], kind)))
+            .collect();
+        let mut keys: Vec<(u64, String)> =
+            per.iter().flat_map(|(_, v)| v.keys().cloned()).collect();
+        keys.sort();
+        keys.dedup();
+        if keys.is_empty() {
+            continue;
+        }
+        let mut header = vec![what.to_string()];
+        header.extend(per.iter().map(|(m, _)| {
+            let (last, n) = steps[m];
+            format!(
+                "{m} (step 0 → {last}, {n} seed{})",
+                if n == 1 { "" } else { "s" }
+            )
+        }));
+        let h: Vec<&str> = header.iter().map(|x| x.as_str()).collect();
+        let mut t = Table::new(
+            format!(
+                "Mixture weights per {what} at the first and last logged step (mean over seeds)"
+            ),
+            &h,
+        );
+        for k in keys {
+            let mut row = vec![Cell::new(format!("{} ({})", k.1, k.0))];
+            for (_, v) in &per {
+                row.push(Cell::new(match v.get(&k) {
+                    Some((a, b)) => format!("{a:.3} → {b:.3}"),
+                    None => "—".into(),
+                }));
+            }
+            t.push(row);
+        }
+        s.push_table(&t);
+    }
+    s
+}
+
+/// The design of the run and the smallest gaps it could resolve.
+pub fn design(a: &Analysis) -> Section {
+    let mut items = Vec::new();
+    let seeds = a.seeds_per_method.values().copied().max().unwrap_or(0);
+    for split in Split::ALL {
+        let cells: Vec<u64> = a
+            .cells
+            .values()
+            .filter(|c| c.split == split)
+            .flat_map(|c| c.per_seed.iter().map(|s| s.trials))
+            .collect();
+        if cells.is_empty() {
+            continue;
+        }
+        let (lo, hi) = (
+            cells.iter().min().copied().unwrap_or(0),
+            cells.iter().max().copied().unwrap_or(0),
+        );
+        let per_cell = if lo == hi {
+            format!("{lo}")
+        } else {
+            format!("{lo}–{hi}")
+        };
+        let p0 = a
+            .average(BASELINE, split)
+            .map(|x| x.stats.mean)
+            .unwrap_or(0.5);
+        let p0_from = if a.average(BASELINE, split).is_some() {
+            "Uniform's measured rate"
+        } else {
+            "p = 0.5 (no Uniform run)"
+        };
+        let n_task = lo * seeds as u64;
+        let n_avg = a
+            .averages
+            .values()
+            .filter(|x| x.split == split)
+            .map(|x| x.stats.trials)
+            .min()
+            .unwrap_or(0);
+        let f =
+            |d: Option<f64>| d.map_or("not resolvable".to_string(), |d| format!("{} pp", pct(d)));
+        items.push(format!(
+            "{split}: {per_cell} trials per seed and task, {seeds} seed(s). Pooling all trials (two-proportion test, α = 0.05, power 0.8, baseline {} = {p0_from}), the smallest detectable improvement is {} on one task ({n_task} trials per arm) and {} on the average ({n_avg} trials per arm).",
+            pct(p0),
+            f(mde_proportions(p0, n_task, 0.05, 0.8)),
+            f(mde_proportions(p0, n_avg, 0.05, 0.8)),
+        ));
+        let vars: Vec<f64> = a
+            .averages
+            .values()
+            .filter(|x| x.split == split)
+            .filter_map(|x| x.stats.std.map(|s| s * s))
+            .collect();
+        match (mean(&vars), seeds) {
+            (Some(v), s) if s >= 2 => items.push(format!(
+                "{split}: across seeds (Welch, {s} seeds per arm, pooled between-seed std of the averages {} pp), the smallest detectable gap in the average is {}.",
+                pct(v.sqrt()),
+                f(mde_seeds(v.sqrt(), s as u64, 0.05, 0.8))
+            )),
+            _ => items.push(format!(
+                "{split}: fewer than 2 seeds per method, so no Welch test across seeds is possible and no seed-level detectable effect is given."
+            )),
+        }
+    }
+    let mut s = Section::default();
+    s.push_list(&items);
+    s
+}
+
+/// Our numbers beside the paper's Tables 1 and 2, with a plain verdict per row.
+pub fn paper_vs_ours(a: &Analysis, paper: &PaperReference) -> Section {
+    let mut t = Table::new(
+        "Paper vs ours, Table 1 (success %). Agree = the paper's value lies inside our 95% Wilson interval.",
+        &["Method", "Split", "Task", "Paper", "Ours (mean ± std)", "Ours 95% Wilson", "Verdict"],
+    );
+    let (mut agree, mut total) = (0, 0);
+    let verdict = |paper_pct: f64, s: &SeedStats| -> (bool, String) {
+        let p = paper_pct / 100.0;
+        if s.wilson.contains(p) {
+            (true, "agree".into())
+        } else if s.mean < p {
+            (
+                false,
+                format!("do not agree: ours {} pp lower", pct(p - s.mean)),
+            )
+        } else {
+            (
+                false,
+                format!("do not agree: ours {} pp higher", pct(s.mean - p)),
+            )
+        }
+    };
+    for (m, pm) in &paper.table1.methods {
+        if !a.methods.iter().any(|x| x == m) {
+            continue;
+        }
+        for split in Split::ALL {
+            let vals = match split {
+                Split::Seen => &pm.seen,
+                Split::Unseen => &pm.unseen,
+            };
+            for (i, task) in paper.table1.tasks.iter().enumerate() {
+                if let Some(c) = a.cell(m, task, split) {
+                    let (ok, v) = verdict(vals[i], &c.stats);
+                    total += 1;
+                    agree += usize::from(ok);
+                    t.push(paper_row(
+                        &pm.label,
+                        split,
+                        &task_label(task),
+                        vals[i],
+                        &c.stats,
+                        v,
+                    ));
+                }
+            }
+            if let Some(avg) = a.average(m, split) {
+                let all = paper.table1.tasks.iter().all(|x| avg.tasks.contains(x));
+                if all {
+                    let p = vals[paper.table1.tasks.len()];
+                    let (ok, v) = verdict(p, &avg.stats);
+                    total += 1;
+                    agree += usize::from(ok);
+                    t.push(paper_row(&pm.label, split, "Avg", p, &avg.stats, v));
+                }
+            }
+        }
+    }
+    let mut s = Section::default();
+    if total == 0 {
+        s.push_text(
+            "None of the paper's Table 1 methods ran here, so there is nothing to compare.",
+        );
+    } else {
+        s.push_text(&format!(
+            "Table 1: {agree} of {total} compared numbers agree with the paper (its value inside our 95% interval); {} do not.",
+            total - agree
+        ));
+        s.push_table(&t);
+    }
+    // Gaps to Uniform on the averages: does the ordering reproduce?
+    let mut g = Table::new(
+        "Gain over Uniform on the average (pp): paper vs ours",
+        &[
+            "Method",
+            "Split",
+            "Paper Δ",
+            "Ours Δ",
+            "Ours Welch p",
+            "Verdict",
+        ],
+    );
+    let mut any_gap = false;
+    if let Some(pu) = paper.table1.methods.get(BASELINE) {
+        for (m, pm) in &paper.table1.methods {
+            if m == BASELINE {
+                continue;
+            }
+            for split in Split::ALL {
+                let (pv, uv) = match split {
+                    Split::Seen => (&pm.seen, &pu.seen),
+                    Split::Unseen => (&pm.unseen, &pu.unseen),
+                };
+                let k = paper.table1.tasks.len();
+                let (Some(ours), Some(base)) = (a.average(m, split), a.average(BASELINE, split))
+                else {
+                    continue;
+                };
+                any_gap = true;
+                let pd = pv[k] - uv[k];
+                let od = 100.0 * (ours.stats.mean - base.stats.mean);
+                let w = a.vs_baseline_avg(m, split);
+                let p = w.as_ref().and_then(|w| w.p());
+                let v = match p {
+                    Some(p) if p < 0.05 && od.signum() == pd.signum() => {
+                        "same direction, significant".to_string()
+                    }
+                    Some(p) if p < 0.05 => "opposite direction, significant".to_string(),
+                    Some(_) => "not significant in our run".to_string(),
+                    None => welch_text(&w),
+                };
+                g.push(vec![
+                    Cell::new(pm.label.clone()),
+                    Cell::new(split.to_string()),
+                    Cell::new(format!("{pd:+.1}")),
+                    Cell::new(format!("{od:+.1}")),
+                    Cell::new(p.map_or("—".into(), fmt_p)),
+                    Cell::new(v),
+                ]);
+            }
+        }
+    }
+    if any_gap {
+        s.push_table(&g);
+    }
+    // Table 2.
+    let mut t2 = Table::new(
+        "Paper vs ours, Table 2 (unseen average, %). Agree = the paper's value lies inside our 95% Wilson interval.",
+        &["Variant", "Paper", "Paper Δ vs full", "Ours (mean ± std)", "Ours Δ vs full", "Ours 95% Wilson", "Verdict"],
+    );
+    let full_paper = paper
+        .table2
+        .unseen_avg
+        .get(&paper.table2.reference)
+        .copied();
+    let full_ours = a.average(&paper.table2.reference, Split::Unseen);
+    let (mut agree2, mut total2) = (0, 0);
+    for m in std::iter::once(FULL).chain(ABLATIONS) {
+        let (Some(&pv), Some(avg)) = (paper.table2.unseen_avg.get(m), a.average(m, Split::Unseen))
+        else {
+            continue;
+        };
+        let (ok, v) = verdict(pv, &avg.stats);
+        total2 += 1;
+        agree2 += usize::from(ok);
+        t2.push(vec![
+            Cell::new(label(m)),
+            Cell::new(format!("{pv:.1}")),
+            Cell::new(full_paper.map_or("—".into(), |f| format!("{:+.1}", pv - f))),
+            Cell::new(mean_std(&avg.stats)),
+            Cell::new(full_ours.map_or("—".into(), |f| {
+                format!("{:+.1}", 100.0 * (avg.stats.mean - f.stats.mean))
+            })),
+            Cell::new(format!(
+                "[{}, {}]",
+                pct(avg.stats.wilson.lo),
+                pct(avg.stats.wilson.hi)
+            )),
+            Cell::new(v),
+        ]);
+    }
+    if total2 > 0 {
+        s.push_text(&format!(
+            "Table 2: {agree2} of {total2} compared numbers agree with the paper; {} do not.",
+            total2 - agree2
+        ));
+        s.push_table(&t2);
+    }
+    s.push_text("The paper's numbers are quoted from its Tables 1 and 2 (Octo backbone) as listed in reports/paper_reference.toml; every number marked ours comes from the run folders above.");
+    s
+}
+
+fn paper_row(
+    label: &str,
+    split: Split,
+    task: &str,
+    paper: f64,
+    s: &SeedStats,
+    v: String,
+) -> Vec<Cell> {
+    vec![
+        Cell::new(label),
+        Cell::new(split.to_string()),
+        Cell::new(task),
+        Cell::new(format!("{paper:.1}")),
+        Cell::new(mean_std(s)),
+        Cell::new(format!("[{}, {}]", pct(s.wilson.lo), pct(s.wilson.hi))),
+        Cell::new(v),
+    ]
+}
+
+/// The runs the report was made from.
+pub fn runs(all: &[RunFolder]) -> Section {
+    let items: Vec<String> = all
+        .iter()
+        .map(|r| {
+            let m = &r.meta;
+            format!(
+                "{}: preset {}, suite {}, methods [{}], seeds {:?}, {} trials per task × embodiment, tasks [{}], seen [{}], unseen [{}]{}; started {}, git {}, command `{}`; {} trial records",
+                r.dir.display(),
+                m.preset,
+                m.suite,
+                m.methods.join(", "),
+                m.seeds,
+                m.trials,
+                m.tasks.join(", "),
+                m.embodiments.seen.join(", "),
+                m.embodiments.unseen.join(", "),
+                m.n_datasets.map_or(String::new(), |n| format!(", {n} training datasets")),
+                m.started,
+                m.git_rev,
+                m.command,
+                r.trials.len()
+            )
+        })
+        .collect();
+    let mut s = Section::default();
+    s.push_list(&items);
+    s
+}

@@ -1,0 +1,106 @@
+//! The regression baseline (`reports/baselines/*.json`): successes/trials per method × split and
+//! per method × split × task of one real run, with the command and git revision that made it.
+//! Written only by `bench regress --update RUN_DIR`, never by hand.
+use super::{dedup_trials, read_json, write_json, Split, TrialRecord};
+use crate::errors::{BenchError, Result};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+pub const BASELINE_FORMAT: u32 = 1;
+
+/// Where the baseline's numbers came from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BaselineSource {
+    pub run_dir: String,
+    pub preset: String,
+    pub run_command: String,
+    pub run_git_rev: String,
+    pub seeds: Vec<u64>,
+    pub trials: u64,
+}
+
+/// Successes out of trials for one method × split (`task` = None) or method × split × task.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct BaselineGroup {
+    pub method: String,
+    pub split: Split,
+    pub task: Option<String>,
+    pub successes: u64,
+    pub trials: u64,
+}
+
+/// A baseline file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Baseline {
+    pub format: u32,
+    /// The `bench regress --update ...` command line that wrote this file.
+    pub command: String,
+    /// The git revision of the tree that wrote it.
+    pub git_rev: String,
+    /// Seconds since the Unix epoch.
+    pub created_unix: u64,
+    pub source: BaselineSource,
+    pub groups: Vec<BaselineGroup>,
+}
+
+impl Baseline {
+    pub fn load(path: &Path) -> Result<Baseline> {
+        let b: Baseline = read_json(path)?;
+        if b.format != BASELINE_FORMAT {
+            return Err(BenchError::Config {
+                path: path.to_path_buf(),
+                reason: format!(
+                    "baseline format {} (this build reads {BASELINE_FORMAT})",
+                    b.format
+                ),
+            });
+        }
+        if b.groups
+            .iter()
+            .any(|g| g.successes > g.trials || g.trials == 0)
+        {
+            return Err(BenchError::Config {
+                path: path.to_path_buf(),
+                reason: "a group has successes > trials or no trials".into(),
+            });
+        }
+        Ok(b)
+    }
+
+    /// Writes the baseline atomically.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        write_json(path, self)
+    }
+}
+
+/// Pools trials into groups: every method × split, then every method × split × task.
+pub fn group_counts(trials: &[TrialRecord]) -> Vec<BaselineGroup> {
+    let mut m: BTreeMap<(String, Split, Option<String>), (u64, u64)> = BTreeMap::new();
+    for t in dedup_trials(trials) {
+        for task in [None, Some(t.task.clone())] {
+            let e = m.entry((t.method.clone(), t.split, task)).or_insert((0, 0));
+            e.0 += u64::from(t.success);
+            e.1 += 1;
+        }
+    }
+    let mut groups: Vec<BaselineGroup> = m
+        .into_iter()
+        .map(|((method, split, task), (s, n))| BaselineGroup {
+            method,
+            split,
+            task,
+            successes: s,
+            trials: n,
+        })
+        .collect();
+    groups.sort_by(|a, b| {
+        (a.task.is_some(), &a.method, a.split, &a.task).cmp(&(
+            b.task.is_some(),
+            &b.method,
+            b.split,
+            &b.task,
+        ))
+    });
+    groups
+}
