@@ -20,3 +20,7 @@ pub mod sim;
 pub mod training;
 pub mod workers;
 pub mod theory;
+pub mod report;
+pub mod results;
+pub mod seed;
+pub mod stats;

@@ -8,6 +8,8 @@ pub mod perf;
 pub mod worker;
 pub mod theory;
 pub mod weights;
+pub mod regress;
+pub mod report;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -34,6 +36,10 @@ pub enum Command {
     Weights(weights::Args),
     /// Scaling-law fit and the paper's closed forms vs the exact loss.
     Theory(theory::Args),
+    /// Markdown + HTML report (tables, figures, paper comparison) of one or more runs.
+    Report(report::Args),
+    /// CI check: fail on a significant drop in success rate against a baseline.
+    Regress(regress::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -43,6 +49,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Worker(a) => worker::run(a),
         Command::Weights(a) => weights::run(a),
         Command::Theory(a) => theory::run(a),
+        Command::Report(a) => report::run(a),
+        Command::Regress(a) => regress::run(a),
     }
 }
 
