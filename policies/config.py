@@ -1,0 +1,70 @@
+"""Training configuration: a plain dict (from TOML/JSON or the Rust side), validated here."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+from policies.errors import PolicyError
+
+
+@dataclass
+class TrainConfig:
+    model: str = "mlp"  # registered name or "module:Class"
+    model_params: dict[str, Any] = field(default_factory=dict)
+    loss: str = "mse"  # "mse" | "gaussian_nll"
+    history: int = 1  # observation history length (transformer: e.g. 4)
+    chunk: int = 1  # action chunk length
+    batch_size: int = 256  # used by the bare loop and the quality proxy (Rust sets |B| itself)
+    lr: float = 1e-3  # peak learning rate (paper: 2e-4 for a 93M Octo; small CPU models: 1e-3)
+    weight_decay: float = 0.01
+    betas: tuple[float, float] = (0.9, 0.999)
+    warmup_steps: int = 0
+    total_steps: int = 10_000  # length of the cosine schedule
+    min_lr_ratio: float = 0.0  # cosine floor as a fraction of lr
+    grad_clip: float = 0.0  # max gradient norm; 0 = off
+    seed: int = 0  # model initialisation and the trainer's own sampler
+    action_norm: str = "meanstd"  # "meanstd" | "none"
+    tasks: list[str] | None = None  # task vocabulary; default: sorted union of the datasets' tasks
+    stats_paths: list[str] | None = None  # normalise with these datasets' stats (default: own)
+    heldout_fraction: float = 0.0  # > 0: hold out this fraction of each dataset's episodes
+    split_seed: int = 0  # seed of that split
+    eval_batch: int = 4096  # batch size of loss evaluation
+
+    @staticmethod
+    def from_dict(d: dict[str, Any] | None) -> TrainConfig:
+        d = dict(d or {})
+        known = {f.name for f in fields(TrainConfig)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise PolicyError(f"training config: unknown key(s) {', '.join(unknown)}")
+        if "betas" in d:
+            d["betas"] = tuple(d["betas"])
+        cfg = TrainConfig(**d)
+        cfg.check()
+        return cfg
+
+    def check(self) -> None:
+        def bad(key: str, why: str) -> PolicyError:
+            return PolicyError(f"training config: {key} = {getattr(self, key)!r}: {why}")
+
+        for key in ("history", "chunk", "batch_size", "total_steps", "eval_batch"):
+            if not isinstance(getattr(self, key), int) or getattr(self, key) < 1:
+                raise bad(key, "expected an integer >= 1")
+        if not isinstance(self.warmup_steps, int) or self.warmup_steps < 0:
+            raise bad("warmup_steps", "expected an integer >= 0")
+        if not self.lr > 0:
+            raise bad("lr", "expected > 0")
+        if not 0.0 <= self.min_lr_ratio <= 1.0:
+            raise bad("min_lr_ratio", "expected 0..1")
+        if not 0.0 <= self.heldout_fraction < 1.0:
+            raise bad("heldout_fraction", "expected 0 <= f < 1")
+        if self.weight_decay < 0 or self.grad_clip < 0:
+            raise bad("weight_decay" if self.weight_decay < 0 else "grad_clip", "expected >= 0")
+        if not isinstance(self.model_params, dict):
+            raise bad("model_params", "expected a table/dict")
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["betas"] = list(self.betas)
+        return d

@@ -1,0 +1,358 @@
+"""The step-wise trainer the Rust scheduler drives through pyo3.
+
+Rust owns the schedule: at every step it decides how many samples each dataset contributes and
+which (local) frame indices they are, and calls ``Trainer.step``; every Δ steps it calls
+``Trainer.alignment`` (or ``per_group_gradients``) for G_k = cos(g_k, g). Python does the tensors.
+
+Index spaces:
+
+* ``step(indices_per_dataset)`` and ``per_dataset_loss``: one int array per dataset (order of
+  ``dataset_paths``), local indices ``0 <= i < frames`` (``dataset_sizes()``; with
+  ``heldout_fraction > 0`` only the training frames are indexable).
+* ``per_group_gradients`` / ``alignment``: one array per *group*. With ``tiers`` given, group g is
+  the g-th smallest tier id and its index space is the concatenation of its datasets' frames in
+  ``dataset_paths`` order (``group_sizes()``); without tiers, groups are the datasets (local
+  indices).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from policies import registry
+from policies.config import TrainConfig
+from policies.data import Batch, FrameData, load_frames, split_mask, task_vocab
+from policies.errors import PolicyError
+from policies.lerobot import read_dataset
+from policies.models.base import ModelSpec
+from policies.normalize import build_normalizer
+
+torch.set_num_threads(1)
+
+CHECKPOINT_FORMAT = "pyramidbench-checkpoint-v1"
+
+
+def cosine_factor(step: int, cfg: TrainConfig) -> float:
+    """LR multiplier after ``step`` optimiser steps: linear warm-up, then cosine to min_lr_ratio."""
+    if step < cfg.warmup_steps:
+        return (step + 1) / cfg.warmup_steps
+    span = max(1, cfg.total_steps - cfg.warmup_steps)
+    progress = min(1.0, (step - cfg.warmup_steps) / span)
+    return cfg.min_lr_ratio + (1.0 - cfg.min_lr_ratio) * 0.5 * (1.0 + math.cos(math.pi * progress))
+
+
+def atomic_torch_save(obj: Any, path: str | os.PathLike[str]) -> None:
+    """``torch.save`` to a temporary sibling, fsync, then rename over ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with tmp.open("wb") as f:
+        torch.save(obj, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+class Trainer:
+    def __init__(
+        self, config: dict[str, Any], dataset_paths: list[str], tiers: list[int] | None = None
+    ) -> None:
+        torch.set_num_threads(1)
+        self.cfg = TrainConfig.from_dict(config)
+        if not dataset_paths:
+            raise PolicyError("Trainer: no dataset paths")
+        self.paths = [str(p) for p in dataset_paths]
+        raws = [read_dataset(p) for p in self.paths]
+        stats_raws = [read_dataset(p) for p in self.cfg.stats_paths or []]
+        self.normalizer = build_normalizer(
+            stats_raws or raws, self.cfg.action_norm, fallback=raws if stats_raws else None
+        )
+        self.tasks = list(self.cfg.tasks) if self.cfg.tasks else task_vocab(raws + stats_raws)
+        if self.cfg.heldout_fraction > 0:
+            held = [split_mask(r, self.cfg.heldout_fraction, self.cfg.split_seed) for r in raws]
+            self.data = load_frames(raws, self.normalizer, self.tasks, keep=[~m for m in held])
+            self.split_data: FrameData | None = load_frames(
+                raws, self.normalizer, self.tasks, keep=held
+            )
+        else:
+            self.data = load_frames(raws, self.normalizer, self.tasks)
+            self.split_data = None
+        self._eval_cache: dict[tuple[str, ...], FrameData] = {}
+        self.spec = ModelSpec(
+            obs_dim=int(self.data.obs.shape[1]),
+            action_dim=int(self.data.action.shape[1]),
+            n_tasks=len(self.tasks),
+            n_embodiments=len(self.normalizer.embodiments) + 1,
+            history=self.cfg.history,
+            chunk=self.cfg.chunk,
+            loss=self.cfg.loss,
+        )
+        torch.manual_seed(self.cfg.seed)
+        self.model = registry.build(self.cfg.model, self.spec, self.cfg.model_params)
+        self.model.train()
+        self.params = [p for p in self.model.parameters() if p.requires_grad]
+        if not self.params:
+            raise PolicyError(f"policy {self.cfg.model!r}: has no trainable parameters")
+        self.optimizer = torch.optim.AdamW(
+            self.params, lr=self.cfg.lr, betas=self.cfg.betas,
+            weight_decay=self.cfg.weight_decay,
+        )
+        cfg = self.cfg
+        self.scheduler = torch.optim.lr_scheduler.LambdaLR(
+            self.optimizer, lambda s: cosine_factor(s, cfg)
+        )
+        self.rng = np.random.default_rng(self.cfg.seed)
+        self.step_count = 0
+        self._set_groups(tiers)
+        self._policy: Any = None
+
+    # -- index spaces -----------------------------------------------------------------------
+
+    def _set_groups(self, tiers: list[int] | None) -> None:
+        n = len(self.paths)
+        if tiers is None:
+            self.tiers = None
+            self.group_rows = [
+                torch.arange(int(self.data.offsets[k]), int(self.data.offsets[k + 1]))
+                for k in range(n)
+            ]
+            return
+        tiers = [int(t) for t in tiers]
+        if len(tiers) != n:
+            raise PolicyError(f"Trainer: {len(tiers)} tiers for {n} datasets")
+        self.tiers = tiers
+        self.group_rows = [
+            torch.cat([torch.arange(int(self.data.offsets[k]), int(self.data.offsets[k + 1]))
+                       for k in range(n) if tiers[k] == t])
+            for t in sorted(set(tiers))
+        ]
+
+    def dataset_sizes(self) -> list[dict[str, Any]]:
+        """Per dataset (order of dataset_paths): name, indexable frames, episodes."""
+        return [
+            {"name": name, "frames": f, "episodes": e}
+            for name, f, e in zip(
+                self.data.names, self.data.sizes, self.data.episodes_per_dataset, strict=True
+            )
+        ]
+
+    def group_sizes(self) -> list[int]:
+        return [int(r.numel()) for r in self.group_rows]
+
+    def _rows(self, indices_per_dataset: list[np.ndarray]) -> torch.Tensor:
+        if len(indices_per_dataset) != len(self.paths):
+            raise PolicyError(
+                f"got {len(indices_per_dataset)} index arrays for {len(self.paths)} datasets"
+            )
+        rows = [self.data.rows(k, idx) for k, idx in enumerate(indices_per_dataset)]
+        return torch.from_numpy(np.concatenate(rows))
+
+    def _group_rows(self, g: int, idx: np.ndarray) -> torch.Tensor:
+        space = self.group_rows[g]
+        t = torch.as_tensor(np.asarray(idx, np.int64))
+        if t.numel() == 0:
+            raise PolicyError(f"group {g}: empty index array")
+        if int(t.min()) < 0 or int(t.max()) >= space.numel():
+            raise PolicyError(f"group {g}: index out of range 0..{space.numel() - 1}")
+        return space[t]
+
+    def _batch(self, rows: torch.Tensor, data: FrameData | None = None) -> Batch:
+        return (data or self.data).batch(rows, self.cfg.history, self.cfg.chunk)
+
+    # -- training ---------------------------------------------------------------------------
+
+    def step(self, indices_per_dataset: list[np.ndarray]) -> float:
+        """One AdamW step on the union batch; returns its mean loss (before the update)."""
+        rows = self._rows(indices_per_dataset)
+        if rows.numel() == 0:
+            raise PolicyError("step: empty batch")
+        batch = self._batch(rows)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss = self.model.loss(batch)
+        loss.backward()
+        if self.cfg.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(self.params, self.cfg.grad_clip)
+        self.optimizer.step()
+        self.scheduler.step()
+        self.step_count += 1
+        return float(loss.detach())
+
+    def lr(self) -> float:
+        return float(self.optimizer.param_groups[0]["lr"])
+
+    def sample_indices(self, counts: list[int]) -> list[np.ndarray]:
+        """Uniform local indices (with replacement), ``counts[k]`` from dataset k, from the
+        trainer's own seeded generator (for Python-only use; Rust draws its own)."""
+        return [self.rng.integers(0, n, size=int(c)) for n, c in
+                zip(self.data.sizes, counts, strict=True)]
+
+    # -- gradients and alignment ------------------------------------------------------------
+
+    def _flat_grad(self, rows: torch.Tensor) -> tuple[torch.Tensor, float]:
+        loss = self.model.loss(self._batch(rows))
+        grads = torch.autograd.grad(loss, self.params, allow_unused=True)
+        flat = torch.cat([
+            (g if g is not None else torch.zeros_like(p)).reshape(-1)
+            for g, p in zip(grads, self.params, strict=True)
+        ])
+        return flat, float(loss.detach())
+
+    def per_group_gradients(self, indices_per_group: list[np.ndarray]) -> np.ndarray:
+        """[G, P] float32: the gradient of each group's mean loss, flattened over all trainable
+        parameters (in ``model.parameters()`` order). Parameters and optimiser are untouched."""
+        return self._group_grads(indices_per_group)[0].numpy()
+
+    def _group_grads(self, indices_per_group: list[np.ndarray]) -> tuple[torch.Tensor, np.ndarray]:
+        if len(indices_per_group) != len(self.group_rows):
+            raise PolicyError(
+                f"got {len(indices_per_group)} index arrays for {len(self.group_rows)} groups"
+            )
+        out, losses = [], []
+        for g, idx in enumerate(indices_per_group):
+            flat, loss = self._flat_grad(self._group_rows(g, idx))
+            out.append(flat)
+            losses.append(loss)
+        return torch.stack(out), np.asarray(losses, np.float64)
+
+    def alignment(
+        self, indices_per_group: list[np.ndarray], weights: np.ndarray | list[float]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(G, losses): g_k = gradient of group k's mean loss, g = sum_k w_k g_k,
+        G_k = <g_k, g> / (|g_k| |g|) (0 where a norm is 0), in float64; losses[k] = group k's
+        mean loss. Does not step."""
+        w = np.asarray(weights, np.float64)
+        if w.shape != (len(self.group_rows),):
+            raise PolicyError(f"alignment: {w.size} weights for {len(self.group_rows)} groups")
+        grads, losses = self._group_grads(indices_per_group)
+        g64 = grads.to(torch.float64)
+        full = (torch.from_numpy(w)[:, None] * g64).sum(0)
+        dots = g64 @ full
+        norms = torch.linalg.vector_norm(g64, dim=1) * torch.linalg.vector_norm(full)
+        cos = torch.where(norms > 0, dots / torch.where(norms > 0, norms, 1.0), 0.0)
+        return cos.numpy(), losses
+
+    # -- evaluation -------------------------------------------------------------------------
+
+    @torch.no_grad()
+    def _mean_loss(self, rows: torch.Tensor, data: FrameData) -> float:
+        was = self.model.training
+        self.model.eval()
+        total, n = 0.0, 0
+        try:
+            for s in range(0, rows.numel(), self.cfg.eval_batch):
+                r = rows[s: s + self.cfg.eval_batch]
+                total += float(self.model.loss(self._batch(r, data))) * r.numel()
+                n += r.numel()
+        finally:
+            self.model.train(was)
+        return total / max(n, 1)
+
+    def per_dataset_loss(self, indices_per_dataset: list[np.ndarray]) -> np.ndarray:
+        """Mean loss per dataset on the given local indices (NaN for an empty array); no grad."""
+        if len(indices_per_dataset) != len(self.paths):
+            raise PolicyError(
+                f"got {len(indices_per_dataset)} index arrays for {len(self.paths)} datasets"
+            )
+        out = []
+        for k, idx in enumerate(indices_per_dataset):
+            rows = torch.from_numpy(self.data.rows(k, idx))
+            out.append(self._mean_loss(rows, self.data) if rows.numel() else float("nan"))
+        return np.asarray(out, np.float64)
+
+    def eval_data(self, paths: list[str]) -> FrameData:
+        key = tuple(str(p) for p in paths)
+        if key not in self._eval_cache:
+            raws = [read_dataset(p) for p in key]
+            self._eval_cache[key] = load_frames(raws, self.normalizer, self.tasks)
+        return self._eval_cache[key]
+
+    def heldout_loss(self, source: str | list[str] = "split") -> float:
+        """Mean per-frame loss on the held-out split of the training datasets (``"split"``) or on
+        every frame of the datasets at the given paths, normalised with this trainer's
+        normaliser."""
+        if source == "split":
+            if self.split_data is None:
+                raise PolicyError("heldout_loss('split'): config has heldout_fraction = 0")
+            data = self.split_data
+        else:
+            if isinstance(source, str):
+                source = [source]
+            data = self.eval_data(list(source))
+        return self._mean_loss(torch.arange(data.n_rows), data)
+
+    # -- checkpoints ------------------------------------------------------------------------
+
+    def _fingerprint(self) -> list[Any]:
+        return [[n, s] for n, s in zip(self.data.names, self.data.sizes, strict=True)]
+
+    def save_checkpoint(self, path: str | os.PathLike[str]) -> None:
+        """Everything a resumed run needs, written atomically (temp file, fsync, rename)."""
+        atomic_torch_save(
+            {
+                "format": CHECKPOINT_FORMAT,
+                "step": self.step_count,
+                "config": self.cfg.to_dict(),
+                "fingerprint": self._fingerprint(),
+                "model": self.model.state_dict(),
+                "optimizer": self.optimizer.state_dict(),
+                "scheduler": self.scheduler.state_dict(),
+                "torch_rng": torch.get_rng_state(),
+                "numpy_rng": self.rng.bit_generator.state,
+            },
+            path,
+        )
+
+    def load_checkpoint(self, path: str | os.PathLike[str]) -> None:
+        try:
+            ck = torch.load(path, map_location="cpu", weights_only=True)
+        except FileNotFoundError:
+            raise PolicyError(f"{path}: checkpoint not found") from None
+        except Exception as e:  # noqa: BLE001 - any unpickling failure is a bad file
+            raise PolicyError(f"{path}: not a readable checkpoint ({e})") from None
+        if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
+            raise PolicyError(f"{path}: not a {CHECKPOINT_FORMAT} file")
+        if ck["config"] != self.cfg.to_dict():
+            diff = sorted(k for k, v in self.cfg.to_dict().items() if ck["config"].get(k) != v)
+            raise PolicyError(f"{path}: checkpoint config differs in {', '.join(diff)}")
+        if ck["fingerprint"] != self._fingerprint():
+            raise PolicyError(f"{path}: checkpoint was trained on other datasets")
+        self.model.load_state_dict(ck["model"])
+        self.optimizer.load_state_dict(ck["optimizer"])
+        self.scheduler.load_state_dict(ck["scheduler"])
+        torch.set_rng_state(ck["torch_rng"])
+        self.rng.bit_generator.state = ck["numpy_rng"]
+        self.step_count = int(ck["step"])
+
+    # -- evaluation policy ------------------------------------------------------------------
+
+    def policy(self) -> Any:
+        """An evaluation ``policies.export.Policy`` sharing this trainer's model."""
+        from policies.export import Policy
+
+        return Policy(self.model, self.spec, self.normalizer, self.tasks)
+
+    def act(self, obs: dict[str, np.ndarray] | np.ndarray, task: str | None = None,
+            embodiment: str | None = None) -> np.ndarray:
+        """Action for one raw observation (``{"state": ...}`` or the state array); keeps the
+        observation history between calls (``reset_policy`` clears it)."""
+        if self._policy is None:
+            self._policy = self.policy()
+        if task is not None or embodiment is not None:
+            self._policy.set_context(task, embodiment)
+        return self._policy.act(obs)
+
+    def reset_policy(self, task: str | None = None, embodiment: str | None = None) -> None:
+        if self._policy is None:
+            self._policy = self.policy()
+        self._policy.reset(task, embodiment)
+
+    def export_policy(self, path: str | os.PathLike[str]) -> None:
+        from policies.export import save_policy
+
+        save_policy(path, self)
