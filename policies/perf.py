@@ -1,0 +1,84 @@
+"""Throughput of the training step: a bare torch loop and the Trainer, same model and batch.
+
+``bare_loop`` is the reference for ``bench perf train``: the Trainer's model, data tensors,
+optimiser and schedule, but a plain Python loop with uniform random rows (``torch.randint``), no
+per-dataset index arrays, no scheduler. ``trainer_loop`` drives ``Trainer.step`` the way the Rust
+scheduler does (one index array per dataset, equal shares of the batch), from Python.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import torch
+
+from policies.trainer import Trainer
+
+WARMUP_STEPS = 10
+
+
+def bare_loop(config: dict[str, Any], paths: list[str], steps: int) -> float:
+    """Steps per second of a bare torch training loop (after ``WARMUP_STEPS`` untimed steps)."""
+    tr = Trainer(config, paths)
+    model, opt, sched, data = tr.model, tr.optimizer, tr.scheduler, tr.data
+    batch_size, history, chunk = tr.cfg.batch_size, tr.cfg.history, tr.cfg.chunk
+    gen = torch.Generator().manual_seed(tr.cfg.seed)
+
+    def one() -> None:
+        rows = torch.randint(0, data.n_rows, (batch_size,), generator=gen)
+        opt.zero_grad(set_to_none=True)
+        model.loss(data.batch(rows, history, chunk)).backward()
+        opt.step()
+        sched.step()
+
+    for _ in range(WARMUP_STEPS):
+        one()
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        one()
+    return steps / (time.perf_counter() - t0)
+
+
+def trainer_loop(config: dict[str, Any], paths: list[str], steps: int) -> float:
+    """Steps per second of ``Trainer.step`` with per-dataset numpy index arrays."""
+    tr = Trainer(config, paths)
+    k = len(paths)
+    counts = [tr.cfg.batch_size // k + (1 if i < tr.cfg.batch_size % k else 0) for i in range(k)]
+    rng = np.random.default_rng(tr.cfg.seed)
+    sizes = tr.data.sizes
+
+    def draw() -> list[np.ndarray]:
+        return [rng.integers(0, n, size=c) for n, c in zip(sizes, counts, strict=True)]
+
+    for _ in range(WARMUP_STEPS):
+        tr.step(draw())
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        tr.step(draw())
+    return steps / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    import argparse
+    import json
+
+    p = argparse.ArgumentParser(description="training steps/s: bare loop vs Trainer.step")
+    p.add_argument("paths", nargs="+")
+    p.add_argument("--steps", type=int, default=500)
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--config", default="{}", help="training config as JSON")
+    a = p.parse_args()
+    cfg = json.loads(a.config)
+    bare, trainer = [], []
+    for _ in range(a.repeats):  # interleaved, so load changes hit both alike
+        bare.append(bare_loop(cfg, a.paths, a.steps))
+        trainer.append(trainer_loop(cfg, a.paths, a.steps))
+    print(json.dumps({"bare_steps_per_s": float(np.median(bare)),
+                      "trainer_steps_per_s": float(np.median(trainer)),
+                      "bare_all": bare, "trainer_all": trainer}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,192 @@
+"""Proxy quality scores (paper section 4.1): q_k = 1 / held-out BC loss of a small policy trained on
+dataset k alone.
+
+The held-out split (the paper only says "a fixed 2000-trajectory held-out split shared across all
+datasets"). Two modes, both fixed for all datasets:
+
+* ``"separate"`` (default, recommended): the held-out split is its own dataset(s): clean expert
+  (kinesthetic-profile) episodes on every seen embodiment and task, collected with a seed disjoint
+  from the corpus. q_k then measures how well data k teaches the behaviour we evaluate against.
+* ``"pooled"``: a deterministic episode-level split of every corpus dataset, pooled
+  (``policies.data.split_mask(fraction, seed)``); dataset k's proxy trains only on k's other
+  episodes. This rewards datasets whose systematic defects are shared by many held-out episodes
+  (the held-out labels include crowd and sim-gap actions) and gives each dataset an
+  in-distribution share of the held-out, which is why it is not the default.
+
+In both modes every proxy normalises with the held-out datasets' statistics (one normaliser for
+all k, so the losses are in the same units; an embodiment of k absent from the held-out takes k's
+own statistics) and uses the task vocabulary of held-out + k; held-out tasks that k lacks count
+against k (coverage is part of usefulness).
+
+Training: ``total_steps`` AdamW steps (cosine schedule) on uniform random frames of k (with
+replacement, ``numpy.random.default_rng(seed)``), batch ``batch_size``; the model is initialised
+from ``seed``. Deterministic given (data, config, seed). Results are cached as JSON under
+``cache_dir/<key>.json``, key = SHA-256 of (dataset content hash, held-out content hashes and mode,
+proxy config, seed, QUALITY_VERSION).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from policies.config import TrainConfig
+from policies.data import task_vocab
+from policies.errors import PolicyError
+from policies.lerobot import content_hash, read_dataset
+from policies.trainer import Trainer
+
+QUALITY_VERSION = 1
+
+#: The default proxy: a 4-layer Transformer over 4 observations (the paper's proxy is a 4-layer
+#: 12M-parameter Transformer trained 50k steps on a GPU; this one is sized for CPU minutes).
+PROXY_DEFAULT: dict[str, Any] = {
+    "model": "transformer",
+    "model_params": {"d_model": 64, "layers": 4, "heads": 4, "ff": 128},
+    "history": 4,
+    "loss": "mse",
+    "lr": 1e-3,
+    "warmup_steps": 50,
+    "total_steps": 1500,
+    "batch_size": 256,
+}
+
+
+def proxy_config(overrides: dict[str, Any] | None = None) -> TrainConfig:
+    cfg = {**PROXY_DEFAULT, **(overrides or {})}
+    for key in ("tasks", "stats_paths", "heldout_fraction", "split_seed", "seed"):
+        if key in cfg:
+            raise PolicyError(f"proxy config: {key!r} is set by the quality procedure")
+    return TrainConfig.from_dict(cfg)
+
+
+def heldout_spec(heldout: list[str] | dict[str, Any]) -> dict[str, Any]:
+    """Normalise ``heldout``: a list of paths (mode "separate") or
+    ``{"paths": [...], "mode": "separate" | "pooled", "fraction": f, "seed": s}``."""
+    spec = {"paths": list(heldout)} if isinstance(heldout, list) else dict(heldout)
+    unknown = sorted(set(spec) - {"paths", "mode", "fraction", "seed"})
+    if unknown:
+        raise PolicyError(f"held-out spec: unknown key(s) {', '.join(unknown)}")
+    spec.setdefault("mode", "separate")
+    if spec["mode"] not in ("separate", "pooled"):
+        raise PolicyError(f"held-out mode {spec['mode']!r}: expected 'separate' or 'pooled'")
+    if not spec.get("paths"):
+        raise PolicyError("held-out spec: no paths")
+    spec["paths"] = [str(p) for p in spec["paths"]]
+    if spec["mode"] == "pooled":
+        spec["fraction"] = float(spec.get("fraction", 0.1))
+        spec["seed"] = int(spec.get("seed", 0))
+    return spec
+
+
+def cache_key(dataset: str, spec: dict[str, Any], cfg: TrainConfig, seed: int) -> str:
+    payload = {
+        "version": QUALITY_VERSION,
+        "dataset": content_hash(dataset),
+        "heldout": {**spec, "paths": [content_hash(p) for p in spec["paths"]]},
+        "config": cfg.to_dict(),
+        "seed": int(seed),
+    }
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+
+def _write_json_atomic(path: Path, obj: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with tmp.open("w") as f:
+        json.dump(obj, f, indent=1, sort_keys=True)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def quality_score(
+    dataset: str,
+    heldout: list[str] | dict[str, Any],
+    config: dict[str, Any] | None = None,
+    seed: int = 0,
+    cache_dir: str | None = None,
+) -> dict[str, Any]:
+    """Train the proxy on ``dataset`` alone and score it on the held-out split. Returns a dict:
+    dataset, name, q, heldout_loss, train_loss (mean of the last 10% of steps), steps, seed,
+    key, seconds, cached."""
+    dataset = str(dataset)
+    spec = heldout_spec(heldout)
+    cfg = proxy_config(config)
+    key = cache_key(dataset, spec, cfg, seed)
+    cache_path = Path(cache_dir) / f"{key}.json" if cache_dir else None
+    if cache_path is not None and cache_path.exists():
+        with cache_path.open() as f:
+            cached = json.load(f)
+        return {**cached, "dataset": dataset, "cached": True}
+
+    t0 = time.perf_counter()
+    held_raws = [read_dataset(p) for p in spec["paths"]]
+    own = read_dataset(dataset)
+    train_cfg = cfg.to_dict() | {
+        "seed": int(seed),
+        "tasks": task_vocab([*held_raws, own]),
+        "stats_paths": spec["paths"],
+    }
+    if spec["mode"] == "pooled":
+        train_cfg |= {"heldout_fraction": spec["fraction"], "split_seed": spec["seed"]}
+    trainer = Trainer(train_cfg, [dataset])
+    rng = np.random.default_rng(seed)
+    n = trainer.data.sizes[0]
+    losses = [trainer.step([rng.integers(0, n, size=cfg.batch_size)])
+              for _ in range(cfg.total_steps)]
+    if spec["mode"] == "pooled":
+        loss = trainer.heldout_loss(spec["paths"], split=(spec["fraction"], spec["seed"]))
+    else:
+        loss = trainer.heldout_loss(spec["paths"])
+    if not np.isfinite(loss) or loss <= 0:
+        raise PolicyError(f"{dataset}: held-out loss {loss} gives no quality score")
+    tail = max(1, len(losses) // 10)
+    result = {
+        "dataset": dataset,
+        "name": own.name,
+        "q": 1.0 / loss,
+        "heldout_loss": loss,
+        "train_loss": float(np.mean(losses[-tail:])),
+        "steps": cfg.total_steps,
+        "seed": int(seed),
+        "key": key,
+        "seconds": time.perf_counter() - t0,
+        "cached": False,
+    }
+    if cache_path is not None:
+        _write_json_atomic(cache_path, result)
+    return result
+
+
+def main() -> None:
+    import argparse
+
+    p = argparse.ArgumentParser(description="proxy quality score of one dataset (paper 4.1)")
+    p.add_argument("--dataset", required=True)
+    p.add_argument("--heldout", nargs="+", required=True, help="held-out dataset folder(s)")
+    p.add_argument("--mode", default="separate", choices=["separate", "pooled"])
+    p.add_argument("--fraction", type=float, default=0.1, help="pooled mode: held-out fraction")
+    p.add_argument("--split-seed", type=int, default=0, help="pooled mode: split seed")
+    p.add_argument("--config", default="{}", help="proxy config overrides as JSON")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--cache-dir", default=None)
+    a = p.parse_args()
+    spec: dict[str, Any] = {"paths": a.heldout, "mode": a.mode}
+    if a.mode == "pooled":
+        spec |= {"fraction": a.fraction, "seed": a.split_seed}
+    try:
+        out = quality_score(a.dataset, spec, json.loads(a.config), a.seed, a.cache_dir)
+    except PolicyError as e:
+        raise SystemExit(f"error: {e}") from None
+    print(json.dumps(out, sort_keys=True))
+
+
+if __name__ == "__main__":
+    main()

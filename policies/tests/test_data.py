@@ -1,0 +1,65 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from policies.data import heldout_episodes, load_frames, split_mask, task_vocab
+from policies.errors import PolicyError
+from policies.lerobot import read_dataset, write_dataset
+from policies.normalize import build_normalizer
+from policies.synthetic import make_episodes
+
+
+def _frames(tmp_path: Path) -> tuple[object, list]:
+    a = read_dataset(write_dataset(tmp_path / "a", make_episodes(3, 5, 0, tasks=("lift",))))
+    b = read_dataset(write_dataset(tmp_path / "b", make_episodes(2, 4, 1, tasks=("stack",))))
+    norm = build_normalizer([a, b])
+    return load_frames([a, b], norm, task_vocab([a, b])), [a, b]
+
+
+def test_layout_offsets_tasks(tmp_path: Path) -> None:
+    fd, _ = _frames(tmp_path)
+    assert fd.sizes == [15, 8] and fd.episodes_per_dataset == [3, 2]
+    assert fd.task[:15].unique().tolist() == [0] and fd.task[15:].unique().tolist() == [1]
+    assert fd.episode.tolist() == [0] * 5 + [1] * 5 + [2] * 5 + [3] * 4 + [4] * 4
+    np.testing.assert_array_equal(fd.rows(1, np.array([0, 7])), [15, 22])
+    with pytest.raises(PolicyError, match="out of range"):
+        fd.rows(1, np.array([8]))
+
+
+def test_history_and_chunk_padding(tmp_path: Path) -> None:
+    fd, _ = _frames(tmp_path)
+    rows = torch.tensor([5, 6, 9, 15])  # ep 1 start, ep 1 second frame, ep 1 end, dataset b start
+    b = fd.batch(rows, history=3, chunk=3)
+    assert b["obs"].shape == (4, 3, 40) and b["action"].shape == (4, 3, 7)
+    hist = [[5, 5, 5], [5, 5, 6], [7, 8, 9], [15, 15, 15]]  # oldest first, padded at the start
+    chunk = [[5, 6, 7], [6, 7, 8], [9, 9, 9], [15, 16, 17]]  # padded at the end
+    for i in range(4):
+        torch.testing.assert_close(b["obs"][i], fd.obs[hist[i]])
+        torch.testing.assert_close(b["action"][i], fd.action[chunk[i]])
+    one = fd.batch(rows)
+    assert one["obs"].shape == (4, 40) and one["action"].shape == (4, 7)
+
+
+def test_heldout_split_is_deterministic_and_episode_level(tmp_path: Path) -> None:
+    eps = np.repeat(np.arange(20), 3)
+    h1, h2 = heldout_episodes(eps, 0.25, 7), heldout_episodes(eps, 0.25, 7)
+    np.testing.assert_array_equal(h1, h2)
+    assert h1.size == 5 and np.unique(h1).size == 5
+    assert not np.array_equal(h1, heldout_episodes(eps, 0.25, 8))
+    ds = read_dataset(write_dataset(tmp_path / "a", make_episodes(6, 4, 0)))
+    m = split_mask(ds, 0.3, 0)
+    held = set(ds.episode[m].tolist())
+    assert held and held.isdisjoint(set(ds.episode[~m].tolist()))
+    assert heldout_episodes(np.zeros(3, np.int64), 0.5, 0).tolist() == [0]
+    with pytest.raises(PolicyError, match="fraction"):
+        heldout_episodes(eps, 1.0, 0)
+
+
+def test_unknown_task_rejected(tmp_path: Path) -> None:
+    _, (a, b) = _frames(tmp_path)
+    with pytest.raises(PolicyError, match="stack"):
+        load_frames([a, b], build_normalizer([a, b]), ["lift"])

@@ -1,0 +1,69 @@
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from policies.lerobot import read_dataset, write_dataset
+from policies.normalize import POOLED, FeatureStats, build_normalizer, combine
+from policies.synthetic import make_episodes
+
+
+def test_combine_equals_stats_of_concatenation() -> None:
+    rng = np.random.default_rng(0)
+    parts = [rng.normal(m, s, size=(n, 3)) for m, s, n in ((0, 1, 50), (2, 0.5, 20), (-1, 3, 7))]
+    pooled = combine([FeatureStats(len(p), p.mean(0), p.var(0), p.min(0), p.max(0))
+                      for p in parts])
+    allx = np.concatenate(parts)
+    np.testing.assert_allclose(pooled.mean, allx.mean(0), rtol=1e-12)
+    np.testing.assert_allclose(pooled.var, allx.var(0), rtol=1e-12)
+    np.testing.assert_array_equal(pooled.min, allx.min(0))
+    np.testing.assert_array_equal(pooled.max, allx.max(0))
+    assert pooled.count == len(allx)
+
+
+def test_per_embodiment_stats_across_datasets(tmp_path: Path) -> None:
+    a = read_dataset(write_dataset(tmp_path / "a", make_episodes(6, 10, 0, ("Panda", "UR5e"))))
+    b = read_dataset(write_dataset(tmp_path / "b", make_episodes(3, 12, 1, ("Panda",))))
+    norm = build_normalizer([a, b])
+    assert norm.embodiments == ["Panda", "UR5e"]
+    for emb in ("Panda", "UR5e"):
+        frames = np.concatenate([d.state[np.asarray(d.embodiment) == emb] for d in (a, b)])
+        row = norm.row(emb)
+        np.testing.assert_allclose(norm.obs_mean[row], frames.mean(0), atol=1e-5)
+        std = frames.std(0)
+        expect = np.where(std < 1e-6, 1.0, np.maximum(std, 1e-3))
+        np.testing.assert_allclose(norm.obs_std[row], expect, rtol=1e-4)
+    # The pooled row (unseen robots) is the statistics of every frame.
+    allf = np.concatenate([a.action, b.action])
+    np.testing.assert_allclose(norm.act_mean[norm.row("Jaco")], allf.mean(0), atol=1e-5)
+    assert norm.row("Jaco") == norm.row(POOLED) == 2
+
+
+def test_stats_json_used_without_per_embodiment_file(tmp_path: Path) -> None:
+    root = write_dataset(tmp_path / "a", make_episodes(4, 10, 0, ("Panda",)))
+    (root / "meta" / "stats_by_embodiment.json").unlink()
+    stats = json.loads((root / "meta" / "stats.json").read_text())
+    stats["observation.state"]["mean"] = [5.0] * 40
+    (root / "meta" / "stats.json").write_text(json.dumps(stats))
+    norm = build_normalizer([read_dataset(root)])
+    np.testing.assert_array_equal(norm.obs_mean[0], 5.0)
+
+
+def test_normalisation_round_trip(tmp_path: Path) -> None:
+    ds = read_dataset(write_dataset(tmp_path / "a", make_episodes(6, 10, 0, ("Panda", "UR5e"))))
+    norm = build_normalizer([ds])
+    rows = norm.rows(ds.embodiment)
+    x = norm.normalize_obs(ds.state, rows)
+    np.testing.assert_allclose(norm.denormalize_obs(x, rows), ds.state, atol=1e-5)
+    a = norm.normalize_action(ds.action, rows)
+    np.testing.assert_allclose(norm.denormalize_action(a, rows), ds.action, atol=1e-5)
+    # Normalised non-constant features have zero mean / unit variance per embodiment.
+    panda = rows == norm.row("Panda")
+    np.testing.assert_allclose(x[panda][:, :8].mean(0), 0.0, atol=1e-4)
+    np.testing.assert_allclose(x[panda][:, :8].std(0), 1.0, atol=1e-3)
+    # Constant (zero padded) features stay finite: std_eff = 1.
+    assert np.all(x[:, 8:] == 0.0)
+    none = build_normalizer([ds], action_norm="none")
+    np.testing.assert_array_equal(none.normalize_action(ds.action, rows), ds.action)
