@@ -1,0 +1,67 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from policies.errors import PolicyError
+from policies.export import load_policy
+from policies.lerobot import read_dataset
+from policies.trainer import Trainer
+
+TRANSFORMER = {
+    "model": "transformer", "history": 3, "chunk": 2, "total_steps": 30,
+    "model_params": {"d_model": 32, "layers": 2, "heads": 2, "ff": 64},
+}
+
+
+def _trained(cfg: dict, paths: list[str]) -> Trainer:
+    tr = Trainer(cfg, paths)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        tr.step([rng.integers(0, n, 64) for n in tr.data.sizes])
+    return tr
+
+
+def test_exported_policy_reproduces_training_frames(corpus: dict[str, str], tmp_path: Path) -> None:
+    """Replaying an episode through Policy.act gives the model's output on the training batch
+    (history padding and normalisation identical), denormalised, first action of the chunk."""
+    tr = _trained(TRANSFORMER, [corpus["clean"]])
+    tr.export_policy(tmp_path / "p.pt")
+    pol = load_policy(tmp_path / "p.pt")
+    raw = read_dataset(corpus["clean"])
+    ep = 1
+    rows = np.flatnonzero(raw.episode == ep)
+    task, emb = raw.tasks[raw.task_index[rows[0]]], raw.embodiment[rows[0]]
+    pol.reset(task=task, embodiment=emb)
+    got = np.stack([pol.act({"state": raw.state[r].astype(np.float64)}) for r in rows])
+    tr.model.eval()
+    with torch.no_grad():
+        out = tr.model.act(tr.data.batch(torch.from_numpy(rows), 3, 2))
+    norm_rows = tr.normalizer.rows([emb] * len(rows))
+    expect = np.clip(tr.normalizer.denormalize_action(out, norm_rows)[:, 0], -1, 1)
+    np.testing.assert_allclose(got, expect, atol=1e-5)
+    assert got.dtype == np.float64 and got.shape == (len(rows), 7)
+    # reset() clears the history: the first action again equals the first frame's.
+    pol.reset()
+    np.testing.assert_allclose(pol.act(raw.state[rows[0]]), expect[0], atol=1e-5)
+
+
+def test_policy_context_errors(corpus: dict[str, str], tmp_path: Path) -> None:
+    tr = _trained({"total_steps": 30}, [corpus["clean"]])
+    tr.export_policy(tmp_path / "p.pt")
+    pol = load_policy(tmp_path / "p.pt")
+    with pytest.raises(PolicyError, match="reset\\(task"):
+        pol.act(np.zeros(40))
+    with pytest.raises(PolicyError, match="vocabulary"):
+        pol.reset(task="pour")
+    pol.reset(task="lift", embodiment="Jaco")  # unseen robot: pooled statistics
+    a = pol.act(np.zeros(40))
+    assert a.shape == (7,) and np.all(np.abs(a) <= 1)
+    with pytest.raises(PolicyError, match="40"):
+        pol.act(np.zeros(39))
+    (tmp_path / "bad.pt").write_bytes(b"not a policy")
+    with pytest.raises(PolicyError, match="bad.pt"):
+        load_policy(tmp_path / "bad.pt")
