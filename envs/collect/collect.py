@@ -1,0 +1,348 @@
+"""Collect one dataset of a manifest: run the degraded expert, write LeRobot v3.0 atomically.
+
+The dataset is written into ``<dest_root>/<name>.tmp-<pid>`` and renamed to
+``<dest_root>/<name>`` only when whole, so a killed build never leaves a half dataset that
+counts as done. A finished folder whose recorded fingerprint (entry + profile) matches is
+skipped; one built from a different entry or profile is rebuilt. Leftover ``.tmp-<pid>`` folders
+of dead processes are removed.
+
+Worker entry point (importable, picklable arguments, JSON-able result)::
+
+    collect_by_name(manifest_path, name, dest_root, split_path=None, force=False) -> dict
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import shutil
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from envs.api import STATE_DIM, TaskEnv
+from envs.collect.lerobot_v3 import EpisodeData, write_dataset
+from envs.collect.manifest import DatasetEntry, load_manifest
+from envs.collect.profiles import Profile, corrupt_labels
+
+FPS = 20  # robosuite control frequency (Hz)
+FORMAT_VERSION = 1  # bump when the collection loop changes what it records
+TASK_TEXT = {
+    "pick_place": "pick up the object and place it in the target bin",
+    "bin_sort": "sort the objects into their matching bins",
+    "drawer": "open the drawer",
+    "pour": "pour the balls from the cup into the bowl",
+    "stack": "stack the red cube on the green cube",
+}
+
+MakeEnv = Callable[..., TaskEnv]
+Progress = Callable[[int, int], None]
+
+
+class CollectError(RuntimeError):
+    """Collection could not produce a dataset; one line naming the dataset."""
+
+
+@dataclass(frozen=True)
+class CollectResult:
+    name: str
+    path: str
+    skipped: bool  # already built with the same fingerprint
+    episodes: int
+    frames: int
+    successes: int
+    attempts: int
+    control_steps: int  # env.step calls, discarded attempts included
+    seconds: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def episode_seed(entry_seed: int, robot: str, task: str, attempt: int) -> int:
+    """Seed of one attempt: sha256 of (dataset seed, robot, task, attempt) -> [0, 2**31)."""
+    digest = hashlib.sha256(f"{entry_seed}:{robot}:{task}:{attempt}".encode()).digest()
+    return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
+
+
+def fingerprint(entry: DatasetEntry, profile: Profile) -> str:
+    blob = json.dumps(
+        {"format": FORMAT_VERSION, "entry": entry.fingerprint(), "profile": profile.fingerprint()},
+        sort_keys=True,
+    )
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def dataset_status(dest_root: Path | str, entry: DatasetEntry, profile: Profile) -> str:
+    """"built" (complete, same fingerprint), "stale" (complete, other fingerprint) or "missing"."""
+    final = Path(dest_root) / entry.name
+    prov = final / "meta" / "pyramidbench.json"
+    if not (final / "meta" / "info.json").is_file() or not prov.is_file():
+        return "missing"
+    try:
+        recorded = json.loads(prov.read_text()).get("fingerprint")
+    except json.JSONDecodeError:
+        return "stale"
+    return "built" if recorded == fingerprint(entry, profile) else "stale"
+
+
+def collect_dataset(
+    entry: DatasetEntry,
+    profile: Profile,
+    dest_root: Path | str,
+    *,
+    make_env: MakeEnv | None = None,
+    force: bool = False,
+    progress: Progress | None = None,
+) -> CollectResult:
+    """Collect ``entry`` under ``profile`` into ``dest_root/entry.name`` (atomic, resumable).
+
+    ``make_env(suite, task, robot, **options)`` defaults to ``envs.registry.make``; options carry
+    ``physics={mass_scale, friction_scale, size_scale}`` when the profile perturbs them.
+    ``progress(kept_episodes, target_episodes)`` is called after each kept episode.
+    """
+    dest_root = Path(dest_root)
+    final = dest_root / entry.name
+    if entry.profile != profile.name:
+        raise CollectError(f"dataset '{entry.name}': profile '{profile.name}' != '{entry.profile}'")
+    dest_root.mkdir(parents=True, exist_ok=True)
+    _remove_dead_tmp(dest_root, entry.name)
+    status = dataset_status(dest_root, entry, profile)
+    if status == "built" and not force:
+        info = json.loads((final / "meta" / "info.json").read_text())
+        prov = json.loads((final / "meta" / "pyramidbench.json").read_text())
+        return CollectResult(
+            entry.name, str(final), True, int(info["total_episodes"]), int(info["total_frames"]),
+            int(prov.get("successes", 0)), int(prov.get("attempts", 0)),
+            int(prov.get("control_steps", 0)), 0.0,
+        )  # fmt: skip
+    if make_env is None:
+        from envs.registry import make  # the tasks side; imported lazily
+
+        make_env = make
+
+    t0 = time.perf_counter()
+    episodes: list[EpisodeData] = []
+    attempts = steps = 0
+    for robot, task, n_keep in entry.cells():
+        got, tried, used = _collect_cell(
+            entry, profile, robot, task, n_keep, make_env, len(episodes), progress
+        )
+        episodes.extend(got)
+        attempts += tried
+        steps += used
+    if not episodes:
+        raise CollectError(f"dataset '{entry.name}': no episode was kept in {attempts} attempts")
+    successes = sum(bool(ep.success.any()) for ep in episodes)
+    provenance = {
+        "fingerprint": fingerprint(entry, profile),
+        "format_version": FORMAT_VERSION,
+        "entry": entry.fingerprint(),
+        "profile": profile.fingerprint(),
+        "intended_tier": profile.intended_tier,
+        "attempts": attempts,
+        "successes": successes,
+        "control_steps": steps,
+    }
+    tmp = dest_root / f"{entry.name}.tmp-{os.getpid()}"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir()
+    write_dataset(
+        tmp,
+        episodes,
+        fps=FPS,
+        profile=profile.name,
+        robot_type=",".join(entry.embodiments),
+        provenance=provenance,
+    )
+    _replace_dir(tmp, final)
+    return CollectResult(
+        entry.name,
+        str(final),
+        False,
+        len(episodes),
+        sum(ep.length for ep in episodes),
+        successes,
+        attempts,
+        steps,
+        time.perf_counter() - t0,
+    )
+
+
+def _collect_cell(
+    entry: DatasetEntry,
+    profile: Profile,
+    robot: str,
+    task: str,
+    n_keep: int,
+    make_env: MakeEnv,
+    already: int,
+    progress: Progress | None,
+) -> tuple[list[EpisodeData], int, int]:
+    options: dict[str, Any] = {}
+    if profile.physics.env_options():
+        options["physics"] = profile.physics.env_options()
+    env = make_env(entry.suite, task, robot, **options)
+    kept: list[EpisodeData] = []
+    steps = 0
+    max_attempts = n_keep if profile.keep_failures else 4 * n_keep + 4
+    attempt = 0
+    try:
+        expert = env.expert(dict(profile.expert) if profile.expert else None)
+        while len(kept) < n_keep and attempt < max_attempts:
+            seed = episode_seed(entry.seed, robot, task, attempt)
+            attempt += 1
+            ep, used, broke = run_episode(env, expert, profile, seed)
+            steps += used
+            if broke or ep.length == 0:
+                continue
+            if not profile.keep_failures and not bool(ep.success.any()):
+                continue
+            ep.task = TASK_TEXT[task]
+            ep.embodiment = robot
+            kept.append(ep)
+            if progress is not None:
+                progress(already + len(kept), entry.episodes)
+    finally:
+        env.close()
+    return kept, attempt, steps
+
+
+def run_episode(
+    env: TaskEnv, expert: Any, profile: Profile, seed: int
+) -> tuple[EpisodeData, int, bool]:
+    """One attempt under ``profile``: returns (episode, control steps, simulator broke)."""
+    rng = np.random.default_rng(seed)
+    obs = env.reset(seed)
+    expert.reset(obs, seed)
+    adim = int(env.action_dim)
+    horizon = int(env.max_steps)
+    ex = profile.explore
+    if ex.truncate_prob > 0 and rng.random() < ex.truncate_prob:
+        horizon = max(1, int(horizon * rng.uniform(0.2, 0.8)))
+    latency = profile.physics.action_latency
+    rest = np.zeros(adim)
+    rest[-1] = -1.0  # gripper open
+    queue = [rest.copy() for _ in range(latency)]
+    states: list[np.ndarray] = []
+    executed: list[np.ndarray] = []
+    success: list[bool] = []
+    walk_left = 0
+    walk = rest.copy()
+    broke = False
+    for _ in range(horizon):
+        state = _state_vector(obs)
+        command = np.asarray(expert.act(obs), dtype=np.float64)
+        if walk_left == 0 and ex.segment_prob > 0 and rng.random() < ex.segment_prob:
+            walk_left = ex.segment_len
+            walk = np.clip(command, -1, 1)
+        if walk_left > 0:  # undirected random walk in translation; gripper held
+            walk[: min(3, adim - 1)] += rng.normal(0.0, ex.step_std, size=min(3, adim - 1))
+            walk[3 : adim - 1] = 0.0
+            walk = np.clip(walk, -1.0, 1.0)
+            command = walk.copy()
+            walk_left -= 1
+        command = np.clip(command, -1.0, 1.0)
+        queue.append(command)
+        applied = queue.pop(0)
+        obs, _reward, done, info = env.step(applied)
+        states.append(state)
+        executed.append(applied)
+        success.append(bool(info.get("success", False)))
+        if info.get("error"):
+            broke = True
+            break
+        if done or success[-1]:
+            break
+    n = len(states)
+    recorded = corrupt_labels(np.asarray(executed).reshape(n, adim), profile.labels, rng)
+    ep = EpisodeData(
+        task="",
+        embodiment="",
+        states=np.asarray(states, dtype=np.float32).reshape(n, STATE_DIM),
+        actions=recorded,
+        success=np.asarray(success, dtype=bool),
+        seed=seed,
+    )
+    return ep, n, broke
+
+
+def _state_vector(obs: dict[str, np.ndarray]) -> np.ndarray:
+    s = np.asarray(obs["state"], dtype=np.float64).reshape(-1)
+    if s.shape[0] != STATE_DIM:
+        raise CollectError(f"observation 'state' has {s.shape[0]} values, expected {STATE_DIM}")
+    return s
+
+
+def _remove_dead_tmp(dest_root: Path, name: str) -> None:
+    """Remove ``<name>.tmp-<pid>`` / ``<name>.old-<pid>`` left by dead processes (or by us)."""
+    for marker in (".tmp-", ".old-"):
+        for p in dest_root.glob(f"{name}{marker}*"):
+            pid_text = p.name.rsplit(marker, 1)[-1]
+            pid = int(pid_text) if pid_text.isdigit() else -1
+            if pid == os.getpid() or not _alive(pid):
+                shutil.rmtree(p, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _replace_dir(tmp: Path, final: Path) -> None:
+    if final.exists():
+        old = final.with_name(f"{final.name}.old-{os.getpid()}")
+        os.rename(final, old)
+        os.rename(tmp, final)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.rename(tmp, final)
+
+
+def collect_by_name(
+    manifest_path: str,
+    name: str,
+    dest_root: str,
+    split_path: str | None = None,
+    force: bool = False,
+) -> dict[str, Any]:
+    """Worker entry point: collect dataset ``name`` of the manifest; JSON-able result."""
+    manifest = load_manifest(manifest_path, split_path=split_path)
+    entry = manifest.entry(name)
+    return collect_dataset(entry, manifest.profile_of(entry), dest_root, force=force).to_dict()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="Collect datasets of a corpus manifest.")
+    ap.add_argument("--manifest", default="smoke", help="preset name or TOML path")
+    ap.add_argument("--dest", required=True, help="folder that holds one folder per dataset")
+    ap.add_argument("--name", action="append", help="dataset name (repeatable; default all)")
+    ap.add_argument("--split", default=None, help="embodiment split TOML")
+    ap.add_argument("--force", action="store_true")
+    args = ap.parse_args(argv)
+    manifest = load_manifest(args.manifest, split_path=args.split)
+    names = args.name or [e.name for e in manifest.entries]
+    for n in names:
+        entry = manifest.entry(n)
+        res = collect_dataset(entry, manifest.profile_of(entry), args.dest, force=args.force)
+        print(json.dumps(res.to_dict()), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

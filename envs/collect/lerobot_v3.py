@@ -1,0 +1,604 @@
+"""LeRobotDataset v3.0 files: writer, reader, validator and content hash (pyarrow only).
+
+Layout (one folder per dataset), as lerobot 0.6.1 writes and reads it::
+
+    meta/info.json                          codebase_version "v3.0", fps, features, totals, paths
+    meta/stats.json                         per numeric feature: min max mean std count q01..q99
+    meta/tasks.parquet                      task_index (int64), task string as the pandas index
+    meta/episodes/chunk-000/file-000.parquet  one row per episode (indices, tasks, stats/...)
+    data/chunk-000/file-000.parquet         one row per frame, one row group per episode
+
+Frame columns written by PyramidBench: observation.state float32[S] and action float32[A]
+(fixed_size_list), embodiment (string), success (bool: task solved after this frame's action),
+profile (string), timestamp (float32), frame_index, episode_index, index, task_index (int64).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+
+CODEBASE_VERSION = "v3.0"
+CHUNKS_SIZE = 1000
+DATA_FILES_SIZE_IN_MB = 100
+VIDEO_FILES_SIZE_IN_MB = 200
+DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+INFO_PATH = "meta/info.json"
+STATS_PATH = "meta/stats.json"
+TASKS_PATH = "meta/tasks.parquet"
+QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
+
+STATE_NAMES = (
+    ["eef_pos_x", "eef_pos_y", "eef_pos_z", "eef_quat_x", "eef_quat_y", "eef_quat_z", "eef_quat_w"]
+    + ["gripper"]
+    + [f"object_{i}" for i in range(32)]
+)
+ACTION7_NAMES = ["dx", "dy", "dz", "drx", "dry", "drz", "gripper"]
+DEFAULT_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+EPISODE_COLUMNS = (
+    "episode_index",
+    "tasks",
+    "length",
+    "data/chunk_index",
+    "data/file_index",
+    "dataset_from_index",
+    "dataset_to_index",
+)
+
+
+class DatasetError(ValueError):
+    """A malformed dataset; the message is one line naming the dataset and the defect."""
+
+
+@dataclass
+class EpisodeData:
+    """One recorded episode, as the collector hands it to the writer."""
+
+    task: str  # natural-language task string
+    embodiment: str
+    states: np.ndarray  # float32[T, S]
+    actions: np.ndarray  # float32[T, A]
+    success: np.ndarray  # bool[T]
+    seed: int = 0
+
+    @property
+    def length(self) -> int:
+        return int(self.states.shape[0])
+
+
+@dataclass
+class LeRobotData:
+    """A dataset read back: column arrays (string columns as numpy str arrays)."""
+
+    root: Path
+    info: dict[str, Any]
+    stats: dict[str, dict[str, list[float]]]
+    tasks: list[str]  # by task_index
+    episodes: dict[str, np.ndarray]
+    frames: dict[str, np.ndarray]
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.info["total_frames"])
+
+    @property
+    def num_episodes(self) -> int:
+        return int(self.info["total_episodes"])
+
+
+@dataclass(frozen=True)
+class DatasetSummary:
+    name: str
+    path: str
+    episodes: int
+    frames: int
+    fps: int
+    tasks: tuple[str, ...]
+    robot_type: str | None
+    features: tuple[str, ...]
+    state_dim: int | None
+    action_dim: int | None
+    embodiments: tuple[str, ...]
+    profiles: tuple[str, ...]
+    success_rate: float | None  # episode-level, when a success column exists
+
+    def to_json(self) -> str:
+        return json.dumps(self.__dict__, sort_keys=True)
+
+
+# ---------------------------------------------------------------- writer
+
+
+def write_dataset(
+    root: Path | str,
+    episodes: Sequence[EpisodeData],
+    *,
+    fps: int,
+    profile: str,
+    robot_type: str | None = None,
+    provenance: dict[str, Any] | None = None,
+) -> None:
+    """Write ``episodes`` as a LeRobot v3.0 dataset into the (new or empty) folder ``root``.
+
+    ``provenance`` (JSON-able) goes to ``meta/pyramidbench.json``. Output bytes depend only on
+    the inputs (no clock, no host), so the content hash is reproducible.
+    """
+    root = Path(root)
+    if not episodes:
+        raise DatasetError(f"{root.name}: refusing to write a dataset with no episodes")
+    if root.exists() and any(root.iterdir()):
+        raise DatasetError(f"{root}: destination folder is not empty")
+    sdim, adim = episodes[0].states.shape[1], episodes[0].actions.shape[1]
+    for i, ep in enumerate(episodes):
+        t = ep.length
+        if t == 0:
+            raise DatasetError(f"{root.name}: episode {i} is empty")
+        if ep.states.shape != (t, sdim) or ep.actions.shape != (t, adim) or ep.success.shape != (t,):
+            raise DatasetError(f"{root.name}: episode {i} arrays disagree in shape")
+
+    tasks: list[str] = []
+    for ep in episodes:
+        if ep.task not in tasks:
+            tasks.append(ep.task)
+    task_of = {t: i for i, t in enumerate(tasks)}
+    lengths = np.array([ep.length for ep in episodes], dtype=np.int64)
+    ends = np.cumsum(lengths)
+    starts = ends - lengths
+    n = int(ends[-1])
+
+    cols: dict[str, np.ndarray] = {
+        "observation.state": np.concatenate([ep.states for ep in episodes]).astype(np.float32),
+        "action": np.concatenate([ep.actions for ep in episodes]).astype(np.float32),
+        "embodiment": np.concatenate([[ep.embodiment] * ep.length for ep in episodes]),
+        "success": np.concatenate([ep.success for ep in episodes]).astype(bool),
+        "profile": np.array([profile] * n),
+        "timestamp": np.concatenate([np.arange(ep.length) / fps for ep in episodes]).astype(
+            np.float32
+        ),
+        "frame_index": np.concatenate([np.arange(ep.length) for ep in episodes]).astype(np.int64),
+        "episode_index": np.repeat(np.arange(len(episodes), dtype=np.int64), lengths),
+        "index": np.arange(n, dtype=np.int64),
+        "task_index": np.repeat(
+            np.array([task_of[ep.task] for ep in episodes], dtype=np.int64), lengths
+        ),
+    }
+    features = _features(sdim, adim)
+
+    (root / "data" / "chunk-000").mkdir(parents=True, exist_ok=True)
+    (root / "meta" / "episodes" / "chunk-000").mkdir(parents=True, exist_ok=True)
+    table = pa.table({k: _arrow(cols[k], features[k]) for k in features})
+    data_path = root / DATA_PATH.format(chunk_index=0, file_index=0)
+    writer = pq.ParquetWriter(str(data_path), table.schema, compression="snappy")
+    try:
+        for s, e in zip(starts, ends, strict=True):
+            writer.write_table(table.slice(int(s), int(e - s)))  # one row group per episode
+    finally:
+        writer.close()
+
+    numeric = [k for k, f in features.items() if f["dtype"] not in ("string",)]
+    ep_cols: dict[str, pa.Array] = {
+        "episode_index": pa.array(np.arange(len(episodes), dtype=np.int64)),
+        "tasks": pa.array([[ep.task] for ep in episodes], type=pa.list_(pa.string())),
+        "length": pa.array(lengths),
+        "data/chunk_index": pa.array(np.zeros(len(episodes), dtype=np.int64)),
+        "data/file_index": pa.array(np.zeros(len(episodes), dtype=np.int64)),
+        "dataset_from_index": pa.array(starts.astype(np.int64)),
+        "dataset_to_index": pa.array(ends.astype(np.int64)),
+    }
+    per_ep = [
+        {k: _stats(cols[k][int(s) : int(e)]) for k in numeric}
+        for s, e in zip(starts, ends, strict=True)
+    ]
+    for k in numeric:
+        for stat in per_ep[0][k]:
+            typ = pa.list_(pa.int64()) if stat == "count" else pa.list_(pa.float64())
+            ep_cols[f"stats/{k}/{stat}"] = pa.array([p[k][stat] for p in per_ep], type=typ)
+    ep_cols["meta/episodes/chunk_index"] = pa.array(np.zeros(len(episodes), dtype=np.int64))
+    ep_cols["meta/episodes/file_index"] = pa.array(np.zeros(len(episodes), dtype=np.int64))
+    ep_cols["embodiment"] = pa.array([ep.embodiment for ep in episodes], type=pa.string())
+    ep_cols["success"] = pa.array([bool(ep.success.any()) for ep in episodes], type=pa.bool_())
+    ep_cols["profile"] = pa.array([profile] * len(episodes), type=pa.string())
+    ep_cols["seed"] = pa.array([int(ep.seed) for ep in episodes], type=pa.int64())
+    pq.write_table(pa.table(ep_cols), str(root / EPISODES_PATH.format(chunk_index=0, file_index=0)))
+
+    _write_tasks(root / TASKS_PATH, tasks)
+    stats = {k: _stats(cols[k]) for k in numeric}
+    _write_json(root / STATS_PATH, stats)
+    info = {
+        "codebase_version": CODEBASE_VERSION,
+        "robot_type": robot_type,
+        "fps": int(fps),
+        "total_episodes": len(episodes),
+        "total_frames": n,
+        "total_tasks": len(tasks),
+        "chunks_size": CHUNKS_SIZE,
+        "data_files_size_in_mb": DATA_FILES_SIZE_IN_MB,
+        "video_files_size_in_mb": VIDEO_FILES_SIZE_IN_MB,
+        "data_path": DATA_PATH,
+        "video_path": None,
+        "features": features,
+        "splits": {"train": f"0:{len(episodes)}"},
+    }
+    _write_json(root / INFO_PATH, info)
+    if provenance is not None:
+        _write_json(root / "meta" / "pyramidbench.json", provenance)
+
+
+def _features(sdim: int, adim: int) -> dict[str, dict[str, Any]]:
+    snames = STATE_NAMES if sdim == len(STATE_NAMES) else [f"state_{i}" for i in range(sdim)]
+    anames = ACTION7_NAMES if adim == 7 else [f"action_{i}" for i in range(adim)]
+    scalar = {"shape": [1], "names": None}
+    return {
+        "observation.state": {"dtype": "float32", "shape": [sdim], "names": list(snames)},
+        "action": {"dtype": "float32", "shape": [adim], "names": list(anames)},
+        "embodiment": {"dtype": "string", **scalar},
+        "success": {"dtype": "bool", **scalar},
+        "profile": {"dtype": "string", **scalar},
+        "timestamp": {"dtype": "float32", **scalar},
+        "frame_index": {"dtype": "int64", **scalar},
+        "episode_index": {"dtype": "int64", **scalar},
+        "index": {"dtype": "int64", **scalar},
+        "task_index": {"dtype": "int64", **scalar},
+    }
+
+
+def _arrow(values: np.ndarray, feature: dict[str, Any]) -> pa.Array:
+    dtype = feature["dtype"]
+    if dtype == "string":
+        return pa.array(values.tolist(), type=pa.string())
+    typ = pa.from_numpy_dtype(np.dtype(dtype))
+    if feature["shape"] == [1]:
+        return pa.array(values, type=typ)
+    flat = pa.array(np.ascontiguousarray(values).reshape(-1), type=typ)
+    return pa.FixedSizeListArray.from_arrays(flat, int(feature["shape"][0]))
+
+
+def _stats(values: np.ndarray) -> dict[str, list[float]]:
+    x = np.asarray(values, dtype=np.float64)
+    x = x.reshape(len(x), -1)
+    out: dict[str, Any] = {
+        "min": x.min(axis=0).tolist(),
+        "max": x.max(axis=0).tolist(),
+        "mean": x.mean(axis=0).tolist(),
+        "std": x.std(axis=0).tolist(),
+        "count": [len(x)],
+    }
+    qs = np.quantile(x, QUANTILES, axis=0)
+    for q, row in zip(QUANTILES, qs, strict=True):
+        out[f"q{round(q * 100):02d}"] = row.tolist()
+    return out
+
+
+def _write_tasks(path: Path, tasks: list[str]) -> None:
+    # The pandas metadata makes `pd.read_parquet` restore the task strings as the index, which
+    # is what lerobot's load_tasks expects (it writes the file with DataFrame.to_parquet).
+    pandas_meta = {
+        "index_columns": ["task"],
+        "column_indexes": [
+            {
+                "name": None,
+                "field_name": None,
+                "pandas_type": "unicode",
+                "numpy_type": "object",
+                "metadata": {"encoding": "UTF-8"},
+            }
+        ],
+        "columns": [
+            {
+                "name": "task_index",
+                "field_name": "task_index",
+                "pandas_type": "int64",
+                "numpy_type": "int64",
+                "metadata": None,
+            },
+            {
+                "name": "task",
+                "field_name": "task",
+                "pandas_type": "unicode",
+                "numpy_type": "object",
+                "metadata": None,
+            },
+        ],
+        "attributes": {},
+        "creator": {"library": "pyarrow", "version": pa.__version__},
+        "pandas_version": "2.3.3",
+    }
+    schema = pa.schema([("task_index", pa.int64()), ("task", pa.string())]).with_metadata(
+        {"pandas": json.dumps(pandas_meta)}
+    )
+    table = pa.table(
+        {"task_index": np.arange(len(tasks), dtype=np.int64), "task": tasks}, schema=schema
+    )
+    pq.write_table(table, str(path))
+
+
+def _write_json(path: Path, obj: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(obj, indent=2) + "\n")
+
+
+# ---------------------------------------------------------------- reader
+
+
+def read_dataset(root: Path | str, *, validate: bool = True) -> LeRobotData:
+    """Read a v3.0 dataset (ours or external; video features are not loaded)."""
+    root = Path(root)
+    if validate:
+        validate_dataset(root)
+    info = json.loads((root / INFO_PATH).read_text())
+    stats = json.loads((root / STATS_PATH).read_text())
+    tasks = _read_tasks(root)
+    ep_table = _read_parquet_dir(root / "meta" / "episodes")
+    episodes = {
+        k: _column_numpy(ep_table.column(k))
+        for k in ep_table.column_names
+        if not k.startswith("stats/")
+    }
+    data = _read_data(root, info)
+    frames = {
+        k: _column_numpy(data.column(k))
+        for k, f in info["features"].items()
+        if f["dtype"] not in ("video", "image") and k in data.column_names
+    }
+    prov = root / "meta" / "pyramidbench.json"
+    extra = {"provenance": json.loads(prov.read_text())} if prov.exists() else {}
+    return LeRobotData(root, info, stats, tasks, episodes, frames, extra)
+
+
+def _read_tasks(root: Path) -> list[str]:
+    t = pq.read_table(str(root / TASKS_PATH))
+    names = set(t.column_names)
+    task_col = "task" if "task" in names else "__index_level_0__"
+    if "task_index" not in names or task_col not in names:
+        raise DatasetError(f"{root.name}: {TASKS_PATH} needs task_index and task columns")
+    idx = t.column("task_index").to_numpy()
+    strings = t.column(task_col).to_pylist()
+    out = [""] * len(idx)
+    for i, s in zip(idx.tolist(), strings, strict=True):
+        if not 0 <= i < len(out):
+            raise DatasetError(f"{root.name}: {TASKS_PATH} task_index {i} out of range")
+        out[i] = str(s)
+    return out
+
+
+def _read_parquet_dir(folder: Path) -> pa.Table:
+    paths = sorted(folder.glob("*/*.parquet"))
+    if not paths:
+        raise DatasetError(f"{folder.parent.parent.name}: no parquet files under {folder.name}/")
+    return pa.concat_tables([pq.read_table(str(p)) for p in paths], promote_options="default")
+
+
+def _read_data(root: Path, info: dict[str, Any]) -> pa.Table:
+    return _read_parquet_dir(root / "data")
+
+
+def _column_numpy(col: pa.ChunkedArray) -> np.ndarray:
+    typ = col.type
+    if pa.types.is_fixed_size_list(typ) or pa.types.is_list(typ) or pa.types.is_large_list(typ):
+        if pa.types.is_string(typ.value_type) or pa.types.is_large_string(typ.value_type):
+            return np.array(col.to_pylist(), dtype=object)
+        arr = col.combine_chunks()
+        lengths = pc.list_value_length(arr).to_numpy(zero_copy_only=False)
+        if len(lengths) and (lengths == lengths[0]).all():
+            flat = pc.list_flatten(arr).to_numpy(zero_copy_only=False)
+            return flat.reshape(len(arr), int(lengths[0]))
+        return np.array(col.to_pylist(), dtype=object)
+    if pa.types.is_string(typ) or pa.types.is_large_string(typ):
+        return np.array(col.to_pylist(), dtype=str)
+    return col.to_numpy()
+
+
+# ---------------------------------------------------------------- validator
+
+
+def validate_dataset(root: Path | str, *, bench_schema: bool = False) -> DatasetSummary:
+    """Check a v3.0 dataset folder; raise ``DatasetError`` with one line naming the defect.
+
+    Checks: meta files present and parseable, codebase_version "v3.0", info totals, every
+    non-video feature present as a data column with its dtype family and shape, episode
+    bookkeeping (contiguous from/to indices, lengths, episode_index and frame_index), global
+    ``index`` without gaps, task_index in range. ``bench_schema`` also requires PyramidBench's
+    observation.state float32[40] and action float32[7].
+    """
+    root = Path(root)
+    name = root.name
+
+    def fail(msg: str) -> DatasetError:
+        return DatasetError(f"dataset '{name}' ({root}): {msg}")
+
+    if not root.is_dir():
+        raise fail("not a folder")
+    for rel in (INFO_PATH, STATS_PATH, TASKS_PATH):
+        if not (root / rel).is_file():
+            raise fail(f"missing {rel}")
+    try:
+        info = json.loads((root / INFO_PATH).read_text())
+        json.loads((root / STATS_PATH).read_text())
+    except json.JSONDecodeError as e:
+        raise fail(f"invalid JSON in meta: {e}") from None
+    if not isinstance(info, dict):
+        raise fail(f"{INFO_PATH} is not an object")
+    version = info.get("codebase_version")
+    if version != CODEBASE_VERSION:
+        raise fail(f"codebase_version is {version!r}, expected {CODEBASE_VERSION!r}")
+    for key in ("fps", "features", "total_episodes", "total_frames", "data_path"):
+        if key not in info:
+            raise fail(f"{INFO_PATH} lacks '{key}'")
+    features = info["features"]
+    if not isinstance(features, dict):
+        raise fail(f"{INFO_PATH} 'features' is not an object")
+    for col in DEFAULT_COLUMNS:
+        if col not in features:
+            raise fail(f"feature '{col}' missing from {INFO_PATH}")
+    if not sorted((root / "meta" / "episodes").glob("*/*.parquet")):
+        raise fail("missing meta/episodes/chunk-*/file-*.parquet")
+    try:
+        tasks = _read_tasks(root)
+        eps = _read_parquet_dir(root / "meta" / "episodes")
+    except (pa.ArrowException, OSError) as e:
+        raise fail(f"unreadable meta parquet: {e}") from None
+    except DatasetError as e:
+        raise fail(str(e).split(": ", 1)[-1]) from None
+    for col in EPISODE_COLUMNS:
+        if col not in eps.column_names:
+            raise fail(f"column '{col}' missing from meta/episodes")
+    n_eps = eps.num_rows
+    if n_eps != info["total_episodes"]:
+        raise fail(f"meta/episodes has {n_eps} rows but total_episodes is {info['total_episodes']}")
+
+    ep_chunk = eps.column("data/chunk_index").to_numpy()
+    ep_file = eps.column("data/file_index").to_numpy()
+    for c, f in sorted(set(zip(ep_chunk.tolist(), ep_file.tolist(), strict=True))):
+        rel = str(info["data_path"]).format(chunk_index=c, file_index=f)
+        if not (root / rel).is_file():
+            raise fail(f"missing data file {rel}")
+    try:
+        data = _read_data(root, info)
+    except (pa.ArrowException, OSError) as e:
+        raise fail(f"unreadable data parquet: {e}") from None
+
+    n = data.num_rows
+    if n != info["total_frames"]:
+        raise fail(f"data has {n} frames but total_frames is {info['total_frames']}")
+    for key, ft in features.items():
+        if ft.get("dtype") in ("video",):
+            continue
+        if key not in data.column_names:
+            raise fail(f"column '{key}' missing from data")
+        _check_column(fail, key, ft, data.column(key))
+    if bench_schema:
+        for key, dim in (("observation.state", 40), ("action", 7)):
+            ft = features.get(key)
+            if ft is None:
+                raise fail(f"feature '{key}' missing (needed as a PyramidBench source)")
+            if list(ft.get("shape", [])) != [dim] or ft.get("dtype") != "float32":
+                raise fail(f"feature '{key}' must be float32[{dim}], got {ft.get('dtype')}"
+                           f"{list(ft.get('shape', []))}")
+
+    index = data.column("index").to_numpy()
+    if n and not np.array_equal(index, np.arange(n)):
+        bad = int(np.argmax(index != np.arange(n)))
+        raise fail(f"index has a gap or disorder at row {bad} (value {int(index[bad])})")
+    frm = eps.column("dataset_from_index").to_numpy()
+    to = eps.column("dataset_to_index").to_numpy()
+    length = eps.column("length").to_numpy()
+    ep_idx = eps.column("episode_index").to_numpy()
+    order = np.argsort(ep_idx, kind="stable")
+    ep_idx, frm, to, length = ep_idx[order], frm[order], to[order], length[order]
+    if not np.array_equal(ep_idx, np.arange(n_eps)):
+        raise fail("meta/episodes episode_index is not 0..N-1")
+    if n_eps and (frm[0] != 0 or to[-1] != n or not np.array_equal(frm[1:], to[:-1])):
+        raise fail("episode frame ranges (dataset_from_index/to_index) are not contiguous")
+    if not np.array_equal(to - frm, length):
+        bad = int(np.argmax(to - frm != length))
+        raise fail(f"episode {bad}: length {int(length[bad])} != to - from {int(to[bad] - frm[bad])}")
+    frame_ep = data.column("episode_index").to_numpy()
+    if not np.array_equal(frame_ep, np.repeat(ep_idx, length)):
+        raise fail("data episode_index disagrees with the meta/episodes frame ranges")
+    frame_index = data.column("frame_index").to_numpy()
+    expected_fi = np.arange(n) - np.repeat(frm, length)
+    if not np.array_equal(frame_index, expected_fi):
+        bad = int(np.argmax(frame_index != expected_fi))
+        raise fail(f"frame_index does not restart at 0 per episode (row {bad})")
+    task_index = data.column("task_index").to_numpy()
+    if n and (task_index.min() < 0 or task_index.max() >= len(tasks)):
+        raise fail(f"task_index out of range of the {len(tasks)} tasks in {TASKS_PATH}")
+
+    cols = set(data.column_names)
+    emb = tuple(sorted(set(data.column("embodiment").to_pylist()))) if "embodiment" in cols else ()
+    prof = tuple(sorted(set(data.column("profile").to_pylist()))) if "profile" in cols else ()
+    success_rate = None
+    if "success" in eps.column_names:
+        success_rate = float(np.mean(eps.column("success").to_numpy(zero_copy_only=False)))
+    elif "success" in cols:
+        s = data.column("success").to_numpy(zero_copy_only=False).astype(bool)
+        success_rate = float(np.mean([s[a:b].any() for a, b in zip(frm, to, strict=True)]))
+
+    def dim(key: str) -> int | None:
+        ft = features.get(key)
+        return int(ft["shape"][0]) if ft and ft.get("shape") else None
+
+    return DatasetSummary(
+        name=name,
+        path=str(root),
+        episodes=n_eps,
+        frames=n,
+        fps=int(info["fps"]),
+        tasks=tuple(tasks),
+        robot_type=info.get("robot_type"),
+        features=tuple(features),
+        state_dim=dim("observation.state"),
+        action_dim=dim("action"),
+        embodiments=emb,
+        profiles=prof,
+        success_rate=success_rate,
+    )
+
+
+def _check_column(fail: Any, key: str, ft: dict[str, Any], col: pa.ChunkedArray) -> None:
+    dtype = str(ft.get("dtype"))
+    shape = list(ft.get("shape") or [1])
+    typ = col.type
+    if dtype == "image":
+        return
+    is_list = pa.types.is_fixed_size_list(typ) or pa.types.is_list(typ) or pa.types.is_large_list(
+        typ
+    )
+    if shape == [1] and not is_list:
+        value_type = typ
+    elif len(shape) == 1 and is_list:
+        value_type = typ.value_type
+        if pa.types.is_fixed_size_list(typ):
+            if typ.list_size != shape[0]:
+                raise fail(f"column '{key}' has {typ.list_size} values per row, info says {shape}")
+        else:
+            lens = pc.list_value_length(col.combine_chunks()).to_numpy(zero_copy_only=False)
+            if len(lens) and (lens != shape[0]).any():
+                bad = int(np.argmax(lens != shape[0]))
+                raise fail(f"column '{key}' row {bad} has {int(lens[bad])} values, info says {shape}")
+    elif len(shape) == 1 and shape[0] == 1 and is_list:
+        value_type = typ.value_type
+    else:
+        if len(shape) > 1:
+            return  # multi-dimensional arrays (Array2D...) are not checked further
+        raise fail(f"column '{key}' is {typ}, info says shape {shape}")
+    family_ok = {
+        "string": pa.types.is_string(value_type) or pa.types.is_large_string(value_type),
+        "bool": pa.types.is_boolean(value_type),
+    }.get(dtype)
+    if family_ok is None:
+        try:
+            family_ok = value_type == pa.from_numpy_dtype(np.dtype(dtype))
+        except TypeError:
+            family_ok = True  # exotic dtype names are not ours to judge
+    if not family_ok:
+        raise fail(f"column '{key}' has type {value_type}, info says {dtype}")
+
+
+# ---------------------------------------------------------------- content hash
+
+
+def content_hash(root: Path | str) -> str:
+    """sha256 over the dataset's files (relative path and bytes, in sorted path order)."""
+    root = Path(root)
+    h = hashlib.sha256()
+    for p in sorted(q for q in root.rglob("*") if q.is_file()):
+        rel = p.relative_to(root).as_posix()
+        h.update(rel.encode() + b"\0")
+        fh = hashlib.sha256()
+        with p.open("rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                fh.update(block)
+        h.update(fh.digest())
+    return h.hexdigest()
