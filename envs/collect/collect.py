@@ -81,7 +81,7 @@ def fingerprint(entry: DatasetEntry, profile: Profile) -> str:
 
 
 def dataset_status(dest_root: Path | str, entry: DatasetEntry, profile: Profile) -> str:
-    """"built" (complete, same fingerprint), "stale" (complete, other fingerprint) or "missing"."""
+    """ "built" (complete, same fingerprint), "stale" (complete, other fingerprint) or "missing"."""
     final = Path(dest_root) / entry.name
     prov = final / "meta" / "pyramidbench.json"
     if not (final / "meta" / "info.json").is_file() or not prov.is_file():

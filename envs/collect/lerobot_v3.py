@@ -144,7 +144,8 @@ def write_dataset(
         t = ep.length
         if t == 0:
             raise DatasetError(f"{root.name}: episode {i} is empty")
-        if ep.states.shape != (t, sdim) or ep.actions.shape != (t, adim) or ep.success.shape != (t,):
+        shapes = (ep.states.shape, ep.actions.shape, ep.success.shape)
+        if shapes != ((t, sdim), (t, adim), (t,)):
             raise DatasetError(f"{root.name}: episode {i} arrays disagree in shape")
 
     tasks: list[str] = []
@@ -483,8 +484,10 @@ def validate_dataset(root: Path | str, *, bench_schema: bool = False) -> Dataset
             if ft is None:
                 raise fail(f"feature '{key}' missing (needed as a PyramidBench source)")
             if list(ft.get("shape", [])) != [dim] or ft.get("dtype") != "float32":
-                raise fail(f"feature '{key}' must be float32[{dim}], got {ft.get('dtype')}"
-                           f"{list(ft.get('shape', []))}")
+                raise fail(
+                    f"feature '{key}' must be float32[{dim}], got {ft.get('dtype')}"
+                    f"{list(ft.get('shape', []))}"
+                )
 
     index = data.column("index").to_numpy()
     if n and not np.array_equal(index, np.arange(n)):
@@ -502,7 +505,8 @@ def validate_dataset(root: Path | str, *, bench_schema: bool = False) -> Dataset
         raise fail("episode frame ranges (dataset_from_index/to_index) are not contiguous")
     if not np.array_equal(to - frm, length):
         bad = int(np.argmax(to - frm != length))
-        raise fail(f"episode {bad}: length {int(length[bad])} != to - from {int(to[bad] - frm[bad])}")
+        span = int(to[bad] - frm[bad])
+        raise fail(f"episode {bad}: length {int(length[bad])} != to - from {span}")
     frame_ep = data.column("episode_index").to_numpy()
     if not np.array_equal(frame_ep, np.repeat(ep_idx, length)):
         raise fail("data episode_index disagrees with the meta/episodes frame ranges")
@@ -552,8 +556,8 @@ def _check_column(fail: Any, key: str, ft: dict[str, Any], col: pa.ChunkedArray)
     typ = col.type
     if dtype == "image":
         return
-    is_list = pa.types.is_fixed_size_list(typ) or pa.types.is_list(typ) or pa.types.is_large_list(
-        typ
+    is_list = (
+        pa.types.is_fixed_size_list(typ) or pa.types.is_list(typ) or pa.types.is_large_list(typ)
     )
     if shape == [1] and not is_list:
         value_type = typ
@@ -566,9 +570,8 @@ def _check_column(fail: Any, key: str, ft: dict[str, Any], col: pa.ChunkedArray)
             lens = pc.list_value_length(col.combine_chunks()).to_numpy(zero_copy_only=False)
             if len(lens) and (lens != shape[0]).any():
                 bad = int(np.argmax(lens != shape[0]))
-                raise fail(f"column '{key}' row {bad} has {int(lens[bad])} values, info says {shape}")
-    elif len(shape) == 1 and shape[0] == 1 and is_list:
-        value_type = typ.value_type
+                got = int(lens[bad])
+                raise fail(f"column '{key}' row {bad} has {got} values, info says {shape}")
     else:
         if len(shape) > 1:
             return  # multi-dimensional arrays (Array2D...) are not checked further

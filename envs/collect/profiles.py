@@ -1,4 +1,4 @@
-"""Collection profiles: recipes that turn a clean scripted expert into a data source of some quality.
+"""Collection profiles: recipes that turn a clean scripted expert into a data source.
 
 A profile is data (``corpus/profiles.toml``). Each one acts at four places of the episode loop:
 

@@ -75,7 +75,8 @@ def test_bad_profile_files(tmp_path: Path) -> None:
 
 
 def _collect(tmp: Path, profile: Profile, episodes: int = 16) -> tuple[list, list, list]:
-    entry = DatasetEntry(f"t-{profile.name}", profile.name, ("Panda",), ("pick_place",), episodes, 3)
+    name = f"t-{profile.name}"
+    entry = DatasetEntry(name, profile.name, ("Panda",), ("pick_place",), episodes, 3)
     res = collect_dataset(entry, profile, tmp / profile.name, make_env=MakeCounter())
     data = read_dataset(res.path)
     f, e = data.frames, data.episodes
