@@ -5,11 +5,11 @@ use clap::{Parser, Subcommand};
 pub mod common;
 pub mod envs;
 pub mod perf;
-pub mod worker;
-pub mod theory;
-pub mod weights;
 pub mod regress;
 pub mod report;
+pub mod theory;
+pub mod weights;
+pub mod worker;
 
 #[derive(Debug, Parser)]
 #[command(

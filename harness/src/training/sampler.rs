@@ -27,7 +27,10 @@ pub fn batch_counts(w: &[f64], batch: usize, rng: &mut impl Rng) -> Result<Vec<u
         return Err(BenchError::invalid("weights", "no datasets"));
     }
     if w.iter().any(|x| !x.is_finite() || *x < 0.0) {
-        return Err(BenchError::invalid("weights", "negative or non-finite weight"));
+        return Err(BenchError::invalid(
+            "weights",
+            "negative or non-finite weight",
+        ));
     }
     let total: f64 = w.iter().sum();
     if (total - 1.0).abs() > 1e-6 {
@@ -56,14 +59,18 @@ pub fn batch_counts(w: &[f64], batch: usize, rng: &mut impl Rng) -> Result<Vec<u
         while sum > batch {
             let k = (0..counts.len())
                 .filter(|&k| counts[k] > exact[k].floor() as usize)
-                .max_by(|&a, &b| (exact[a] - exact[a].floor()).total_cmp(&(exact[b] - exact[b].floor())))
+                .max_by(|&a, &b| {
+                    (exact[a] - exact[a].floor()).total_cmp(&(exact[b] - exact[b].floor()))
+                })
                 .unwrap_or(0);
             counts[k] -= 1;
             sum -= 1;
         }
         while sum < batch {
             let k = (0..counts.len())
-                .max_by(|&a, &b| (exact[a] - counts[a] as f64).total_cmp(&(exact[b] - counts[b] as f64)))
+                .max_by(|&a, &b| {
+                    (exact[a] - counts[a] as f64).total_cmp(&(exact[b] - counts[b] as f64))
+                })
                 .unwrap_or(0);
             counts[k] += 1;
             sum += 1;
