@@ -1,6 +1,8 @@
 //! Job kinds run by worker processes (each registered in `workers::registry`).
 mod episode;
 mod probe;
+mod pycall;
 
 pub use episode::{ControllerSpec, EpisodeJob};
 pub use probe::{ProbeJob, ProbeReport};
+pub use pycall::{call as pycall, PyCallJob};
