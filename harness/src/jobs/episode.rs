@@ -1,7 +1,10 @@
 //! One seeded episode of an environment under a controller, in a worker.
 use crate::errors::Result;
 use crate::python::py_err;
-use crate::sim::{run_episode, EnvSpec, EpisodeOptions, EpisodeOutcome, ExpertController};
+use crate::sim::{
+    run_episode, Controller, EnvSpec, EpisodeOptions, EpisodeOutcome, ExpertController,
+    PolicyController,
+};
 use crate::workers::{Job, WorkerContext};
 use pyo3::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -34,23 +37,23 @@ impl Job for EpisodeJob {
 
     fn run(self, ctx: &mut WorkerContext) -> anyhow::Result<EpisodeOutcome> {
         Python::attach(|py| -> Result<EpisodeOutcome> {
-            let controller_obj = match &self.controller {
+            let mut controller: Box<dyn Controller<'_>> = match &self.controller {
                 ControllerSpec::Expert { params } => {
                     let env = ctx.env(py, &self.env)?;
-                    env.expert(py, params)?
+                    Box::new(ExpertController::new(env.expert(py, params)?))
                 }
                 ControllerSpec::Policy { path } => {
                     let key = format!("policy:{path}");
                     let path = path.clone();
-                    ctx.object(py, &key, |py| {
+                    let obj = ctx.object(py, &key, |py| {
                         let m = crate::python::import(py, "policies.export")?;
                         m.call_method1("load_policy", (path.as_str(),))
                             .map_err(|e| py_err(py, &format!("load policy {path}"), e))
-                    })?
+                    })?;
+                    Box::new(PolicyController::new(obj, &self.env.task, &self.env.robot))
                 }
             };
             let env = ctx.env(py, &self.env)?;
-            let mut controller = ExpertController::new(controller_obj);
             let opts = EpisodeOptions {
                 max_steps: self.max_steps,
                 check_actions: true,
@@ -58,7 +61,7 @@ impl Job for EpisodeJob {
             Ok(run_episode(
                 py,
                 env,
-                &mut controller,
+                controller.as_mut(),
                 self.seed,
                 &opts,
                 None,

@@ -38,6 +38,44 @@ impl<'py> Controller<'py> for ExpertController<'py> {
     }
 }
 
+/// A trained policy (`policies.export.Policy`): reset with the task and embodiment it acts for
+/// (they select its task embedding and normalisation row), then `act(obs)`.
+pub struct PolicyController<'py> {
+    obj: Bound<'py, PyAny>,
+    task: String,
+    embodiment: String,
+}
+
+impl<'py> PolicyController<'py> {
+    pub fn new(obj: Bound<'py, PyAny>, task: &str, embodiment: &str) -> Self {
+        PolicyController {
+            obj,
+            task: task.into(),
+            embodiment: embodiment.into(),
+        }
+    }
+}
+
+impl<'py> Controller<'py> for PolicyController<'py> {
+    fn reset(&mut self, _obs: &Observation<'py>, _seed: u64) -> Result<()> {
+        let py = self.obj.py();
+        let kw = pyo3::types::PyDict::new(py);
+        kw.set_item("task", self.task.as_str())
+            .and_then(|_| kw.set_item("embodiment", self.embodiment.as_str()))
+            .map_err(|e| py_err(py, "policy.reset", e))?;
+        self.obj
+            .call_method("reset", (), Some(&kw))
+            .map_err(|e| py_err(py, "policy.reset", e))?;
+        Ok(())
+    }
+
+    fn act(&mut self, obs: &Observation<'py>) -> Result<Bound<'py, PyAny>> {
+        self.obj
+            .call_method1("act", (obs.as_any(),))
+            .map_err(|e| py_err(self.obj.py(), "policy.act", e))
+    }
+}
+
 #[derive(Debug, Clone, Default)]
 pub struct EpisodeOptions {
     /// Step limit; `None` uses the task's own.

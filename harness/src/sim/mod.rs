@@ -8,7 +8,9 @@
 mod episode;
 mod spec;
 
-pub use episode::{run_episode, Controller, EpisodeOptions, EpisodeOutcome, ExpertController};
+pub use episode::{
+    run_episode, Controller, EpisodeOptions, EpisodeOutcome, ExpertController, PolicyController,
+};
 pub use spec::{EnvSpec, PairInfo};
 
 use crate::errors::{BenchError, Result};
