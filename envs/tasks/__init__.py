@@ -1,0 +1,1 @@
+"""One module per task; each registers itself with ``envs.registry.register``."""
