@@ -7,7 +7,7 @@ OSC_POSE action, commands the waypoint's gripper state, and moves on when the ta
 (and the waypoint's hold steps have elapsed) or its step budget ran out.
 
 Parameters (``params`` dict; the defaults are the clean expert; unknown keys are an error):
-  speed          float, 1.0   scale of the maximum end-effector speed (1.0 = 2.5 cm per step)
+  speed          float, 1.0   scale of the maximum end-effector speed (1.0 = commanded 5 cm per step, the full OSC range)
   noise          float, 0.0   std of Gaussian noise added to every action's 6 arm components
   grasp_offset   [x, y, z], 0 metres added to every grasp point (a systematic grasp error)
   pause_prob     float, 0.0   probability, at each waypoint change, of pausing (zero motion)
@@ -33,7 +33,7 @@ DEFAULTS: dict[str, Any] = {
     "speed": 1.0, "noise": 0.0, "grasp_offset": (0.0, 0.0, 0.0), "pause_prob": 0.0,
     "pause_len": 10, "approach_height": 0.10, "gripper_delay": 0, "detour": 0.0,
 }
-MAX_STEP = 0.025  # metres per control step at speed 1.0 (half the OSC action range)
+MAX_STEP = 0.05  # cap of the commanded displacement per step at speed 1.0 (full OSC range)
 
 
 def parse_params(params: dict[str, Any] | None) -> dict[str, Any]:

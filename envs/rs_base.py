@@ -64,7 +64,7 @@ class TableScene(ManipulationEnv):
         self.model = ManipulationTask(mujoco_arena=arena,
                                       mujoco_robots=[r.robot_model for r in self.robots],
                                       mujoco_objects=self.scene_objects)
-        for b1, b2 in self.exclude_pairs:
+        for b1, b2 in [*self.exclude_pairs, *self.task_spec.contact_excludes()]:
             self.model.contact.append(new_element("exclude", name=None, body1=b1, body2=b2))
 
     def _reset_internal(self) -> None:
@@ -170,6 +170,10 @@ class RobosuiteTask:
 
     def make_expert(self, params: dict[str, Any] | None) -> Any:
         raise NotImplementedError
+
+    def contact_excludes(self) -> list[tuple[str, str]]:
+        """Body pairs whose contacts the task disables (e.g. a welded cabinet and its drawer)."""
+        return []
 
     def object_names(self) -> list[Any]:
         """The MujocoObjects physics overrides apply to (default: all scene objects)."""
