@@ -232,10 +232,18 @@ pub fn weights_path(run_dir: &Path, method: &str, seed: u64) -> PathBuf {
 
 /// Appends one trial to `trials.jsonl` (one line, flushed and synced before returning).
 pub fn append_trial(run_dir: &Path, rec: &TrialRecord) -> Result<()> {
+    append_trials(run_dir, std::slice::from_ref(rec))
+}
+
+/// Appends several trials with one write and one sync (e.g. one worker message's batch).
+pub fn append_trials(run_dir: &Path, recs: &[TrialRecord]) -> Result<()> {
     let path = run_dir.join(TRIALS_FILE);
     std::fs::create_dir_all(run_dir).map_err(|e| BenchError::io(run_dir, e))?;
-    let mut line = serde_json::to_string(rec).map_err(|e| json_err(&path, e))?;
-    line.push('\n');
+    let mut line = String::new();
+    for rec in recs {
+        line.push_str(&serde_json::to_string(rec).map_err(|e| json_err(&path, e))?);
+        line.push('\n');
+    }
     let mut f = std::fs::OpenOptions::new()
         .create(true)
         .append(true)

@@ -1,0 +1,320 @@
+//! End to end through the `bench` binary on synthetic run folders made here (never committed):
+//! `bench report` renders every section into one self-contained HTML file, and `bench regress`
+//! fails on a deliberately worse run and passes on an honest rerun.
+use pyramidbench::results::{
+    append_trials, weights_path, write_json, write_summary, write_weights, Embodiments, QualityRow,
+    RunMeta, Scaling, ScalingPoint, Split, TrialRecord, WeightKind, WeightRow,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+use std::process::Command;
+
+const TASKS: [&str; 5] = ["pick_place", "bin_sort", "drawer", "pour", "stack"];
+
+/// Writes a synthetic run: `rates` gives each method's success probability; `shift` is added.
+fn make_run(
+    dir: &Path,
+    rates: &[(&str, f64)],
+    seeds: u64,
+    trials: u64,
+    rng_seed: u64,
+    n_datasets: Option<u64>,
+) {
+    let mut rng = ChaCha8Rng::seed_from_u64(rng_seed);
+    let meta = RunMeta {
+        preset: "synthetic-test".into(),
+        methods: rates.iter().map(|r| r.0.to_string()).collect(),
+        seeds: (0..seeds).collect(),
+        trials,
+        tasks: TASKS.iter().map(|t| t.to_string()).collect(),
+        embodiments: Embodiments {
+            seen: vec!["Panda".into()],
+            unseen: vec!["UR5e".into()],
+        },
+        suite: "robosuite".into(),
+        started: "2026-12-01T00:00:00Z".into(),
+        command: "synthetic fixture made by harness/tests/report_regress.rs".into(),
+        git_rev: "test".into(),
+        n_datasets,
+    };
+    write_json(&dir.join("run.json"), &meta).unwrap();
+    let mut batch = Vec::new();
+    for (m, p) in rates {
+        for seed in 0..seeds {
+            for (ti, task) in TASKS.iter().enumerate() {
+                for (emb, split, dp) in [("Panda", Split::Seen, 0.1), ("UR5e", Split::Unseen, -0.1)]
+                {
+                    let prob = (p + dp - 0.03 * ti as f64).clamp(0.0, 1.0);
+                    for trial in 0..trials {
+                        batch.push(TrialRecord {
+                            method: m.to_string(),
+                            seed,
+                            task: task.to_string(),
+                            embodiment: emb.into(),
+                            split,
+                            trial,
+                            trial_seed: rng.gen(),
+                            success: rng.gen_bool(prob),
+                            steps: 100,
+                            ret: 1.0,
+                            wall_s: 0.01,
+                            error: None,
+                        });
+                    }
+                }
+            }
+            let mut rows = Vec::new();
+            for step in [0u64, 500, 1000] {
+                let w1 = 0.5 + 0.0001 * step as f64;
+                for (k, w) in [(1u64, w1), (2, 0.3), (3, 0.7 - w1)] {
+                    rows.push(WeightRow {
+                        step,
+                        kind: WeightKind::WeightTier,
+                        index: k,
+                        name: format!("tier{k}"),
+                        value: w,
+                    });
+                    rows.push(WeightRow {
+                        step,
+                        kind: WeightKind::Alignment,
+                        index: k,
+                        name: format!("tier{k}"),
+                        value: 0.1 * k as f64 - 0.0001 * step as f64,
+                    });
+                }
+                for d in 0..3u64 {
+                    rows.push(WeightRow {
+                        step,
+                        kind: WeightKind::WeightDataset,
+                        index: d,
+                        name: format!("ds{d}"),
+                        value: 1.0 / 3.0,
+                    });
+                }
+                rows.push(WeightRow {
+                    step,
+                    kind: WeightKind::Loss,
+                    index: 0,
+                    name: "loss".into(),
+                    value: 1.0 / (1.0 + step as f64),
+                });
+            }
+            write_weights(&weights_path(dir, m, seed), &rows).unwrap();
+        }
+    }
+    append_trials(dir, &batch).unwrap();
+    let quality: Vec<QualityRow> = (0..3u64)
+        .map(|d| QualityRow {
+            dataset: format!("ds{d}"),
+            profile: ["expert", "play", "sim"][d as usize].into(),
+            embodiments: vec!["Panda".into()],
+            size: 100,
+            q: [0.9, 0.5, 0.22][d as usize],
+            tier: d + 1,
+        })
+        .collect();
+    write_json(&dir.join("quality.json"), &quality).unwrap();
+    let (a, beta, l_inf) = (3.0, 0.38, 0.2);
+    let scaling = Scaling {
+        points: [100u64, 300, 1000, 3000]
+            .iter()
+            .map(|&n| ScalingPoint {
+                n,
+                loss: a * (n as f64).powf(-beta) + l_inf,
+            })
+            .collect(),
+        a,
+        beta,
+        l_inf,
+    };
+    write_json(&dir.join("scaling.json"), &scaling).unwrap();
+    write_summary(dir).unwrap();
+}
+
+fn bench(args: &[&str]) -> (bool, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_bench"))
+        .args(args)
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    (o.status.success(), text)
+}
+
+const METHODS: [(&str, f64); 5] = [
+    ("uniform", 0.45),
+    ("quality-filter", 0.5),
+    ("pyramidmix-static", 0.55),
+    ("pyramidmix", 0.65),
+    ("alpha-0", 0.45),
+];
+
+#[test]
+fn report_renders_every_section_into_one_self_contained_html() {
+    let d = tempfile::tempdir().unwrap();
+    let (r1, r2, out) = (
+        d.path().join("full"),
+        d.path().join("small"),
+        d.path().join("out"),
+    );
+    make_run(&r1, &METHODS, 3, 20, 1, Some(25));
+    make_run(&r2, &METHODS[..2], 2, 10, 2, Some(5));
+    let (ok, text) = bench(&[
+        "report",
+        r1.to_str().unwrap(),
+        r2.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{text}");
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    for s in [
+        "Table 1",
+        "Table 2",
+        "Welch",
+        "Wilson",
+        "Data quality",
+        "Mixture weights",
+        "Paper vs ours",
+        "detectable",
+        "Δ vs full",
+    ] {
+        assert!(md.contains(s), "markdown lacks {s}");
+        assert!(html.contains(s), "html lacks {s}");
+    }
+    // Our numbers are rendered: Uniform's seen Pick&Place over 3 seeds × 20 trials.
+    assert!(md.contains("| Uniform |") && md.contains("PyramidMix (full)"));
+    assert!(md.contains("**"), "best in bold");
+    assert!(
+        md.contains('‡') || md.contains('†'),
+        "a 20-point gap over 3 seeds × 20 trials is marked"
+    );
+    for f in [
+        "scaling_fit.svg",
+        "alpha_star_vs_rho.svg",
+        "weights_pyramidmix.svg",
+        "alignment_pyramidmix.svg",
+        "success_vs_datasets.svg",
+    ] {
+        let svg =
+            std::fs::read_to_string(out.join("figures").join(f)).unwrap_or_else(|_| panic!("{f}"));
+        assert!(svg.starts_with("<svg") && svg.contains("<polyline"), "{f}");
+        assert!(md.contains(&format!("figures/{f}")), "md links {f}");
+    }
+    // Self-contained: every figure inline, nothing fetched from elsewhere.
+    assert!(html.matches("<svg").count() >= 5);
+    for bad in [
+        "<img", "<link", "<script", "src=", "href=", "url(http", "@import",
+    ] {
+        assert!(
+            !html.contains(bad),
+            "html refers to an external asset: {bad}"
+        );
+    }
+    assert!(
+        html.contains("β̂ = 0.380"),
+        "scaling fit shows the run's beta"
+    );
+    // Paper comparison says where it agrees and where it does not.
+    assert!(md.contains("agree") && md.contains("do not agree"));
+    // For looking at it by hand: PYRAMIDBENCH_KEEP_REPORT=DIR copies the synthetic report there.
+    if let Some(keep) = std::env::var_os("PYRAMIDBENCH_KEEP_REPORT") {
+        let keep = Path::new(&keep);
+        std::fs::create_dir_all(keep.join("figures")).unwrap();
+        for f in ["report.md", "report.html"] {
+            std::fs::copy(out.join(f), keep.join(f)).unwrap();
+        }
+        for e in std::fs::read_dir(out.join("figures")).unwrap() {
+            let e = e.unwrap();
+            std::fs::copy(e.path(), keep.join("figures").join(e.file_name())).unwrap();
+        }
+    }
+    // Deterministic: same inputs, same bytes.
+    let out2 = d.path().join("out2");
+    let (ok, _) = bench(&[
+        "report",
+        r1.to_str().unwrap(),
+        r2.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert!(ok);
+    assert_eq!(
+        html,
+        std::fs::read_to_string(out2.join("report.html")).unwrap()
+    );
+}
+
+#[test]
+fn regress_fails_on_a_worse_run_and_passes_on_an_honest_rerun() {
+    let d = tempfile::tempdir().unwrap();
+    let (base_run, rerun, worse) = (
+        d.path().join("base"),
+        d.path().join("rerun"),
+        d.path().join("worse"),
+    );
+    let pair = [("uniform", 0.45), ("pyramidmix", 0.65)];
+    make_run(&base_run, &pair, 1, 20, 10, None);
+    make_run(&rerun, &pair, 1, 20, 11, None);
+    make_run(
+        &worse,
+        &[("uniform", 0.45), ("pyramidmix", 0.35)],
+        1,
+        20,
+        12,
+        None,
+    );
+    let baseline = d.path().join("baselines/smoke.json");
+    let b = baseline.to_str().unwrap();
+    let (ok, text) = bench(&["regress", "--baseline", b, base_run.to_str().unwrap()]);
+    assert!(!ok && text.contains("--update"), "no baseline yet: {text}");
+    let (ok, text) = bench(&[
+        "regress",
+        "--update",
+        "--baseline",
+        b,
+        base_run.to_str().unwrap(),
+    ]);
+    assert!(ok, "{text}");
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&baseline).unwrap()).unwrap();
+    assert!(saved["command"].as_str().unwrap().contains("--update"));
+    assert!(saved["git_rev"].as_str().is_some_and(|s| !s.is_empty()));
+    assert_eq!(saved["groups"].as_array().unwrap().len(), 4 + 20);
+
+    let (ok, text) = bench(&["regress", "--baseline", b, base_run.to_str().unwrap()]);
+    assert!(ok, "the baseline's own run passes: {text}");
+    let (ok, text) = bench(&["regress", "--baseline", b, rerun.to_str().unwrap()]);
+    assert!(ok, "an honest rerun passes: {text}");
+    assert!(text.contains("no significant drop"));
+    let (ok, text) = bench(&["regress", "--baseline", b, worse.to_str().unwrap()]);
+    assert!(!ok, "a worse run fails: {text}");
+    assert!(
+        text.contains("| pyramidmix | seen |") && text.contains("**DROP**"),
+        "{text}"
+    );
+    assert!(
+        text.contains("regressed") && text.contains("pyramidmix/unseen"),
+        "{text}"
+    );
+    assert!(!text.contains("uniform/"), "uniform did not drop: {text}");
+    // A method in the baseline but missing from the run fails too.
+    let only = d.path().join("only");
+    make_run(&only, &[("uniform", 0.45)], 1, 20, 13, None);
+    let (ok, text) = bench(&["regress", "--baseline", b, only.to_str().unwrap()]);
+    assert!(!ok && text.contains("MISSING"), "{text}");
+    let (ok, text) = bench(&[
+        "regress",
+        "--alpha",
+        "2",
+        "--baseline",
+        b,
+        only.to_str().unwrap(),
+    ]);
+    assert!(!ok && text.contains("--alpha"), "{text}");
+}
