@@ -228,7 +228,8 @@ pub fn dataset_sweep(
             }
         }
     }
-    let mut ordered: Vec<((String, Split), Vec<(f64, f64)>)> = series.into_iter().collect();
+    type Keyed = ((String, Split), Vec<(f64, f64)>);
+    let mut ordered: Vec<Keyed> = series.into_iter().collect();
     ordered.sort_by_key(|((m, s), _)| {
         (
             method_order
@@ -241,7 +242,10 @@ pub fn dataset_sweep(
     let series = ordered
         .into_iter()
         .map(|((m, split), pts)| {
-            let s = Series::line(format!("{} ({split})", label(&m)), pts).with_markers();
+            let color = method_order.iter().position(|x| *x == m).unwrap_or(0);
+            let s = Series::line(format!("{} ({split})", label(&m)), pts)
+                .with_markers()
+                .colored(color);
             if split == Split::Seen {
                 s.dashed()
             } else {

@@ -405,7 +405,8 @@ pub fn weights(runs: &[&RunFolder], methods: &[String]) -> Section {
         (WeightKind::WeightTier, "tier"),
         (WeightKind::WeightDataset, "dataset"),
     ] {
-        let per: Vec<(&str, BTreeMap<(u64, String), (f64, f64)>)> = order
+        type StartEnd = BTreeMap<(u64, String), (f64, f64)>;
+        let per: Vec<(&str, StartEnd)> = order
             .iter()
             .map(|m| (*m, start_end(&by_method[m], kind)))
             .collect();

@@ -9,6 +9,8 @@ pub struct Series {
     pub line: bool,
     pub markers: bool,
     pub dashed: bool,
+    /// Palette index; by default the series' position.
+    pub color: Option<usize>,
 }
 
 impl Series {
@@ -19,6 +21,7 @@ impl Series {
             line: true,
             markers: false,
             dashed: false,
+            color: None,
         }
     }
 
@@ -32,6 +35,11 @@ impl Series {
 
     pub fn with_markers(mut self) -> Self {
         self.markers = true;
+        self
+    }
+
+    pub fn colored(mut self, palette_index: usize) -> Self {
+        self.color = Some(palette_index);
         self
     }
 
@@ -168,6 +176,23 @@ impl Plot {
         } else {
             (tx0 - 0.5, tx1 + 0.5)
         };
+        let named: Vec<(usize, &Series)> = self
+            .series
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| !s.name.is_empty())
+            .collect();
+        let legend_w = if named.is_empty() {
+            0.0
+        } else {
+            40.0 + named
+                .iter()
+                .map(|(_, s)| s.name.chars().count())
+                .max()
+                .unwrap_or(0) as f64
+                * 6.5
+        };
+        let width = W + legend_w;
         let pw = W - LEFT - RIGHT;
         let ph = H - TOP - BOTTOM;
         let sx = |x: f64| {
@@ -176,7 +201,7 @@ impl Plot {
         };
         let sy = |y: f64| TOP + (1.0 - (y - y0) / (y1 - y0)) * ph;
         let mut s = format!(
-            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" viewBox=\"0 0 {W} {H}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"{W}\" height=\"{H}\" fill=\"white\"/>\n"
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width}\" height=\"{H}\" viewBox=\"0 0 {width} {H}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"{width}\" height=\"{H}\" fill=\"white\"/>\n"
         );
         s.push_str(&format!(
             "<text x=\"{}\" y=\"22\" text-anchor=\"middle\" font-size=\"14\" font-weight=\"bold\">{}</text>\n",
@@ -257,12 +282,19 @@ impl Plot {
                 _ => {}
             }
         }
-        // Series, clipped to the plot area.
+        // Series, clipped to the plot area (the id is unique per title, for inlining many plots).
+        let clip = format!(
+            "clip-{:016x}",
+            self.title
+                .bytes()
+                .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64)
+                    .wrapping_mul(0x100_0000_01b3))
+        );
         s.push_str(&format!(
-            "<clipPath id=\"plotarea\"><rect x=\"{LEFT}\" y=\"{TOP}\" width=\"{pw}\" height=\"{ph}\"/></clipPath>\n<g clip-path=\"url(#plotarea)\">\n"
+            "<clipPath id=\"{clip}\"><rect x=\"{LEFT}\" y=\"{TOP}\" width=\"{pw}\" height=\"{ph}\"/></clipPath>\n<g clip-path=\"url(#{clip})\">\n"
         ));
         for (i, se) in self.series.iter().enumerate() {
-            let c = PALETTE[i % PALETTE.len()];
+            let c = PALETTE[se.color.unwrap_or(i) % PALETTE.len()];
             let p: Vec<(f64, f64)> = se
                 .points
                 .iter()
@@ -291,44 +323,41 @@ impl Plot {
             }
         }
         s.push_str("</g>\n");
-        // Legend.
-        let named: Vec<(usize, &Series)> = self
-            .series
-            .iter()
-            .enumerate()
-            .filter(|(_, s)| !s.name.is_empty())
-            .collect();
+        // Legend, right of the plot area.
         if !named.is_empty() {
-            let lw = 12.0
-                + named
-                    .iter()
-                    .map(|(_, s)| s.name.chars().count())
-                    .max()
-                    .unwrap_or(0) as f64
-                    * 7.0
-                + 30.0;
+            let lx = LEFT + pw + 12.0;
+            let ly = TOP;
             let lh = 8.0 + 16.0 * named.len() as f64;
-            let lx = LEFT + pw - lw - 6.0;
-            let ly = TOP + 6.0;
             s.push_str(&format!(
-                "<rect x=\"{lx:.1}\" y=\"{ly:.1}\" width=\"{lw:.1}\" height=\"{lh:.1}\" fill=\"white\" fill-opacity=\"0.85\" stroke=\"#999\"/>\n"
+                "<rect x=\"{lx:.1}\" y=\"{ly:.1}\" width=\"{:.1}\" height=\"{lh:.1}\" fill=\"white\" stroke=\"#999\"/>\n",
+                legend_w - 4.0
             ));
             for (row, (i, se)) in named.iter().enumerate() {
-                let c = PALETTE[i % PALETTE.len()];
+                let c = PALETTE[se.color.unwrap_or(*i) % PALETTE.len()];
                 let y = ly + 14.0 + 16.0 * row as f64;
-                let dash = if se.dashed {
-                    " stroke-dasharray=\"6,4\""
-                } else {
-                    ""
-                };
+                if se.line {
+                    let dash = if se.dashed {
+                        " stroke-dasharray=\"6,4\""
+                    } else {
+                        ""
+                    };
+                    s.push_str(&format!(
+                        "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{c}\" stroke-width=\"2\"{dash}/>\n",
+                        lx + 6.0,
+                        y - 4.0,
+                        lx + 26.0,
+                        y - 4.0
+                    ));
+                }
+                if se.markers {
+                    s.push_str(&format!(
+                        "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"3\" fill=\"{c}\"/>\n",
+                        lx + 16.0,
+                        y - 4.0
+                    ));
+                }
                 s.push_str(&format!(
-                    "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{c}\" stroke-width=\"2\"{dash}/><circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"3\" fill=\"{c}\"/>\n<text x=\"{:.1}\" y=\"{:.1}\">{}</text>\n",
-                    lx + 6.0,
-                    y - 4.0,
-                    lx + 26.0,
-                    y - 4.0,
-                    lx + 16.0,
-                    y - 4.0,
+                    "<text x=\"{:.1}\" y=\"{:.1}\">{}</text>\n",
                     lx + 32.0,
                     y,
                     esc(&se.name)

@@ -45,7 +45,7 @@ pub fn mde_proportions(p0: f64, n: u64, alpha: f64, power: f64) -> Option<f64> {
 /// have standard deviation `sd`: (t_{1−α/2, ν} + t_{power, ν})·sd·sqrt(2/seeds), ν = 2(seeds − 1).
 /// `None` below two seeds.
 pub fn mde_seeds(sd: f64, seeds: u64, alpha: f64, power: f64) -> Option<f64> {
-    if seeds < 2 || !(sd >= 0.0) || !valid_level(alpha) || !valid_level(power) {
+    if seeds < 2 || sd.is_nan() || sd < 0.0 || !valid_level(alpha) || !valid_level(power) {
         return None;
     }
     let df = 2.0 * (seeds as f64 - 1.0);

@@ -54,9 +54,9 @@ impl RegressionReport {
 
     /// A Markdown table of the gate, then the task rows that dropped.
     pub fn markdown(&self) -> String {
-        let mut s = format!(
+        let mut s = String::from(
             "| method | split | baseline | run | p (one-sided Fisher) | p (Holm) | result |\n\
-             |---|---|---|---|---|---|---|\n"
+             |---|---|---|---|---|---|---|\n",
         );
         for r in &self.gate {
             s.push_str(&row_md(r, None));

@@ -309,8 +309,8 @@ mod tests {
 
     #[test]
     fn t_with_one_df_is_cauchy() {
-        for t in [-3.0, -0.5, 0.0, 0.7, 2.0, 10.0] {
-            let cauchy = 0.5 - (t as f64).atan() / PI;
+        for t in [-3.0f64, -0.5, 0.0, 0.7, 2.0, 10.0] {
+            let cauchy = 0.5 - t.atan() / PI;
             assert!((t_sf(t, 1.0) - cauchy).abs() < 1e-13, "t={t}");
         }
     }
