@@ -27,6 +27,17 @@ def test_committed_fixture_equals_regenerated() -> None:
 
 def test_fixture_covers_every_function_the_rust_test_reads() -> None:
     committed = json.loads(_generator().FIXTURE.read_text())
-    for key in ["welch", "t_sf", "t_ppf", "norm_ppf", "norm_cdf", "betainc", "wilson95",
-                "fisher_less", "mde_proportions", "mde_seeds", "msprt"]:
+    for key in [
+        "welch",
+        "t_sf",
+        "t_ppf",
+        "norm_ppf",
+        "norm_cdf",
+        "betainc",
+        "wilson95",
+        "fisher_less",
+        "mde_proportions",
+        "mde_seeds",
+        "msprt",
+    ]:
         assert committed[key], key

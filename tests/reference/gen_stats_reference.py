@@ -27,20 +27,51 @@ WELCH_CASES: list[tuple[list[float], list[float]]] = [
     ([0.83, 0.81, 0.86, 0.80, 0.85], [0.48, 0.50, 0.47, 0.49, 0.46]),
     ([1.0, 2.0, 3.0, 4.0, 100.0], [2.0, 2.5, 3.0]),
 ]
-T_SF_CASES = [(0.0, 3.0), (1.0, 1.0), (2.0, 4.0), (2.5, 7.3), (-1.5, 10.0), (4.0, 2.5),
-              (12.0, 8.0), (0.3, 200.0), (30.0, 5.0), (1.96, 1000.0)]
+T_SF_CASES = [
+    (0.0, 3.0),
+    (1.0, 1.0),
+    (2.0, 4.0),
+    (2.5, 7.3),
+    (-1.5, 10.0),
+    (4.0, 2.5),
+    (12.0, 8.0),
+    (0.3, 200.0),
+    (30.0, 5.0),
+    (1.96, 1000.0),
+]
 T_PPF_CASES = [(0.975, 4.0), (0.8, 8.0), (0.995, 2.0), (0.025, 12.5), (0.9, 1.0), (0.6, 300.0)]
 NORM_PPF_CASES = [1e-12, 1e-6, 0.001, 0.02, 0.025, 0.2, 0.5, 0.8, 0.95, 0.975, 0.999999]
 NORM_CDF_CASES = [-8.0, -3.0, -1.0, -0.1, 0.0, 0.5, 1.959963984540054, 4.0, 7.5]
-BETAINC_CASES = [(2.0, 3.0, 0.3), (0.5, 0.5, 0.9), (5.0, 0.5, 0.2), (50.0, 0.5, 0.95),
-                 (1.5, 40.0, 0.01), (200.0, 300.0, 0.41), (3.0, 3.0, 0.5)]
+BETAINC_CASES = [
+    (2.0, 3.0, 0.3),
+    (0.5, 0.5, 0.9),
+    (5.0, 0.5, 0.2),
+    (50.0, 0.5, 0.95),
+    (1.5, 40.0, 0.01),
+    (200.0, 300.0, 0.41),
+    (3.0, 3.0, 0.5),
+]
 WILSON_CASES = [(0, 10), (1, 10), (5, 10), (10, 10), (37, 100), (412, 500), (3, 7), (0, 1)]
-FISHER_CASES = [(0, 3, 3, 3), (5, 10, 5, 10), (12, 40, 24, 40), (40, 100, 52, 100),
-                (2, 20, 9, 20), (18, 20, 10, 20), (120, 250, 150, 250)]
+FISHER_CASES = [
+    (0, 3, 3, 3),
+    (5, 10, 5, 10),
+    (12, 40, 24, 40),
+    (40, 100, 52, 100),
+    (2, 20, 9, 20),
+    (18, 20, 10, 20),
+    (120, 250, 150, 250),
+]
 MDE_PROP_CASES = [(0.4, 500), (0.4, 100), (0.1, 2500), (0.7, 50), (0.5, 20)]
 MDE_SEED_CASES = [(0.03, 5), (0.05, 3), (0.1, 2), (0.02, 10)]
-MSPRT_CASES = [(0, 0, 1.0), (5, 1, 1.0), (12, 3, 1.0), (3, 12, 1.0), (20, 18, 1.0),
-               (30, 10, 10.0), (2, 2, 0.5)]
+MSPRT_CASES = [
+    (0, 0, 1.0),
+    (5, 1, 1.0),
+    (12, 3, 1.0),
+    (3, 12, 1.0),
+    (20, 18, 1.0),
+    (30, 10, 10.0),
+    (2, 2, 0.5),
+]
 
 
 def welch(a: list[float], b: list[float]) -> dict[str, Any]:
@@ -65,8 +96,10 @@ def mde_prop(p0: float, n: int) -> dict[str, Any]:
     def gap(d: float) -> float:
         p1 = p0 + d
         pb = (p0 + p1) / 2
-        return d - za * math.sqrt(2 * pb * (1 - pb) / n) - zb * math.sqrt(
-            (p0 * (1 - p0) + p1 * (1 - p1)) / n
+        return (
+            d
+            - za * math.sqrt(2 * pb * (1 - pb) / n)
+            - zb * math.sqrt((p0 * (1 - p0) + p1 * (1 - p1)) / n)
         )
 
     d = optimize.brentq(gap, 1e-12, 1 - p0, xtol=1e-14, rtol=1e-14)
@@ -90,8 +123,13 @@ def msprt(x: int, y: int, a: float) -> dict[str, Any]:
 
     above, _ = integrate.quad(f, 0.5, 1.0, epsabs=0, epsrel=1e-13, limit=200)
     below, _ = integrate.quad(f, 0.0, 0.5, epsabs=0, epsrel=1e-13, limit=200)
-    return {"x": x, "y": y, "a": a, "ln_lr_plus": math.log(2 * above),
-            "ln_lr_minus": math.log(2 * below)}
+    return {
+        "x": x,
+        "y": y,
+        "a": a,
+        "ln_lr_plus": math.log(2 * above),
+        "ln_lr_minus": math.log(2 * below),
+    }
 
 
 def build() -> dict[str, Any]:
@@ -110,9 +148,13 @@ def build() -> dict[str, Any]:
         "wilson95": [wilson(k, n) for k, n in WILSON_CASES],
         "fisher_less": [
             {
-                "x1": x1, "n1": n1, "x2": x2, "n2": n2,
-                "p": float(stats.fisher_exact([[x1, n1 - x1], [x2, n2 - x2]],
-                                              alternative="less").pvalue),
+                "x1": x1,
+                "n1": n1,
+                "x2": x2,
+                "n2": n2,
+                "p": float(
+                    stats.fisher_exact([[x1, n1 - x1], [x2, n2 - x2]], alternative="less").pvalue
+                ),
             }
             for x1, n1, x2, n2 in FISHER_CASES
         ],

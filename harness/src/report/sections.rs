@@ -540,10 +540,10 @@ pub fn paper_vs_ours(a: &Analysis, paper: &PaperReference) -> Section {
             )
         }
     };
-    for (m, pm) in &paper.table1.methods {
-        if !a.methods.iter().any(|x| x == m) {
+    for m in &a.methods {
+        let Some(pm) = paper.table1.methods.get(m) else {
             continue;
-        }
+        };
         for split in Split::ALL {
             let vals = match split {
                 Split::Seen => &pm.seen,
@@ -602,7 +602,10 @@ pub fn paper_vs_ours(a: &Analysis, paper: &PaperReference) -> Section {
     );
     let mut any_gap = false;
     if let Some(pu) = paper.table1.methods.get(BASELINE) {
-        for (m, pm) in &paper.table1.methods {
+        for m in &a.methods {
+            let Some(pm) = paper.table1.methods.get(m) else {
+                continue;
+            };
             if m == BASELINE {
                 continue;
             }
