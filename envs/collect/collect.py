@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 
 from envs.api import STATE_DIM, TaskEnv
-from envs.collect.lerobot_v3 import EpisodeData, write_dataset
-from envs.collect.manifest import DatasetEntry, load_manifest
+from envs.collect.lerobot_v3 import EpisodeData, content_hash, validate_dataset, write_dataset
+from envs.collect.manifest import DatasetEntry, estimate_steps, load_manifest
 from envs.collect.profiles import Profile, corrupt_labels
 
 FPS = 20  # robosuite control frequency (Hz)
@@ -325,6 +325,33 @@ def collect_by_name(
     manifest = load_manifest(manifest_path, split_path=split_path)
     entry = manifest.entry(name)
     return collect_dataset(entry, manifest.profile_of(entry), dest_root, force=force).to_dict()
+
+
+def corpus_status(
+    manifest_path: str, dest_root: str, split_path: str | None = None
+) -> list[dict[str, Any]]:
+    """For ``bench data list``: each dataset of the manifest with its build status
+    ("built", "stale" or "missing") and the planning estimate of its control steps."""
+    manifest = load_manifest(manifest_path, split_path=split_path)
+    out = []
+    for e in manifest.entries:
+        prof = manifest.profile_of(e)
+        out.append(
+            e.fingerprint()
+            | {
+                "intended_tier": prof.intended_tier,
+                "status": dataset_status(dest_root, e, prof),
+                "estimated_steps": round(estimate_steps(e, prof)),
+            }
+        )
+    return out
+
+
+def inspect_dataset(path: str, bench_schema: bool = False) -> dict[str, Any]:
+    """For ``bench data inspect`` / ``import``: validate and summarise one dataset folder
+    (raises DatasetError with a one-line message when malformed); adds its content hash."""
+    summary = validate_dataset(path, bench_schema=bench_schema)
+    return dict(summary.__dict__) | {"content_hash": content_hash(path)}
 
 
 def main(argv: list[str] | None = None) -> int:

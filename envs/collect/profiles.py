@@ -91,7 +91,7 @@ class Profile:
     intended_tier: int
     keep_failures: bool
     cost_factor: float  # planning estimate: control steps per kept episode vs. the clean expert
-    expert: dict[str, float] = field(default_factory=dict)
+    expert: dict[str, Any] = field(default_factory=dict)
     labels: LabelCorruption = LabelCorruption()
     explore: Exploration = Exploration()
     physics: Physics = Physics()
@@ -176,7 +176,7 @@ def _parse_profile(path: Path, name: str, body: Any) -> Profile:
 
     expert_raw = _table(where, body, "expert")
     _no_unknown(f"{where} [expert]", expert_raw, set(EXPERT_PARAMS))
-    expert = {k: _num(f"{where} [expert]", k, v, lo=0.0) for k, v in expert_raw.items()}
+    expert = {k: _expert_value(f"{where} [expert]", k, v) for k, v in expert_raw.items()}
 
     lab = _table(where, body, "labels")
     lw = f"{where} [labels]"
@@ -225,6 +225,26 @@ def _parse_profile(path: Path, name: str, body: Any) -> Profile:
         explore=explore,
         physics=physics,
     )
+
+
+def _expert_value(where: str, key: str, v: Any) -> Any:
+    """Units follow envs/experts.py: grasp_offset is metres [x, y, z]; pause_len and
+    gripper_delay are integer steps; the rest are non-negative numbers."""
+    if key == "grasp_offset":
+        if isinstance(v, int | float) and not isinstance(v, bool):
+            return [float(v), 0.0, 0.0]
+        if (
+            not isinstance(v, list)
+            or len(v) != 3
+            or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in v)
+        ):
+            raise ProfileError(f"{where}: 'grasp_offset' must be [x, y, z] metres")
+        return [float(x) for x in v]
+    if key in ("pause_len", "gripper_delay"):
+        return _int(where, key, v)
+    if key == "pause_prob":
+        return _num(where, key, v, 0.0, 1.0)
+    return _num(where, key, v, lo=0.0)
 
 
 def _table(where: str, body: dict[str, Any], key: str) -> dict[str, Any]:

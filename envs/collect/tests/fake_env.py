@@ -25,7 +25,7 @@ class FakeExpert:
         p = params or {}
         self.speed = float(p.get("speed", 1.0))
         self.noise = float(p.get("noise", 0.0))
-        self.grasp_offset = float(p.get("grasp_offset", 0.0))
+        self.grasp_offset = float(np.asarray(p.get("grasp_offset", [0.0])).reshape(-1)[0])
         self.rng = np.random.default_rng(0)
 
     def reset(self, obs: Obs, seed: int) -> None:

@@ -10,7 +10,13 @@ import numpy as np
 import pytest
 
 from envs.collect import collect as collect_mod
-from envs.collect.collect import collect_dataset, dataset_status, episode_seed
+from envs.collect.collect import (
+    collect_dataset,
+    corpus_status,
+    dataset_status,
+    episode_seed,
+    inspect_dataset,
+)
 from envs.collect.lerobot_v3 import content_hash, read_dataset, validate_dataset
 from envs.collect.manifest import DatasetEntry
 from envs.collect.profiles import load_profiles
@@ -117,3 +123,18 @@ def test_episode_seeds_are_distinct_and_stable() -> None:
     seeds = {episode_seed(5, r, "stack", a) for r in ("Panda", "Jaco") for a in range(50)}
     assert len(seeds) == 100
     assert episode_seed(5, "Panda", "stack", 0) == episode_seed(5, "Panda", "stack", 0)
+
+
+def test_corpus_status_and_inspect(tmp_path: Path) -> None:
+    split = tmp_path / "split.toml"
+    split.write_text('unseen = ["UR5e", "Kinova3"]\n')
+    rows = corpus_status("smoke", str(tmp_path / "out"), str(split))
+    assert [r["status"] for r in rows] == ["missing"] * 3
+    entry = DatasetEntry(**{k: v for k, v in rows[0].items() if k in ENTRY.fingerprint()}
+                         | {"embodiments": tuple(rows[0]["embodiments"]),
+                            "tasks": tuple(rows[0]["tasks"])})  # fmt: skip
+    collect_dataset(entry, PROFILES[entry.profile], tmp_path / "out", make_env=MakeCounter())
+    rows = corpus_status("smoke", str(tmp_path / "out"), str(split))
+    assert [r["status"] for r in rows] == ["built", "missing", "missing"]
+    info = inspect_dataset(str(tmp_path / "out" / entry.name), bench_schema=True)
+    assert info["episodes"] == entry.episodes and len(info["content_hash"]) == 64

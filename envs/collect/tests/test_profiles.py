@@ -33,7 +33,8 @@ def test_required_profiles_documented_and_lower_ones_systematically_defective() 
                 and (p.labels.lag or any(p.labels.bias) or p.labels.gripper_shift)
                 or p.physics != Physics()
                 or p.explore.segment_prob > 0
-                or any(p.expert.get(k, 0) > 0 for k in ("grasp_offset", "detour", "gripper_delay"))
+                or any(abs(x) > 0 for x in p.expert.get("grasp_offset", []))
+                or any(p.expert.get(k, 0) > 0 for k in ("detour", "gripper_delay"))
             )
             assert systematic, name
     assert PROFILES["kinesthetic"].labels.is_identity()
