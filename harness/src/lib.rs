@@ -10,11 +10,15 @@
 //! - [`theory`]: the paper's closed forms, the exact mixture loss and the scaling-law fit.
 //! - [`stats`]: Welch's t-test, Wilson intervals, detectable effects, sequential tests.
 pub mod cli;
+pub mod corpus;
+pub mod engine;
 pub mod errors;
 pub mod jobs;
 pub mod mixture;
 pub mod paths;
+pub mod presets;
 pub mod python;
+pub mod quality;
 pub mod report;
 pub mod results;
 pub mod seed;

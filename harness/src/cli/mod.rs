@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 pub mod common;
 pub mod envs;
 pub mod perf;
+pub mod run;
 pub mod regress;
 pub mod report;
 pub mod theory;
@@ -24,6 +25,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// The main job: corpus, quality, mixtures, training, evaluation on seen and unseen robots.
+    Run(run::Args),
     /// Tasks x embodiments: list them, check their scripted experts.
     Envs(envs::Args),
     /// Performance measurements (medians and ratios measured side by side).
@@ -44,6 +47,7 @@ pub enum Command {
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Run(a) => run::run(a),
         Command::Envs(a) => envs::run(a),
         Command::Perf(c) => perf::run(perf::Args { command: c }),
         Command::Worker(a) => worker::run(a),

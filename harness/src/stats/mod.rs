@@ -13,6 +13,7 @@ pub mod aggregate;
 pub mod describe;
 pub mod fisher;
 pub mod power;
+pub mod rank;
 pub mod regression;
 pub mod sequential;
 pub mod special;

@@ -1,0 +1,279 @@
+//! `bench run`: the main job — corpus, quality, mixtures, training, evaluation, results.
+use super::common;
+use crate::engine::{self, EvalPlan, RunRequest};
+use crate::errors::BenchError;
+use crate::mixture::registry;
+use crate::results::{self, RunMeta, TrialRecord};
+use crate::workers::{Pool, PoolOptions};
+use anyhow::Context;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Strategy name(s), comma separated, or `all`.
+    #[arg(long)]
+    pub method: String,
+    /// smoke | default | paper, or a preset TOML file.
+    #[arg(long, default_value = "default")]
+    pub preset: String,
+    /// Training seeds (overrides the preset).
+    #[arg(long)]
+    pub seeds: Option<u64>,
+    /// Trials per task x embodiment (overrides the preset).
+    #[arg(long)]
+    pub trials: Option<u64>,
+    /// Comma list of tasks (default: the preset's, else all).
+    #[arg(long)]
+    pub tasks: Option<String>,
+    /// Comma list of robots to evaluate on (default: the split's, per the preset).
+    #[arg(long)]
+    pub embodiments: Option<String>,
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// Run folder (default runs/<preset>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Rerun recordings of the first N trials per cell, or `all`.
+    #[arg(long)]
+    pub record: Option<String>,
+}
+
+pub fn parse_methods(arg: &str) -> anyhow::Result<Vec<String>> {
+    let known = registry::names();
+    if arg.trim() == "all" {
+        return Ok(known.iter().map(|s| s.to_string()).collect());
+    }
+    let mut out = Vec::new();
+    for m in arg.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        if !known.contains(&m) {
+            anyhow::bail!(BenchError::unknown("method", m, &known));
+        }
+        if !out.iter().any(|o: &String| o == m) {
+            out.push(m.to_string());
+        }
+    }
+    if out.is_empty() {
+        anyhow::bail!(BenchError::invalid("--method", "no method given"));
+    }
+    Ok(out)
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let t_all = Instant::now();
+    let methods = parse_methods(&args.method)?;
+    let workers = common::workers(args.workers)?;
+    let preset = crate::presets::load(&args.preset)?;
+    let seeds = args.seeds.unwrap_or(preset.seeds);
+    let trials = args.trials.unwrap_or(preset.trials);
+    if seeds == 0 || trials == 0 {
+        anyhow::bail!(BenchError::invalid("--seeds/--trials", "must be at least 1"));
+    }
+    let record = match args.record.as_deref() {
+        None => preset.record,
+        Some("all") => u64::MAX,
+        Some(n) => n
+            .parse()
+            .map_err(|_| BenchError::invalid("--record", format!("'{n}' is not a number or 'all'")))?,
+    };
+    let root = common::root_with_python()?;
+    let tasks_arg = args.tasks.clone().or_else(|| {
+        (!preset.tasks.is_empty()).then(|| preset.tasks.join(","))
+    });
+    let pairs = common::filter_pairs(
+        common::registry_pairs(None)?,
+        Some(&preset.suite),
+        tasks_arg.as_deref(),
+        args.embodiments.as_deref(),
+    )?;
+    let per_split = if args.embodiments.is_some() { 0 } else { preset.robots_per_split };
+    let plan = EvalPlan::new(pairs, per_split);
+    if plan.pairs.is_empty() {
+        anyhow::bail!(BenchError::invalid("--tasks/--embodiments", "no (task, robot) pair left to evaluate"));
+    }
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| root.join("runs").join(&preset.name));
+    let req = RunRequest {
+        preset,
+        methods,
+        seeds,
+        trials,
+        tasks: None,
+        robots: None,
+        out,
+        record,
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+    };
+    let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
+    execute(&pool, &root, &req, &plan)?;
+    eprintln!("run finished in {:.0} s ({workers} workers)", t_all.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// The stages; every one resumable.
+pub fn execute(
+    pool: &Pool,
+    root: &std::path::Path,
+    req: &RunRequest,
+    plan: &EvalPlan,
+) -> anyhow::Result<()> {
+    let preset = &req.preset;
+    std::fs::create_dir_all(&req.out).map_err(|e| BenchError::io(&req.out, e))?;
+    let meta = RunMeta {
+        preset: preset.name.clone(),
+        methods: req.methods.clone(),
+        seeds: (0..req.seeds).collect(),
+        trials: req.trials,
+        tasks: plan.tasks.clone(),
+        embodiments: engine::embodiments_of(plan),
+        suite: plan.suite.clone(),
+        started: engine::now_rfc3339(),
+        command: req.command.clone(),
+        git_rev: engine::git_rev(root),
+        n_datasets: None,
+    };
+    engine::write_meta(&req.out, &meta)?;
+
+    let t = Instant::now();
+    let prepared = engine::prepare_corpus(pool, root, preset).context("corpus")?;
+    eprintln!(
+        "corpus: {} datasets + {} held-out ready ({:.0} s)",
+        prepared.datasets.len(),
+        prepared.heldout.len(),
+        t.elapsed().as_secs_f64()
+    );
+    let t = Instant::now();
+    let (table, rows) = engine::quality_table(pool, root, preset, &prepared).context("quality")?;
+    results::write_json(&req.out.join(results::QUALITY_FILE), &rows)?;
+    eprintln!(
+        "quality: {} datasets x {} seeds, Kendall tau {} ({:.0} s)",
+        rows.len(),
+        preset.quality.seeds,
+        table
+            .kendall_tau
+            .map(|t| format!("{t:.3}"))
+            .unwrap_or_else(|| "n/a".into()),
+        t.elapsed().as_secs_f64()
+    );
+
+    let (beta, beta_src) = engine::beta_for(root, preset);
+    eprintln!("beta-hat = {beta:.3} ({beta_src})");
+    let strategy = engine::strategy_config(preset, beta);
+    let paths: Vec<String> = table.datasets.iter().map(|d| d.path.clone()).collect();
+    let mut jobs = Vec::new();
+    for m in &req.methods {
+        for s in 0..req.seeds {
+            let dir = req.out.join("policies").join(format!("{m}-seed{s}"));
+            jobs.push(engine::train_job(preset, m, s, &strategy, &rows, &paths, &dir));
+        }
+    }
+    let t = Instant::now();
+    let pb = common::bar(jobs.len() as u64, "training");
+    let outs = engine::train_all(pool, jobs.clone(), |j, r| {
+        pb.inc(1);
+        match r {
+            Ok(o) => pb.println(format!(
+                "trained {} seed {}: loss {:.4}{}, {:.0} steps/s",
+                j.method,
+                j.seed,
+                o.final_loss,
+                o.heldout_loss
+                    .map(|h| format!(", held-out {h:.4}"))
+                    .unwrap_or_default(),
+                o.steps_per_s
+            )),
+            Err(e) => pb.println(format!("training {} seed {} failed: {e}", j.method, j.seed)),
+        }
+    })
+    .context("training")?;
+    pb.finish_and_clear();
+    eprintln!("training: {} policies ({:.0} s)", outs.len(), t.elapsed().as_secs_f64());
+    for o in &outs {
+        let dst = results::weights_path(&req.out, &o.method, o.seed);
+        let rows = results::read_weights(std::path::Path::new(&o.weights_csv))?;
+        results::write_weights(&dst, &rows)?;
+    }
+
+    let done = results::done_keys(&results::read_trials(&req.out)?);
+    let max_steps = (preset.max_steps > 0).then_some(preset.max_steps);
+    let mut units = Vec::new();
+    for o in &outs {
+        units.extend(engine::eval_units(
+            plan,
+            &o.method,
+            o.seed,
+            &o.policy_path,
+            req.trials,
+            max_steps,
+            &done,
+        ));
+    }
+    let t = Instant::now();
+    let total = units.len();
+    let pb = common::bar(total as u64, "trials");
+    let keys: Vec<_> = units.iter().map(|u| (u.key.clone(), u.split, u.job.seed)).collect();
+    let jobs: Vec<_> = units.into_iter().map(|u| u.job).collect();
+    let mut write_err = None;
+    pool.run(jobs, |i, r| {
+        let (key, split, trial_seed) = &keys[i];
+        let rec = match r {
+            Ok(o) => TrialRecord {
+                method: key.method.clone(),
+                seed: key.seed,
+                task: key.task.clone(),
+                embodiment: key.embodiment.clone(),
+                split: *split,
+                trial: key.trial,
+                trial_seed: *trial_seed,
+                success: o.success,
+                steps: o.steps,
+                ret: o.ret,
+                wall_s: o.wall_s,
+                error: o.error,
+            },
+            Err(e) => TrialRecord {
+                method: key.method.clone(),
+                seed: key.seed,
+                task: key.task.clone(),
+                embodiment: key.embodiment.clone(),
+                split: *split,
+                trial: key.trial,
+                trial_seed: *trial_seed,
+                success: false,
+                steps: 0,
+                ret: 0.0,
+                wall_s: 0.0,
+                error: Some(format!("worker: {e}")),
+            },
+        };
+        if let Err(e) = results::append_trial(&req.out, &rec) {
+            write_err.get_or_insert(e);
+        }
+        pb.inc(1);
+    })
+    .context("evaluation")?;
+    pb.finish_and_clear();
+    if let Some(e) = write_err {
+        return Err(e.into());
+    }
+    eprintln!(
+        "evaluation: {total} new trials ({:.0} s), {} already logged",
+        t.elapsed().as_secs_f64(),
+        done.len()
+    );
+    results::write_summary(&req.out)?;
+    print_table(&req.out, &req.methods, &plan.tasks)?;
+    println!("results in {}", req.out.display());
+    Ok(())
+}
+
+/// Table 1 (seen / unseen) for what ran.
+pub fn print_table(out: &std::path::Path, methods: &[String], tasks: &[String]) -> anyhow::Result<()> {
+    let trials = results::read_trials(out)?;
+    let a = crate::stats::aggregate::Analysis::new(&trials, methods, tasks, "uniform");
+    let (seen, unseen, note) = crate::report::sections::table1(&a);
+    println!("{}\n{}\n{}", seen.md, unseen.md, note.md);
+    Ok(())
+}

@@ -1,0 +1,168 @@
+//! The demonstration corpus: manifests (`envs/collect/corpus/`), their build status, and building
+//! them in worker processes (each dataset one self-contained unit, written atomically).
+use crate::errors::{BenchError, Result};
+use crate::jobs::{pycall, PyCallJob};
+use crate::workers::Pool;
+use pyo3::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// One dataset of a manifest with its build status.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DatasetStatus {
+    pub name: String,
+    pub profile: String,
+    pub embodiments: Vec<String>,
+    pub tasks: Vec<String>,
+    pub episodes: u64,
+    pub seed: u64,
+    pub suite: String,
+    #[serde(default)]
+    pub intended_tier: Option<u64>,
+    /// built | stale | missing
+    pub status: String,
+    #[serde(default)]
+    pub estimated_steps: Option<f64>,
+}
+
+/// What collecting one dataset did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CollectResult {
+    pub name: String,
+    pub path: String,
+    pub skipped: bool,
+    pub episodes: u64,
+    pub frames: u64,
+    pub successes: u64,
+    pub attempts: u64,
+    pub control_steps: u64,
+    pub seconds: f64,
+}
+
+/// Where a manifest's datasets are built: `<cache>/corpus/<manifest stem>/`.
+pub fn dest_for(root: &Path, manifest: &str) -> PathBuf {
+    let stem = Path::new(manifest)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| manifest.to_string());
+    let stem = stem.strip_prefix("corpus-").unwrap_or(&stem).to_string();
+    crate::paths::cache_dir(root).join("corpus").join(stem)
+}
+
+/// A manifest argument as the Python side takes it: preset names stay, paths become absolute.
+pub fn manifest_arg(root: &Path, manifest: &str) -> String {
+    if manifest.ends_with(".toml") {
+        let p = Path::new(manifest);
+        if p.is_absolute() {
+            manifest.to_string()
+        } else {
+            root.join(p).to_string_lossy().into_owned()
+        }
+    } else {
+        manifest.to_string()
+    }
+}
+
+/// The datasets of a manifest and whether each is built (checked in this process).
+pub fn status(root: &Path, manifest: &str, dest: &Path) -> Result<Vec<DatasetStatus>> {
+    let v = Python::attach(|py| {
+        pycall(
+            py,
+            "envs.collect.collect",
+            "corpus_status",
+            &serde_json::json!({
+                "manifest_path": manifest_arg(root, manifest),
+                "dest_root": dest.to_string_lossy(),
+            }),
+        )
+    })?;
+    serde_json::from_value(v).map_err(|e| BenchError::Python {
+        context: "corpus_status".into(),
+        message: e.to_string(),
+    })
+}
+
+/// Builds every dataset not yet built (all with `force`), in parallel over the pool.
+/// `on_done` sees each result as it lands (progress bars, logs).
+pub fn build(
+    pool: &Pool,
+    root: &Path,
+    manifest: &str,
+    dest: &Path,
+    names: &[String],
+    force: bool,
+    mut on_done: impl FnMut(&str, &std::result::Result<CollectResult, String>),
+) -> Result<Vec<CollectResult>> {
+    let units: Vec<PyCallJob> = names
+        .iter()
+        .map(|n| {
+            PyCallJob::new(
+                "envs.collect.collect",
+                "collect_by_name",
+                serde_json::json!({
+                    "manifest_path": manifest_arg(root, manifest),
+                    "name": n,
+                    "dest_root": dest.to_string_lossy(),
+                    "force": force,
+                }),
+            )
+        })
+        .collect();
+    let mut results: Vec<Option<std::result::Result<CollectResult, String>>> =
+        vec![None; names.len()];
+    pool.run(units, |i, r| {
+        let r = r.and_then(|v| {
+            serde_json::from_value::<CollectResult>(v).map_err(|e| e.to_string())
+        });
+        on_done(&names[i], &r);
+        results[i] = Some(r);
+    })?;
+    let mut out = Vec::new();
+    for (i, r) in results.into_iter().enumerate() {
+        match r {
+            Some(Ok(c)) => out.push(c),
+            Some(Err(e)) => {
+                return Err(BenchError::Worker {
+                    worker: 0,
+                    reason: format!("dataset '{}': {e}", names[i]),
+                })
+            }
+            None => {
+                return Err(BenchError::Worker {
+                    worker: 0,
+                    reason: format!("dataset '{}' did not finish", names[i]),
+                })
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Summary of one dataset folder (validated; one-line error when malformed).
+pub fn inspect(path: &Path, bench_schema: bool) -> Result<serde_json::Value> {
+    Python::attach(|py| {
+        pycall(
+            py,
+            "envs.collect.collect",
+            "inspect_dataset",
+            &serde_json::json!({"path": path.to_string_lossy(), "bench_schema": bench_schema}),
+        )
+    })
+}
+
+/// Externally imported LeRobot v3 datasets: `<cache>/imports.json`, name -> absolute path.
+pub fn imports_path(root: &Path) -> PathBuf {
+    crate::paths::cache_dir(root).join("imports.json")
+}
+
+pub fn read_imports(root: &Path) -> Result<std::collections::BTreeMap<String, String>> {
+    let p = imports_path(root);
+    if !p.exists() {
+        return Ok(Default::default());
+    }
+    let bytes = std::fs::read(&p).map_err(|e| BenchError::io(&p, e))?;
+    serde_json::from_slice(&bytes).map_err(|e| BenchError::Config {
+        path: p,
+        reason: e.to_string(),
+    })
+}

@@ -1,0 +1,207 @@
+//! `bench run`: from data to success rates. Stages, each resumable and each a set of
+//! self-contained units for the worker pool:
+//!
+//! 1. corpus: build the datasets (and the held-out split) the preset names, if missing;
+//! 2. quality: proxy quality scores, tiers (cached by content hash);
+//! 3. training: one policy per (method, seed) under the method's mixture (checkpointed);
+//! 4. evaluation: trials on every task x (seen + unseen) embodiment, appended to `trials.jsonl`
+//!    as they finish; a rerun of the same command redoes only the missing trials.
+mod eval;
+mod prepare;
+
+pub use eval::{eval_units, EvalPlan, EvalUnit};
+pub use prepare::{prepare_corpus, quality_table, Prepared};
+
+use crate::errors::{BenchError, Result};
+use crate::mixture::StrategyConfig;
+use crate::presets::Preset;
+use crate::results::{self, Embodiments, QualityRow, RunMeta};
+use crate::training::{TrainDataset, TrainJob, TrainOutput};
+use crate::workers::Pool;
+use std::path::{Path, PathBuf};
+
+/// Everything `bench run` was asked for, resolved.
+#[derive(Debug, Clone)]
+pub struct RunRequest {
+    pub preset: Preset,
+    pub methods: Vec<String>,
+    pub seeds: u64,
+    pub trials: u64,
+    pub tasks: Option<Vec<String>>,
+    pub robots: Option<Vec<String>>,
+    pub out: PathBuf,
+    pub record: u64,
+    pub command: String,
+}
+
+/// The β̂ the strategies use: the preset's, else a measured one, else the paper's 0.38.
+pub fn beta_for(root: &Path, preset: &Preset) -> (f64, String) {
+    if let Some(b) = preset.strategy.beta {
+        return (b, "preset".into());
+    }
+    let p = crate::paths::cache_dir(root)
+        .join("scaling")
+        .join(format!("{}.json", preset.corpus));
+    if let Ok(bytes) = std::fs::read(&p) {
+        if let Ok(s) = serde_json::from_slice::<results::Scaling>(&bytes) {
+            if s.beta.is_finite() && s.beta > 0.0 && s.beta < 1.0 {
+                return (s.beta, format!("measured ({})", p.display()));
+            }
+        }
+    }
+    (0.38, "paper default (run `bench theory scaling` to measure it)".into())
+}
+
+pub fn strategy_config(preset: &Preset, beta: f64) -> StrategyConfig {
+    StrategyConfig {
+        beta,
+        k: preset.strategy.k,
+        eta: preset.strategy.eta,
+        min_coverage: preset.strategy.min_coverage,
+        ..StrategyConfig::default()
+    }
+}
+
+/// The training unit of (method, seed).
+pub fn train_job(
+    preset: &Preset,
+    method: &str,
+    seed: u64,
+    strategy: &StrategyConfig,
+    table: &[QualityRow],
+    paths: &[String],
+    out_dir: &Path,
+) -> TrainJob {
+    TrainJob {
+        method: method.into(),
+        seed,
+        strategy: strategy.clone(),
+        datasets: table
+            .iter()
+            .zip(paths)
+            .map(|(r, p)| TrainDataset {
+                name: r.dataset.clone(),
+                path: p.clone(),
+                quality: r.q,
+                size: r.size,
+                embodiments: r.embodiments.clone(),
+            })
+            .collect(),
+        steps: preset.train.steps,
+        batch: preset.train.batch,
+        alignment_batch: preset.train.alignment_batch,
+        trainer: preset.policy_json(),
+        out_dir: out_dir.to_string_lossy().into_owned(),
+        checkpoint_every: preset.train.checkpoint_every,
+        log_every: preset.train.log_every,
+    }
+}
+
+/// Trains every (method, seed) not yet trained; returns outputs in job order.
+pub fn train_all(
+    pool: &Pool,
+    jobs: Vec<TrainJob>,
+    mut on_done: impl FnMut(&TrainJob, &std::result::Result<TrainOutput, String>),
+) -> Result<Vec<TrainOutput>> {
+    let mut outs: Vec<Option<TrainOutput>> = vec![None; jobs.len()];
+    let mut todo = Vec::new();
+    let mut todo_idx = Vec::new();
+    for (i, j) in jobs.iter().enumerate() {
+        match j.finished() {
+            Some(o) => outs[i] = Some(o),
+            None => {
+                todo.push(j.clone());
+                todo_idx.push(i);
+            }
+        }
+    }
+    let mut first_err = None;
+    pool.run(todo, |ti, r| {
+        let i = todo_idx[ti];
+        on_done(&jobs[i], &r);
+        match r {
+            Ok(o) => outs[i] = Some(o),
+            Err(e) => {
+                first_err.get_or_insert(format!(
+                    "training {} seed {}: {e}",
+                    jobs[i].method, jobs[i].seed
+                ));
+            }
+        }
+    })?;
+    if let Some(e) = first_err {
+        return Err(BenchError::Worker {
+            worker: 0,
+            reason: e,
+        });
+    }
+    Ok(outs.into_iter().flatten().collect())
+}
+
+/// run.json of a run; an existing one must describe the same run (else a clear error).
+pub fn write_meta(out: &Path, meta: &RunMeta) -> Result<()> {
+    let path = out.join(results::RUN_FILE);
+    if path.exists() {
+        let old: RunMeta = results::read_json(&path)?;
+        let same = old.preset == meta.preset
+            && old.methods == meta.methods
+            && old.seeds == meta.seeds
+            && old.trials == meta.trials
+            && old.tasks == meta.tasks
+            && old.embodiments == meta.embodiments;
+        if !same {
+            return Err(BenchError::Config {
+                path,
+                reason: "this run folder holds a run with other settings; pass --out to start a new one"
+                    .into(),
+            });
+        }
+        return Ok(());
+    }
+    results::write_json(&path, meta)
+}
+
+pub fn git_rev(root: &Path) -> String {
+    std::process::Command::new("git")
+        .arg("-C")
+        .arg(root)
+        .args(["rev-parse", "--short", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+pub fn now_rfc3339() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    // Civil-from-days (Howard Hinnant's algorithm), UTC.
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = if m <= 2 { y + 1 } else { y };
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        (rem / 60) % 60,
+        rem % 60
+    )
+}
+
+pub fn embodiments_of(plan: &EvalPlan) -> Embodiments {
+    Embodiments {
+        seen: plan.seen.clone(),
+        unseen: plan.unseen.clone(),
+    }
+}

@@ -1,0 +1,156 @@
+//! Run presets (`smoke`, `default`, `paper`), embedded in the binary from `harness/presets/`;
+//! `--preset PATH.toml` loads a user's own.
+use crate::errors::{BenchError, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+const EMBEDDED: &[(&str, &str)] = &[
+    ("smoke", include_str!("../presets/smoke.toml")),
+    ("default", include_str!("../presets/default.toml")),
+    ("paper", include_str!("../presets/paper.toml")),
+];
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Preset {
+    pub name: String,
+    /// Corpus manifest: a preset name of `envs/collect/corpus/corpus-<name>.toml` or a path.
+    pub corpus: String,
+    /// Held-out split manifest (path relative to the project root).
+    pub heldout: String,
+    pub suite: String,
+    pub seeds: u64,
+    pub trials: u64,
+    /// Tasks to evaluate; empty = every task of the suite.
+    pub tasks: Vec<String>,
+    /// Evaluate on the first N seen and N unseen robots of the split (0 = all).
+    pub robots_per_split: usize,
+    /// Evaluation horizon cap (0 = the task's own step limit).
+    pub max_steps: u64,
+    /// Rerun recordings of the first N trials per cell.
+    pub record: u64,
+    pub quality: QualityPreset,
+    pub train: TrainPreset,
+    pub strategy: StrategyPreset,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QualityPreset {
+    /// Proxy training steps per dataset.
+    pub steps: u64,
+    /// Proxy seeds (Kendall's τ of the rankings is reported across them).
+    pub seeds: u64,
+    /// Proxy model (`transformer` as in the paper, or `mlp`).
+    pub model: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainPreset {
+    pub steps: u64,
+    pub batch: usize,
+    pub alignment_batch: usize,
+    pub checkpoint_every: u64,
+    pub log_every: u64,
+    /// `policies.config.TrainConfig` keys.
+    pub policy: toml::Table,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StrategyPreset {
+    pub k: usize,
+    pub eta: f64,
+    #[serde(default)]
+    pub min_coverage: Option<f64>,
+    /// Fixed β̂; absent = measured by `bench theory scaling` if cached, else the paper's 0.38.
+    #[serde(default)]
+    pub beta: Option<f64>,
+}
+
+pub fn names() -> Vec<&'static str> {
+    EMBEDDED.iter().map(|(n, _)| *n).collect()
+}
+
+/// A preset by embedded name or TOML path.
+pub fn load(name_or_path: &str) -> Result<Preset> {
+    let (origin, text) = match EMBEDDED.iter().find(|(n, _)| *n == name_or_path) {
+        Some((n, t)) => (format!("embedded preset '{n}'"), t.to_string()),
+        None => {
+            let p = Path::new(name_or_path);
+            if !p.is_file() {
+                return Err(BenchError::unknown("preset", name_or_path, &names()));
+            }
+            (
+                p.display().to_string(),
+                std::fs::read_to_string(p).map_err(|e| BenchError::io(p, e))?,
+            )
+        }
+    };
+    let preset: Preset = toml::from_str(&text).map_err(|e| BenchError::Config {
+        path: origin.clone().into(),
+        reason: e.message().to_string(),
+    })?;
+    preset.validate(&origin)?;
+    Ok(preset)
+}
+
+impl Preset {
+    fn validate(&self, origin: &str) -> Result<()> {
+        let bad = |what: &str| BenchError::Config {
+            path: origin.into(),
+            reason: format!("{what} must be at least 1"),
+        };
+        if self.seeds == 0 {
+            return Err(bad("seeds"));
+        }
+        if self.trials == 0 {
+            return Err(bad("trials"));
+        }
+        if self.train.steps == 0 || self.train.batch == 0 {
+            return Err(bad("train.steps and train.batch"));
+        }
+        if self.quality.steps == 0 || self.quality.seeds == 0 {
+            return Err(bad("quality.steps and quality.seeds"));
+        }
+        Ok(())
+    }
+
+    /// The trainer config as JSON.
+    pub fn policy_json(&self) -> serde_json::Value {
+        serde_json::to_value(&self.train.policy).unwrap_or(serde_json::Value::Null)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_embedded_preset_loads() {
+        for n in names() {
+            let p = load(n).unwrap();
+            assert_eq!(p.name, n);
+        }
+        assert_eq!(load("default").unwrap().trials, 100);
+    }
+
+    #[test]
+    fn unknown_preset_is_named() {
+        let e = load("huge").unwrap_err().to_string();
+        assert!(e.contains("unknown preset 'huge'") && e.contains("smoke"), "{e}");
+    }
+
+    #[test]
+    fn bad_preset_file_names_the_field() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("p.toml");
+        let text = include_str!("../presets/smoke.toml").replace("trials = 2", "trials = 0");
+        std::fs::write(&p, text).unwrap();
+        let e = load(p.to_str().unwrap()).unwrap_err().to_string();
+        assert!(e.contains("trials"), "{e}");
+        std::fs::write(&p, "name = 3").unwrap();
+        assert!(load(p.to_str().unwrap()).is_err());
+    }
+}

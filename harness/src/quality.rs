@@ -1,0 +1,173 @@
+//! Proxy quality scores (paper §4.1): per dataset, a small policy trained on it alone, scored by
+//! BC loss on one shared held-out split; q = 1 / loss. One unit per (dataset, seed), fanned out
+//! to workers; results cached by `policies.quality` under (content hash, proxy config, seed).
+use crate::errors::{BenchError, Result};
+use crate::jobs::PyCallJob;
+use crate::mixture::tiers;
+use crate::presets::QualityPreset;
+use crate::workers::Pool;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeSet;
+use std::path::Path;
+
+/// A dataset to score.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScoredDataset {
+    pub name: String,
+    pub path: String,
+    pub profile: String,
+    pub embodiments: Vec<String>,
+    pub episodes: u64,
+}
+
+/// One dataset's scores.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct QualityEntry {
+    pub name: String,
+    pub path: String,
+    pub profile: String,
+    pub embodiments: Vec<String>,
+    pub episodes: u64,
+    /// Mean of q over proxy seeds.
+    pub q: f64,
+    pub q_per_seed: Vec<f64>,
+    pub heldout_loss: f64,
+    pub tier: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct QualityTable {
+    pub k: usize,
+    pub datasets: Vec<QualityEntry>,
+    /// Mean pairwise Kendall τ-b of the per-seed rankings (None with one seed).
+    pub kendall_tau: Option<f64>,
+    /// Distinct embodiments per tier (index 0 = Tier 1).
+    pub tier_diversity: Vec<usize>,
+    pub proxy_seconds: f64,
+    pub cached_units: u64,
+}
+
+#[derive(Debug, Deserialize)]
+struct ScoreOut {
+    q: f64,
+    heldout_loss: f64,
+    seconds: f64,
+    cached: bool,
+}
+
+/// Proxy config overrides for the preset's model and step count.
+pub fn proxy_overrides(q: &QualityPreset) -> serde_json::Value {
+    let mut o = serde_json::json!({"total_steps": q.steps});
+    if q.model == "mlp" {
+        o["model"] = serde_json::json!("mlp");
+        o["model_params"] = serde_json::json!({});
+        o["history"] = serde_json::json!(1);
+    }
+    o
+}
+
+/// Scores every dataset under every proxy seed and tiers them (K tiers by percentiles).
+pub fn score(
+    pool: &Pool,
+    root: &Path,
+    datasets: &[ScoredDataset],
+    heldout: &[String],
+    q: &QualityPreset,
+    k: usize,
+    mut on_done: impl FnMut(),
+) -> Result<QualityTable> {
+    if datasets.is_empty() {
+        return Err(BenchError::invalid("datasets", "nothing to score"));
+    }
+    if heldout.is_empty() {
+        return Err(BenchError::invalid("heldout", "no held-out datasets"));
+    }
+    let cache = crate::paths::cache_dir(root).join("quality");
+    let seeds = q.seeds as usize;
+    let mut units = Vec::new();
+    for d in datasets {
+        for s in 0..seeds {
+            units.push(PyCallJob::new(
+                "policies.quality",
+                "quality_score",
+                serde_json::json!({
+                    "dataset": d.path,
+                    "heldout": heldout,
+                    "config": proxy_overrides(q),
+                    "seed": s,
+                    "cache_dir": cache.to_string_lossy(),
+                }),
+            ));
+        }
+    }
+    let mut outs: Vec<Option<std::result::Result<ScoreOut, String>>> =
+        (0..units.len()).map(|_| None).collect();
+    pool.run(units, |i, r| {
+        outs[i] = Some(r.and_then(|v| serde_json::from_value(v).map_err(|e| e.to_string())));
+        on_done();
+    })?;
+    let (mut seconds, mut cached) = (0.0, 0u64);
+    let mut per_seed = vec![vec![0.0; datasets.len()]; seeds];
+    let mut losses = vec![0.0; datasets.len()];
+    for (di, d) in datasets.iter().enumerate() {
+        for (s, row) in per_seed.iter_mut().enumerate() {
+            match outs[di * seeds + s].take() {
+                Some(Ok(o)) => {
+                    row[di] = o.q;
+                    losses[di] += o.heldout_loss / seeds as f64;
+                    seconds += o.seconds;
+                    cached += o.cached as u64;
+                }
+                Some(Err(e)) => {
+                    return Err(BenchError::Worker {
+                        worker: 0,
+                        reason: format!("quality of '{}' (seed {s}): {e}", d.name),
+                    })
+                }
+                None => {
+                    return Err(BenchError::Worker {
+                        worker: 0,
+                        reason: format!("quality of '{}' did not finish", d.name),
+                    })
+                }
+            }
+        }
+    }
+    let q_mean: Vec<f64> = (0..datasets.len())
+        .map(|i| per_seed.iter().map(|r| r[i]).sum::<f64>() / seeds as f64)
+        .collect();
+    let tier_of = tiers::assign(&q_mean, k);
+    let mut tier_diversity = vec![0usize; k];
+    for (t, div) in tier_diversity.iter_mut().enumerate() {
+        let set: BTreeSet<&str> = datasets
+            .iter()
+            .zip(&tier_of)
+            .filter(|(_, &tt)| tt == t + 1)
+            .flat_map(|(d, _)| d.embodiments.iter().map(String::as_str))
+            .collect();
+        *div = set.len();
+    }
+    let entries = datasets
+        .iter()
+        .enumerate()
+        .map(|(i, d)| QualityEntry {
+            name: d.name.clone(),
+            path: d.path.clone(),
+            profile: d.profile.clone(),
+            embodiments: d.embodiments.clone(),
+            episodes: d.episodes,
+            q: q_mean[i],
+            q_per_seed: per_seed.iter().map(|r| r[i]).collect(),
+            heldout_loss: losses[i],
+            tier: tier_of[i],
+        })
+        .collect();
+    Ok(QualityTable {
+        k,
+        datasets: entries,
+        kendall_tau: crate::stats::rank::mean_pairwise_tau(&per_seed),
+        tier_diversity,
+        proxy_seconds: seconds,
+        cached_units: cached,
+    })
+}
