@@ -44,16 +44,17 @@ from policies.trainer import Trainer
 
 QUALITY_VERSION = 1
 
-#: The default proxy: a 4-layer Transformer over 4 observations (the paper's proxy is a 4-layer
-#: 12M-parameter Transformer trained 50k steps on a GPU; this one is sized for CPU minutes).
+#: The default proxy: a 4-layer Transformer over 2 observations (the paper's proxy is a 4-layer
+#: 12M-parameter Transformer trained 50k steps on a GPU; this one is sized for CPU: 0.14M
+#: parameters; measured 15 steps/s on one thread of the 2-core VM at load average ~7).
 PROXY_DEFAULT: dict[str, Any] = {
     "model": "transformer",
     "model_params": {"d_model": 64, "layers": 4, "heads": 4, "ff": 128},
-    "history": 4,
+    "history": 2,
     "loss": "mse",
     "lr": 1e-3,
     "warmup_steps": 50,
-    "total_steps": 1500,
+    "total_steps": 1000,
     "batch_size": 256,
 }
 
