@@ -111,9 +111,8 @@ pub fn build(
     let mut results: Vec<Option<std::result::Result<CollectResult, String>>> =
         vec![None; names.len()];
     pool.run(units, |i, r| {
-        let r = r.and_then(|v| {
-            serde_json::from_value::<CollectResult>(v).map_err(|e| e.to_string())
-        });
+        let r =
+            r.and_then(|v| serde_json::from_value::<CollectResult>(v).map_err(|e| e.to_string()));
         on_done(&names[i], &r);
         results[i] = Some(r);
     })?;

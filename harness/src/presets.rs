@@ -139,7 +139,10 @@ mod tests {
     #[test]
     fn unknown_preset_is_named() {
         let e = load("huge").unwrap_err().to_string();
-        assert!(e.contains("unknown preset 'huge'") && e.contains("smoke"), "{e}");
+        assert!(
+            e.contains("unknown preset 'huge'") && e.contains("smoke"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -67,29 +67,41 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let seeds = args.seeds.unwrap_or(preset.seeds);
     let trials = args.trials.unwrap_or(preset.trials);
     if seeds == 0 || trials == 0 {
-        anyhow::bail!(BenchError::invalid("--seeds/--trials", "must be at least 1"));
+        anyhow::bail!(BenchError::invalid(
+            "--seeds/--trials",
+            "must be at least 1"
+        ));
     }
     let record = match args.record.as_deref() {
         None => preset.record,
         Some("all") => u64::MAX,
-        Some(n) => n
-            .parse()
-            .map_err(|_| BenchError::invalid("--record", format!("'{n}' is not a number or 'all'")))?,
+        Some(n) => n.parse().map_err(|_| {
+            BenchError::invalid("--record", format!("'{n}' is not a number or 'all'"))
+        })?,
     };
     let root = common::root_with_python()?;
-    let tasks_arg = args.tasks.clone().or_else(|| {
-        (!preset.tasks.is_empty()).then(|| preset.tasks.join(","))
-    });
+    let tasks_arg = args
+        .tasks
+        .clone()
+        .or_else(|| (!preset.tasks.is_empty()).then(|| preset.tasks.join(",")));
     let pairs = common::filter_pairs(
         common::registry_pairs(None)?,
         Some(&preset.suite),
         tasks_arg.as_deref(),
         args.embodiments.as_deref(),
     )?;
-    let per_split = if args.embodiments.is_some() { 0 } else { preset.robots_per_split };
-    let plan = EvalPlan::new(pairs, per_split);
+    let per_split = if args.embodiments.is_some() {
+        0
+    } else {
+        preset.robots_per_split
+    };
+    let mut plan = EvalPlan::new(pairs, per_split);
+    plan.task_text = engine::task_texts()?;
     if plan.pairs.is_empty() {
-        anyhow::bail!(BenchError::invalid("--tasks/--embodiments", "no (task, robot) pair left to evaluate"));
+        anyhow::bail!(BenchError::invalid(
+            "--tasks/--embodiments",
+            "no (task, robot) pair left to evaluate"
+        ));
     }
     let out = args
         .out
@@ -108,7 +120,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
     execute(&pool, &root, &req, &plan)?;
-    eprintln!("run finished in {:.0} s ({workers} workers)", t_all.elapsed().as_secs_f64());
+    eprintln!(
+        "run finished in {:.0} s ({workers} workers)",
+        t_all.elapsed().as_secs_f64()
+    );
     Ok(())
 }
 
@@ -162,11 +177,14 @@ pub fn execute(
     eprintln!("beta-hat = {beta:.3} ({beta_src})");
     let strategy = engine::strategy_config(preset, beta);
     let paths: Vec<String> = table.datasets.iter().map(|d| d.path.clone()).collect();
+    let vocab: Vec<String> = plan.task_text.values().cloned().collect();
     let mut jobs = Vec::new();
     for m in &req.methods {
         for s in 0..req.seeds {
             let dir = req.out.join("policies").join(format!("{m}-seed{s}"));
-            jobs.push(engine::train_job(preset, m, s, &strategy, &rows, &paths, &dir));
+            jobs.push(engine::train_job(
+                preset, m, s, &strategy, &rows, &paths, &vocab, &dir,
+            ));
         }
     }
     let t = Instant::now();
@@ -189,7 +207,11 @@ pub fn execute(
     })
     .context("training")?;
     pb.finish_and_clear();
-    eprintln!("training: {} policies ({:.0} s)", outs.len(), t.elapsed().as_secs_f64());
+    eprintln!(
+        "training: {} policies ({:.0} s)",
+        outs.len(),
+        t.elapsed().as_secs_f64()
+    );
     for o in &outs {
         let dst = results::weights_path(&req.out, &o.method, o.seed);
         let rows = results::read_weights(std::path::Path::new(&o.weights_csv))?;
@@ -213,7 +235,10 @@ pub fn execute(
     let t = Instant::now();
     let total = units.len();
     let pb = common::bar(total as u64, "trials");
-    let keys: Vec<_> = units.iter().map(|u| (u.key.clone(), u.split, u.job.seed)).collect();
+    let keys: Vec<_> = units
+        .iter()
+        .map(|u| (u.key.clone(), u.split, u.job.seed))
+        .collect();
     let jobs: Vec<_> = units.into_iter().map(|u| u.job).collect();
     let mut write_err = None;
     pool.run(jobs, |i, r| {
@@ -263,6 +288,16 @@ pub fn execute(
         t.elapsed().as_secs_f64(),
         done.len()
     );
+    let all = results::read_trials(&req.out)?;
+    let errored: Vec<&TrialRecord> = all.iter().filter(|t| t.error.is_some()).collect();
+    if let Some(first) = errored.first() {
+        eprintln!(
+            "warning: {} of {} trials ended with an error (counted as failures); first: {}",
+            errored.len(),
+            all.len(),
+            first.error.as_deref().unwrap_or("")
+        );
+    }
     results::write_summary(&req.out)?;
     print_table(&req.out, &req.methods, &plan.tasks)?;
     println!("results in {}", req.out.display());
@@ -270,7 +305,11 @@ pub fn execute(
 }
 
 /// Table 1 (seen / unseen) for what ran.
-pub fn print_table(out: &std::path::Path, methods: &[String], tasks: &[String]) -> anyhow::Result<()> {
+pub fn print_table(
+    out: &std::path::Path,
+    methods: &[String],
+    tasks: &[String],
+) -> anyhow::Result<()> {
     let trials = results::read_trials(out)?;
     let a = crate::stats::aggregate::Analysis::new(&trials, methods, tasks, "uniform");
     let (seen, unseen, note) = crate::report::sections::table1(&a);

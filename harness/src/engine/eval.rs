@@ -3,7 +3,7 @@
 use crate::jobs::{ControllerSpec, EpisodeJob};
 use crate::results::{Split, TrialKey};
 use crate::sim::{EnvSpec, PairInfo};
-use std::collections::HashSet;
+use std::collections::{BTreeMap, HashSet};
 
 /// Which (task, robot) pairs a run evaluates, by split.
 #[derive(Debug, Clone)]
@@ -13,6 +13,8 @@ pub struct EvalPlan {
     pub seen: Vec<String>,
     pub unseen: Vec<String>,
     pub pairs: Vec<PairInfo>,
+    /// Task id -> the task string datasets and policies use.
+    pub task_text: std::collections::BTreeMap<String, String>,
 }
 
 impl EvalPlan {
@@ -24,7 +26,11 @@ impl EvalPlan {
             if !tasks.contains(&p.task) {
                 tasks.push(p.task.clone());
             }
-            let list = if p.split == "unseen" { &mut unseen } else { &mut seen };
+            let list = if p.split == "unseen" {
+                &mut unseen
+            } else {
+                &mut seen
+            };
             if !list.contains(&p.robot) {
                 list.push(p.robot.clone());
             }
@@ -43,6 +49,7 @@ impl EvalPlan {
             seen,
             unseen,
             pairs,
+            task_text: Default::default(),
         }
     }
 }
@@ -91,6 +98,7 @@ pub fn eval_units(
                     seed: crate::seed::trial_seed(seed, method, &p.task, &p.robot, t),
                     controller: ControllerSpec::Policy {
                         path: policy_path.into(),
+                        task_text: plan.task_text.get(&p.task).cloned(),
                     },
                     max_steps,
                 },
@@ -98,4 +106,15 @@ pub fn eval_units(
         }
     }
     out
+}
+
+/// The task strings of the collection side (`envs.collect.collect.TASK_TEXT`).
+pub fn task_texts() -> crate::errors::Result<BTreeMap<String, String>> {
+    use pyo3::prelude::*;
+    Python::attach(|py| {
+        crate::python::import(py, "envs.collect.collect")?
+            .getattr("TASK_TEXT")
+            .and_then(|d| d.extract::<BTreeMap<String, String>>())
+            .map_err(|e| crate::python::py_err(py, "envs.collect.collect.TASK_TEXT", e))
+    })
 }

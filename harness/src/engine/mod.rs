@@ -9,7 +9,7 @@
 mod eval;
 mod prepare;
 
-pub use eval::{eval_units, EvalPlan, EvalUnit};
+pub use eval::{eval_units, task_texts, EvalPlan, EvalUnit};
 pub use prepare::{prepare_corpus, quality_table, Prepared};
 
 use crate::errors::{BenchError, Result};
@@ -49,7 +49,10 @@ pub fn beta_for(root: &Path, preset: &Preset) -> (f64, String) {
             }
         }
     }
-    (0.38, "paper default (run `bench theory scaling` to measure it)".into())
+    (
+        0.38,
+        "paper default (run `bench theory scaling` to measure it)".into(),
+    )
 }
 
 pub fn strategy_config(preset: &Preset, beta: f64) -> StrategyConfig {
@@ -63,6 +66,7 @@ pub fn strategy_config(preset: &Preset, beta: f64) -> StrategyConfig {
 }
 
 /// The training unit of (method, seed).
+#[allow(clippy::too_many_arguments)]
 pub fn train_job(
     preset: &Preset,
     method: &str,
@@ -70,6 +74,7 @@ pub fn train_job(
     strategy: &StrategyConfig,
     table: &[QualityRow],
     paths: &[String],
+    task_vocab: &[String],
     out_dir: &Path,
 ) -> TrainJob {
     TrainJob {
@@ -90,11 +95,21 @@ pub fn train_job(
         steps: preset.train.steps,
         batch: preset.train.batch,
         alignment_batch: preset.train.alignment_batch,
-        trainer: preset.policy_json(),
+        trainer: trainer_config(preset, task_vocab),
         out_dir: out_dir.to_string_lossy().into_owned(),
         checkpoint_every: preset.train.checkpoint_every,
         log_every: preset.train.log_every,
     }
+}
+
+/// The trainer config: the preset's, with the fixed task vocabulary so every method's policy has
+/// the same task conditioning whatever tasks its data covers.
+pub fn trainer_config(preset: &Preset, task_vocab: &[String]) -> serde_json::Value {
+    let mut cfg = preset.policy_json();
+    if !task_vocab.is_empty() {
+        cfg["tasks"] = serde_json::json!(task_vocab);
+    }
+    cfg
 }
 
 /// Trains every (method, seed) not yet trained; returns outputs in job order.
@@ -152,8 +167,9 @@ pub fn write_meta(out: &Path, meta: &RunMeta) -> Result<()> {
         if !same {
             return Err(BenchError::Config {
                 path,
-                reason: "this run folder holds a run with other settings; pass --out to start a new one"
-                    .into(),
+                reason:
+                    "this run folder holds a run with other settings; pass --out to start a new one"
+                        .into(),
             });
         }
         return Ok(());

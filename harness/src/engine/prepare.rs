@@ -66,7 +66,10 @@ pub fn prepare_corpus(pool: &Pool, root: &Path, preset: &Preset) -> Result<Prepa
         });
     }
     if datasets.is_empty() {
-        return Err(BenchError::invalid("corpus", "the manifest has no datasets"));
+        return Err(BenchError::invalid(
+            "corpus",
+            "the manifest has no datasets",
+        ));
     }
     Ok(Prepared { datasets, heldout })
 }

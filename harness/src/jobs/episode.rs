@@ -18,8 +18,13 @@ pub enum ControllerSpec {
         #[serde(default)]
         params: serde_json::Value,
     },
-    /// A trained policy file written by `policies.export.save_policy`.
-    Policy { path: String },
+    /// A trained policy file written by `policies.export.save_policy`; `task_text` is the task
+    /// string of the policy's vocabulary (the datasets' `meta/tasks.parquet`), default the id.
+    Policy {
+        path: String,
+        #[serde(default)]
+        task_text: Option<String>,
+    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -42,7 +47,7 @@ impl Job for EpisodeJob {
                     let env = ctx.env(py, &self.env)?;
                     Box::new(ExpertController::new(env.expert(py, params)?))
                 }
-                ControllerSpec::Policy { path } => {
+                ControllerSpec::Policy { path, task_text } => {
                     let key = format!("policy:{path}");
                     let path = path.clone();
                     let obj = ctx.object(py, &key, |py| {
@@ -50,7 +55,8 @@ impl Job for EpisodeJob {
                         m.call_method1("load_policy", (path.as_str(),))
                             .map_err(|e| py_err(py, &format!("load policy {path}"), e))
                     })?;
-                    Box::new(PolicyController::new(obj, &self.env.task, &self.env.robot))
+                    let task = task_text.as_deref().unwrap_or(&self.env.task);
+                    Box::new(PolicyController::new(obj, task, &self.env.robot))
                 }
             };
             let env = ctx.env(py, &self.env)?;

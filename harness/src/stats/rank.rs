@@ -51,7 +51,10 @@ mod tests {
     #[test]
     fn hand_computed_values() {
         // identical order: all 10 pairs concordant
-        assert_eq!(kendall_tau_b(&[1., 2., 3., 4., 5.], &[2., 4., 6., 8., 10.]), Some(1.0));
+        assert_eq!(
+            kendall_tau_b(&[1., 2., 3., 4., 5.], &[2., 4., 6., 8., 10.]),
+            Some(1.0)
+        );
         // reversed
         assert_eq!(kendall_tau_b(&[1., 2., 3.], &[3., 2., 1.]), Some(-1.0));
         // x = 1,2,3,4 ; y = 1,3,2,4: pairs (2,3) discordant, 5 concordant -> (5-1)/6

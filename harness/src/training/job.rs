@@ -188,13 +188,11 @@ fn train(py: Python<'_>, job: &TrainJob) -> Result<TrainOutput> {
     let sizes: Vec<usize> = trainer
         .call_method0("dataset_sizes")
         .and_then(|v| {
-            v.cast_into::<PyList>()
-                .map_err(Into::into)
-                .and_then(|l| {
-                    l.iter()
-                        .map(|d| d.get_item("frames").and_then(|f| f.extract::<usize>()))
-                        .collect::<PyResult<Vec<usize>>>()
-                })
+            v.cast_into::<PyList>().map_err(Into::into).and_then(|l| {
+                l.iter()
+                    .map(|d| d.get_item("frames").and_then(|f| f.extract::<usize>()))
+                    .collect::<PyResult<Vec<usize>>>()
+            })
         })
         .map_err(|e| py_err(py, "trainer.dataset_sizes", e))?;
     let group_sizes: Vec<usize> = trainer
@@ -275,7 +273,18 @@ fn train(py: Python<'_>, job: &TrainJob) -> Result<TrainOutput> {
         }
         if let Some(delta) = interval {
             if done % delta == 0 && done < job.steps {
-                mixture = online_update(py, job, &trainer, strategy.as_mut(), &mixture, &nonempty, &group_sizes, &sizes, done, &mut rows)?;
+                mixture = online_update(
+                    py,
+                    job,
+                    &trainer,
+                    strategy.as_mut(),
+                    &mixture,
+                    &nonempty,
+                    &group_sizes,
+                    &sizes,
+                    done,
+                    &mut rows,
+                )?;
                 updates += 1;
                 log_mixture(&mut rows, done, &mixture, &names);
             }
@@ -287,7 +296,10 @@ fn train(py: Python<'_>, job: &TrainJob) -> Result<TrainOutput> {
     let elapsed = t0.elapsed().as_secs_f64();
     let steps_run = job.steps - start;
     trainer
-        .call_method1("export_policy", (job.policy_path().to_string_lossy().as_ref(),))
+        .call_method1(
+            "export_policy",
+            (job.policy_path().to_string_lossy().as_ref(),),
+        )
         .map_err(|e| py_err(py, "trainer.export_policy", e))?;
     let heldout_loss = trainer
         .call_method1("heldout_loss", ("split",))
@@ -303,7 +315,11 @@ fn train(py: Python<'_>, job: &TrainJob) -> Result<TrainOutput> {
         resumed_from,
         final_loss: last_loss,
         heldout_loss,
-        steps_per_s: if elapsed > 0.0 { steps_run as f64 / elapsed } else { 0.0 },
+        steps_per_s: if elapsed > 0.0 {
+            steps_run as f64 / elapsed
+        } else {
+            0.0
+        },
         updates,
         alpha: mixture.alpha,
         mu: mixture.mu,
@@ -311,7 +327,8 @@ fn train(py: Python<'_>, job: &TrainJob) -> Result<TrainOutput> {
         final_tier_weights: mixture.tier_weights.clone(),
         final_dataset_weights: mixture.dataset_weights.clone(),
     };
-    let bytes = serde_json::to_vec_pretty(&out).map_err(|e| BenchError::invalid("train output", e.to_string()))?;
+    let bytes = serde_json::to_vec_pretty(&out)
+        .map_err(|e| BenchError::invalid("train output", e.to_string()))?;
     crate::paths::write_atomic(&job.output_path(), &bytes)?;
     let _ = std::fs::remove_file(job.checkpoint_path());
     let _ = std::fs::remove_file(job.state_path());
@@ -332,7 +349,10 @@ fn checkpoint(
     // Order matters for exactness: the trainer's checkpoint first, then the state that points
     // at it; a kill between the two resumes from the previous pair (state names the step).
     trainer
-        .call_method1("save_checkpoint", (job.checkpoint_path().to_string_lossy().as_ref(),))
+        .call_method1(
+            "save_checkpoint",
+            (job.checkpoint_path().to_string_lossy().as_ref(),),
+        )
         .map_err(|e| py_err(py, "trainer.save_checkpoint", e))?;
     write_weights(&job.weights_path(), rows)?;
     let state = SchedulerState {
@@ -342,7 +362,8 @@ fn checkpoint(
         updates,
         last_loss,
     };
-    let bytes = serde_json::to_vec(&state).map_err(|e| BenchError::invalid("state", e.to_string()))?;
+    let bytes =
+        serde_json::to_vec(&state).map_err(|e| BenchError::invalid("state", e.to_string()))?;
     crate::paths::write_atomic(&job.state_path(), &bytes)
 }
 
@@ -364,15 +385,24 @@ fn online_update(
     let groups = PyList::empty(py);
     for &gsize in group_sizes {
         groups
-            .append(np_indices(py, draw_indices(gsize, job.alignment_batch, &mut rng)))
+            .append(np_indices(
+                py,
+                draw_indices(gsize, job.alignment_batch, &mut rng),
+            ))
             .map_err(|e| py_err(py, "alignment indices", e))?;
     }
     let w: Vec<f64> = nonempty.iter().map(|&t| mixture.tier_weights[t]).collect();
     let (g, _losses): (Vec<f64>, Vec<f64>) = trainer
         .call_method1("alignment", (groups, w))
         .and_then(|v| {
-            let a = v.get_item(0)?.extract::<numpy::PyReadonlyArray1<f64>>()?.to_vec()?;
-            let b = v.get_item(1)?.extract::<numpy::PyReadonlyArray1<f64>>()?.to_vec()?;
+            let a = v
+                .get_item(0)?
+                .extract::<numpy::PyReadonlyArray1<f64>>()?
+                .to_vec()?;
+            let b = v
+                .get_item(1)?
+                .extract::<numpy::PyReadonlyArray1<f64>>()?
+                .to_vec()?;
             Ok((a, b))
         })
         .map_err(|e| py_err(py, "trainer.alignment", e))?;
@@ -391,8 +421,11 @@ fn online_update(
     let mut prng = step_rng(job.seed, "dataset-loss", step);
     let per = PyList::empty(py);
     for &s in sizes {
-        per.append(np_indices(py, draw_indices(s, job.alignment_batch, &mut prng)))
-            .map_err(|e| py_err(py, "loss indices", e))?;
+        per.append(np_indices(
+            py,
+            draw_indices(s, job.alignment_batch, &mut prng),
+        ))
+        .map_err(|e| py_err(py, "loss indices", e))?;
     }
     let dataset_losses: Vec<f64> = trainer
         .call_method1("per_dataset_loss", (per,))
@@ -407,4 +440,3 @@ fn online_update(
     };
     strategy.update(mixture, &signal)
 }
-

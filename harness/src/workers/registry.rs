@@ -20,8 +20,14 @@ const HANDLERS: &[(&str, Handler)] = &[
         handle::<crate::jobs::EpisodeJob>,
     ),
     (crate::jobs::ProbeJob::KIND, handle::<crate::jobs::ProbeJob>),
-    (crate::jobs::PyCallJob::KIND, handle::<crate::jobs::PyCallJob>),
-    (crate::training::TrainJob::KIND, handle::<crate::training::TrainJob>),
+    (
+        crate::jobs::PyCallJob::KIND,
+        handle::<crate::jobs::PyCallJob>,
+    ),
+    (
+        crate::training::TrainJob::KIND,
+        handle::<crate::training::TrainJob>,
+    ),
 ];
 
 pub fn dispatch(
