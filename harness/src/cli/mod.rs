@@ -3,11 +3,14 @@
 use clap::{Parser, Subcommand};
 
 pub mod common;
+pub mod data;
 pub mod envs;
 pub mod perf;
+pub mod quality;
 pub mod regress;
 pub mod report;
 pub mod run;
+pub mod train;
 pub mod theory;
 pub mod weights;
 pub mod worker;
@@ -27,6 +30,12 @@ pub struct Cli {
 pub enum Command {
     /// The main job: corpus, quality, mixtures, training, evaluation on seen and unseen robots.
     Run(run::Args),
+    /// The demonstration corpus: build, list, inspect, import datasets.
+    Data(data::Args),
+    /// Proxy quality scores and tiers of the corpus (paper section 4.1).
+    Quality(quality::Args),
+    /// Trains one policy under one mixture strategy.
+    Train(train::Args),
     /// Tasks x embodiments: list them, check their scripted experts.
     Envs(envs::Args),
     /// Performance measurements (medians and ratios measured side by side).
@@ -48,6 +57,9 @@ pub enum Command {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run(a) => run::run(a),
+        Command::Data(a) => data::run(a),
+        Command::Quality(a) => quality::run(a),
+        Command::Train(a) => train::run(a),
         Command::Envs(a) => envs::run(a),
         Command::Perf(c) => perf::run(perf::Args { command: c }),
         Command::Worker(a) => worker::run(a),

@@ -1,0 +1,240 @@
+//! `bench data build|list|inspect|import`: the demonstration corpus.
+use super::common::{self, markdown_table};
+use crate::corpus;
+use crate::errors::BenchError;
+use crate::workers::{Pool, PoolOptions};
+use anyhow::Context;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    pub command: DataCommand,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub enum DataCommand {
+    /// Builds the preset's corpus and held-out split (missing datasets only; resumable).
+    Build {
+        #[arg(long, default_value = "default")]
+        preset: String,
+        /// Only these datasets (comma list).
+        #[arg(long)]
+        only: Option<String>,
+        /// Rebuild even if built.
+        #[arg(long)]
+        force: bool,
+        #[arg(long)]
+        workers: Option<usize>,
+    },
+    /// The datasets of the preset's manifest, with profile, embodiments, tasks, episodes, status.
+    List {
+        #[arg(long, default_value = "default")]
+        preset: String,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Episodes, frames, success rate, embodiments and profile of one dataset (name or path).
+    Inspect {
+        name: String,
+        #[arg(long, default_value = "default")]
+        preset: String,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Registers an external LeRobot v3.0 dataset as a source (validated first).
+    Import {
+        path: PathBuf,
+        /// Name to register it under (default: the folder name).
+        #[arg(long)]
+        name: Option<String>,
+    },
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    match args.command {
+        DataCommand::Build {
+            preset,
+            only,
+            force,
+            workers,
+        } => build(&preset, only.as_deref(), force, common::workers(workers)?),
+        DataCommand::List { preset, json } => list(&preset, json),
+        DataCommand::Inspect { name, preset, json } => inspect(&name, &preset, json),
+        DataCommand::Import { path, name } => import(&path, name),
+    }
+}
+
+fn manifests(preset: &str) -> anyhow::Result<Vec<(String, bool)>> {
+    let p = crate::presets::load(preset)?;
+    Ok(vec![(p.corpus, false), (p.heldout, true)])
+}
+
+fn build(preset: &str, only: Option<&str>, force: bool, workers: usize) -> anyhow::Result<()> {
+    let root = common::root_with_python()?;
+    let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
+    let t = std::time::Instant::now();
+    let only: Option<Vec<String>> = only.map(|s| s.split(',').map(|x| x.trim().to_string()).collect());
+    let mut rows = Vec::new();
+    let mut matched = 0usize;
+    for (manifest, heldout) in manifests(preset)? {
+        let dest = corpus::dest_for(&root, &manifest);
+        let status = corpus::status(&root, &manifest, &dest)?;
+        let names: Vec<String> = status
+            .iter()
+            .filter(|s| only.as_ref().is_none_or(|o| o.contains(&s.name)))
+            .filter(|s| force || s.status != "built")
+            .map(|s| s.name.clone())
+            .collect();
+        matched += status
+            .iter()
+            .filter(|s| only.as_ref().is_none_or(|o| o.contains(&s.name)))
+            .count();
+        let pb = common::bar(names.len() as u64, if heldout { "held-out" } else { "datasets" });
+        let built = corpus::build(&pool, &root, &manifest, &dest, &names, force, |n, r| {
+            pb.inc(1);
+            match r {
+                Ok(c) => pb.println(format!(
+                    "built {n}: {} episodes, {} frames, {} control steps, {:.0} s",
+                    c.episodes, c.frames, c.control_steps, c.seconds
+                )),
+                Err(e) => pb.println(format!("FAILED {n}: {e}")),
+            }
+        })
+        .with_context(|| format!("building {manifest}"))?;
+        pb.finish_and_clear();
+        for c in built {
+            rows.push(vec![
+                c.name,
+                c.episodes.to_string(),
+                c.frames.to_string(),
+                format!("{}/{}", c.successes, c.attempts),
+                c.control_steps.to_string(),
+                format!("{:.0}", c.seconds),
+            ]);
+        }
+    }
+    if let Some(o) = &only {
+        if matched < o.len() {
+            anyhow::bail!(BenchError::invalid("--only", "names a dataset not in the preset's manifests"));
+        }
+    }
+    if !rows.is_empty() {
+        println!(
+            "{}",
+            markdown_table(
+                &["dataset", "episodes", "frames", "successes/attempts", "control steps", "s"],
+                &rows
+            )
+        );
+    }
+    println!(
+        "{} datasets built, the rest already up to date ({:.0} s wall)",
+        rows.len(),
+        t.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn list(preset: &str, json: bool) -> anyhow::Result<()> {
+    let root = common::root_with_python()?;
+    let mut all = Vec::new();
+    for (manifest, heldout) in manifests(preset)? {
+        let dest = corpus::dest_for(&root, &manifest);
+        for s in corpus::status(&root, &manifest, &dest)? {
+            all.push((s, heldout));
+        }
+    }
+    let imports = corpus::read_imports(&root)?;
+    if json {
+        let v: Vec<serde_json::Value> = all
+            .iter()
+            .map(|(s, h)| {
+                let mut v = serde_json::to_value(s).unwrap_or_default();
+                v["heldout"] = serde_json::json!(h);
+                v
+            })
+            .chain(imports.iter().map(|(n, p)| serde_json::json!({"name": n, "path": p, "profile": "imported", "status": "built"})))
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    let rows: Vec<Vec<String>> = all
+        .iter()
+        .map(|(s, h)| {
+            vec![
+                s.name.clone(),
+                if *h { format!("{} (held-out)", s.profile) } else { s.profile.clone() },
+                s.embodiments.join(","),
+                s.tasks.join(","),
+                s.episodes.to_string(),
+                s.status.clone(),
+            ]
+        })
+        .chain(imports.iter().map(|(n, p)| {
+            vec![n.clone(), "imported".into(), "-".into(), "-".into(), "-".into(), p.clone()]
+        }))
+        .collect();
+    println!(
+        "{}",
+        markdown_table(&["dataset", "profile", "embodiments", "tasks", "episodes", "status"], &rows)
+    );
+    let built = all.iter().filter(|(s, _)| s.status == "built").count();
+    println!("{built}/{} built", all.len());
+    Ok(())
+}
+
+fn inspect(name: &str, preset: &str, json: bool) -> anyhow::Result<()> {
+    let root = common::root_with_python()?;
+    let path = if Path::new(name).is_dir() {
+        PathBuf::from(name)
+    } else if let Some(p) = corpus::read_imports(&root)?.get(name) {
+        PathBuf::from(p)
+    } else {
+        let mut found = None;
+        for (manifest, _) in manifests(preset)? {
+            let p = corpus::dest_for(&root, &manifest).join(name);
+            if p.is_dir() {
+                found = Some(p);
+            }
+        }
+        found.ok_or_else(|| {
+            BenchError::invalid("NAME", format!("no built dataset '{name}' (see bench data list)"))
+        })?
+    };
+    let info = corpus::inspect(&path, false)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&info)?);
+    } else {
+        let obj = info.as_object().cloned().unwrap_or_default();
+        let rows: Vec<Vec<String>> = obj
+            .iter()
+            .map(|(k, v)| vec![k.clone(), v.to_string().trim_matches('"').to_string()])
+            .collect();
+        println!("{}", markdown_table(&["field", "value"], &rows));
+    }
+    Ok(())
+}
+
+fn import(path: &Path, name: Option<String>) -> anyhow::Result<()> {
+    let root = common::root_with_python()?;
+    let abs = path
+        .canonicalize()
+        .map_err(|e| BenchError::io(path, e))?;
+    let info = corpus::inspect(&abs, false).with_context(|| format!("{} is not a usable LeRobot v3.0 dataset", abs.display()))?;
+    let name = name.unwrap_or_else(|| {
+        abs.file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "imported".into())
+    });
+    let mut imports = corpus::read_imports(&root)?;
+    imports.insert(name.clone(), abs.to_string_lossy().into_owned());
+    let bytes = serde_json::to_vec_pretty(&imports)?;
+    crate::paths::write_atomic(&corpus::imports_path(&root), &bytes)?;
+    println!(
+        "imported {name}: {} episodes, {} frames",
+        info.get("episodes").cloned().unwrap_or_default(),
+        info.get("frames").cloned().unwrap_or_default()
+    );
+    Ok(())
+}

@@ -1,0 +1,95 @@
+//! `bench quality`: proxy quality scores, tiers and per-tier embodiment diversity.
+use super::common::{self, markdown_table};
+use crate::workers::{Pool, PoolOptions};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[arg(long, default_value = "default")]
+    pub preset: String,
+    /// Proxy seeds (overrides the preset); Kendall's τ is reported across them.
+    #[arg(long)]
+    pub seeds: Option<u64>,
+    /// Number of tiers K (2, 3, 5, ...).
+    #[arg(long)]
+    pub k: Option<usize>,
+    #[arg(long)]
+    pub workers: Option<usize>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let mut preset = crate::presets::load(&args.preset)?;
+    if let Some(s) = args.seeds {
+        if s == 0 {
+            anyhow::bail!(crate::errors::BenchError::invalid("--seeds", "must be at least 1"));
+        }
+        preset.quality.seeds = s;
+    }
+    if let Some(k) = args.k {
+        if k == 0 {
+            anyhow::bail!(crate::errors::BenchError::invalid("--k", "must be at least 1"));
+        }
+        preset.strategy.k = k;
+    }
+    let workers = common::workers(args.workers)?;
+    let root = common::root_with_python()?;
+    let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
+    let t = std::time::Instant::now();
+    let prepared = crate::engine::prepare_corpus(&pool, &root, &preset)?;
+    let (table, _) = crate::engine::quality_table(&pool, &root, &preset, &prepared)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&table)?);
+        return Ok(());
+    }
+    let mut order: Vec<usize> = (0..table.datasets.len()).collect();
+    order.sort_by(|&a, &b| table.datasets[b].q.total_cmp(&table.datasets[a].q));
+    let rows: Vec<Vec<String>> = order
+        .iter()
+        .map(|&i| {
+            let d = &table.datasets[i];
+            vec![
+                d.name.clone(),
+                d.profile.clone(),
+                d.embodiments.join(","),
+                d.episodes.to_string(),
+                format!("{:.3}", d.q),
+                d.q_per_seed
+                    .iter()
+                    .map(|q| format!("{q:.3}"))
+                    .collect::<Vec<_>>()
+                    .join(" "),
+                d.tier.to_string(),
+            ]
+        })
+        .collect();
+    println!(
+        "{}",
+        markdown_table(
+            &["dataset", "profile", "embodiments", "episodes", "q (mean)", "q per seed", "tier"],
+            &rows
+        )
+    );
+    let div: Vec<String> = table
+        .tier_diversity
+        .iter()
+        .enumerate()
+        .map(|(t, d)| format!("D_{} = {d}", t + 1))
+        .collect();
+    println!("tiers: K = {}; per-tier embodiment diversity {}", table.k, div.join(", "));
+    match table.kendall_tau {
+        Some(tau) => println!(
+            "Kendall tau of the rankings across {} proxy seeds: {tau:.3} (the paper reports 0.91)",
+            preset.quality.seeds
+        ),
+        None => println!("Kendall tau: needs at least 2 proxy seeds"),
+    }
+    println!(
+        "{} units ({} from cache), {:.0} s proxy time, {:.0} s wall",
+        table.datasets.len() as u64 * preset.quality.seeds,
+        table.cached_units,
+        table.proxy_seconds,
+        t.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
