@@ -1,0 +1,111 @@
+//! Training through worker processes: a training killed mid-run resumes from its last
+//! checkpoint and ends exactly where an unbroken run ends (every logged loss and weight equal).
+use pyramidbench::mixture::StrategyConfig;
+use pyramidbench::training::{TrainDataset, TrainJob, TrainOutput};
+use pyramidbench::workers::{Pool, PoolOptions};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+fn pool(log: &Path) -> Pool {
+    let mut opts = PoolOptions::new(pyramidbench::paths::project_root(), 1).unwrap();
+    opts.exe = Some(PathBuf::from(env!("CARGO_BIN_EXE_bench")));
+    opts.log_dir = log.to_path_buf();
+    Pool::new(opts).unwrap()
+}
+
+fn synthetic_datasets(dir: &Path) -> Vec<TrainDataset> {
+    let root = pyramidbench::paths::project_root();
+    pyramidbench::python::start(&root).unwrap();
+    let specs = [("clean", 0.0, 0.0), ("noisy", 0.3, 0.0), ("corrupt", 0.0, 0.5)];
+    let mut out = Vec::new();
+    let robots = ["Panda", "Sawyer", "IIWA"];
+    for (i, (name, noise, corrupt)) in specs.iter().enumerate() {
+        let path = dir.join(name);
+        let robot = robots[i];
+        pyo3::Python::attach(|py| {
+            pyramidbench::jobs::pycall(
+                py,
+                "policies.synthetic",
+                "write_synthetic",
+                &serde_json::json!({
+                    "root": path.to_string_lossy(), "n_episodes": 6, "length": 20, "seed": i,
+                    "label_noise": noise, "corrupt_fraction": corrupt,
+                    "embodiments": [robot],
+                }),
+            )
+        })
+        .map(|_| ())
+        .or_else(|e| {
+            // write_synthetic returns a Path, which JSON cannot hold; the folder is what counts
+            if path.join("meta/info.json").is_file() { Ok(()) } else { Err(e) }
+        })
+        .unwrap();
+        out.push(TrainDataset {
+            name: name.to_string(),
+            path: path.to_string_lossy().into_owned(),
+            quality: [3.0, 2.0, 1.0][i],
+            size: 6,
+            embodiments: vec![robot.to_string()],
+        });
+    }
+    out
+}
+
+fn job(datasets: &[TrainDataset], out: &Path) -> TrainJob {
+    TrainJob {
+        method: "pyramidmix".into(),
+        seed: 3,
+        strategy: StrategyConfig::default(),
+        datasets: datasets.to_vec(),
+        steps: 80,
+        batch: 64,
+        alignment_batch: 32,
+        trainer: serde_json::json!({"model": "mlp", "lr": 1e-3}),
+        out_dir: out.to_string_lossy().into_owned(),
+        checkpoint_every: 10,
+        log_every: 1,
+    }
+}
+
+fn run(pool: &Pool, j: TrainJob) -> TrainOutput {
+    let mut out = None;
+    pool.run(vec![j], |_, r| out = Some(r.expect("training finishes")))
+        .unwrap();
+    out.unwrap()
+}
+
+#[test]
+fn a_killed_training_resumes_to_the_same_result() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = synthetic_datasets(tmp.path());
+    let p = pool(tmp.path());
+
+    let straight = run(&p, job(&data, &tmp.path().join("straight")));
+    assert_eq!(straight.resumed_from, 0);
+    assert!(straight.updates > 0, "pyramidmix updates its weights online");
+
+    let broken_dir = tmp.path().join("broken");
+    let pids = p.pids();
+    let state = broken_dir.join("scheduler.json");
+    let killer = std::thread::spawn(move || {
+        for _ in 0..3000 {
+            std::thread::sleep(Duration::from_millis(10));
+            if state.is_file() {
+                if let Some(pid) = pids.lock().unwrap().iter().flatten().next().copied() {
+                    // SAFETY: killing our own child worker.
+                    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+                    return true;
+                }
+            }
+        }
+        false
+    });
+    let resumed = run(&p, job(&data, &broken_dir));
+    assert!(killer.join().unwrap(), "the worker was killed mid-training");
+    assert!(resumed.resumed_from > 0, "the retry resumed from a checkpoint");
+    assert_eq!(resumed.final_loss.to_bits(), straight.final_loss.to_bits());
+    assert_eq!(resumed.final_dataset_weights, straight.final_dataset_weights);
+    let a = std::fs::read_to_string(&straight.weights_csv).unwrap();
+    let b = std::fs::read_to_string(&resumed.weights_csv).unwrap();
+    assert_eq!(a, b, "every logged loss, weight and alignment is identical");
+}
