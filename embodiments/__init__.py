@@ -39,6 +39,12 @@ class Split:
     def is_unseen(self, robot: str) -> bool:
         return robot in self.unseen
 
+    def require_seen(self, robot: str) -> None:
+        """Raises ValueError for a held-out robot: training data must never contain it."""
+        if self.of(robot) == "unseen":
+            raise ValueError(f"robot {robot!r} is held out (unseen) and may not be used for "
+                             f"training data")
+
     def of(self, robot: str) -> str:
         if robot in self.unseen:
             return "unseen"
@@ -100,5 +106,6 @@ def load_split(path: str | Path | None = None) -> Split:
     known = set(names())
     bad = sorted((set(seen) | set(unseen)) - known)
     if bad:
-        raise ValueError(f"{p}: unknown robot(s) {', '.join(bad)}; known: {', '.join(sorted(known))}")
+        raise ValueError(f"{p}: unknown robot(s) {', '.join(bad)}; "
+                         f"known: {', '.join(sorted(known))}")
     return Split(seen=seen, unseen=unseen)

@@ -34,10 +34,10 @@ def run_pair(suite: str, task: str, robot: str, episodes: int, seed0: int,
             ex.reset(obs, seed)
             info: dict[str, Any] = {"success": False, "progress": 0.0}
             n = 0
-            for n in range(1, env.max_steps + 1):
+            done = False
+            while not done:
                 obs, _, done, info = env.step(ex.act(obs))
-                if done:
-                    break
+                n += 1
             total += n
             errors += "error" in info
             prog.append(float(info["progress"]))

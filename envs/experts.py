@@ -7,7 +7,8 @@ OSC_POSE action, commands the waypoint's gripper state, and moves on when the ta
 (and the waypoint's hold steps have elapsed) or its step budget ran out.
 
 Parameters (``params`` dict; the defaults are the clean expert; unknown keys are an error):
-  speed          float, 1.0   scale of the maximum end-effector speed (1.0 = commanded 5 cm per step, the full OSC range)
+  speed          float, 1.0   scale of the maximum commanded end-effector displacement per step
+                              (1.0 = 5 cm, the full OSC range; careful segments use less)
   noise          float, 0.0   std of Gaussian noise added to every action's 6 arm components
   grasp_offset   [x, y, z], 0 metres added to every grasp point (a systematic grasp error)
   pause_prob     float, 0.0   probability, at each waypoint change, of pausing (zero motion)

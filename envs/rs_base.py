@@ -114,7 +114,8 @@ class RobosuiteTask:
         if self.latency < 0:
             raise ValueError("physics.action_latency must be >= 0")
         self.control_noise = float(physics.get("control_noise", 0.0))
-        self.max_steps = int(horizon) if horizon else int(round(self.base_steps * self.emb.horizon_scale))
+        self.max_steps = (int(horizon) if horizon
+                          else int(round(self.base_steps * self.emb.horizon_scale)))
         if self.max_steps <= 0:
             raise ValueError(f"horizon must be positive, got {horizon}")
         self.render = bool(render)

@@ -60,7 +60,6 @@ CAB_DEPTH, CAB_WIDTH, CAB_HEIGHT = 0.26, 0.30, 0.16
 DRAWER_TRAVEL = 0.24
 HANDLE_Z = 0.09        # handle bar height above the table
 HANDLE_LEN = 0.08      # bar length, sticking out of the drawer front toward the robot
-HANDLE_GRASP_BACK = 0.03  # grasp point: this far behind (toward the drawer) the end cap's inner face
 
 
 def cabinet(name: str) -> MujocoXMLObject:
@@ -107,7 +106,8 @@ CUP_R, CUP_H = 0.032, 0.085
 BOWL_R, BOWL_H = 0.075, 0.045
 
 
-def _ring(r: float, height: float, n: int, thick: float, z0: float, rgba: str, extra: str = "") -> list[str]:
+def _ring(r: float, height: float, n: int, thick: float, z0: float, rgba: str,
+          extra: str = "") -> list[str]:
     half_w = r * math.tan(math.pi / n) + thick / 2
     out = []
     for i in range(n):
