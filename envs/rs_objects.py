@@ -120,12 +120,22 @@ def _ring(r: float, height: float, n: int, thick: float, z0: float, rgba: str,
     return out
 
 
+GRIP_W = 0.032       # width (y) of the grip block the fingers squeeze
+GRIP_OUT = 0.026     # how far the grip block sticks out of the wall (radially, -x)
+GRIP_H = 0.04        # height of the grip block, its top 5 mm below the rim
+
+
 def cup(name: str) -> MujocoXMLObject:
-    """A free cup: a disc bottom and a ring of 12 box staves, inner radius CUP_R, height CUP_H."""
+    """A free cup: a disc bottom and a ring of 12 box staves (6 mm), inner radius CUP_R, height
+    CUP_H, with a grip block on its -x side (GRIP_W wide, GRIP_OUT deep), grasped top-down with
+    the fingers closing along y, so the hand stays clear of the cup mouth."""
     rgba = "0.2 0.45 0.85 1"
+    fr = 'density="600" friction="1.5 0.005 0.0001"'
     parts = [_g("cylinder", (CUP_R + 0.006, 0.004), (0, 0, 0.004), rgba, extra='density="600"')]
-    parts += _ring(CUP_R, CUP_H - 0.008, 12, 0.006, 0.008, rgba,
-                   extra='density="600" friction="1.5 0.005 0.0001"')
+    parts += _ring(CUP_R, CUP_H - 0.008, 12, 0.006, 0.008, rgba, extra=fr)
+    parts.append(_g("box", (GRIP_OUT / 2, GRIP_W / 2, GRIP_H / 2),
+                    (-(CUP_R + 0.005 + GRIP_OUT / 2), 0, CUP_H - 0.005 - GRIP_H / 2), rgba,
+                    extra=fr))
     return _xml_object(name, "\n".join(parts), CUP_H, CUP_R + 0.006, free=True)
 
 

@@ -4,11 +4,12 @@
   (radius 9 mm). Cup centre x in [-0.06, 0.04], y in [-0.16, -0.10].
 - Bowl: welded, inner radius 7.5 cm, walls 4.5 cm, 12 mm floor; centre x in [-0.04, 0.04],
   y in [0.08, 0.14].
-- How tilting is controlled: the expert grasps the cup wall nearest the robot top-down, 2.5 cm
-  below the rim, with the fingers closing along the world x axis (the wrist turns about the
-  vertical for arms whose fingers close along another axis), carries it so the grasp point is
-  above the bowl, then commands an OSC_POSE rotation about the world x axis (the finger-closing
-  axis) in steps of ~3 degrees to 130 degrees, mouth toward +y (toward the bowl), and holds.
+- How tilting is controlled: the expert grasps a grip block on the cup's -x side (3.2 cm wide)
+  top-down, 2.5 cm below the rim, with the fingers closing along the world y axis (the wrist
+  turns about the vertical as needed), so the hand stays clear of the cup mouth; it carries the
+  cup so the grasp point is above the bowl, then commands OSC_POSE rotations about the world x
+  axis (perpendicular to the finger-closing axis, so the pads' normal forces hold the torque) in
+  16 steps to TILT = 120 degrees, mouth toward +y (toward the bowl), and holds.
 - Success: at least 3 of the 5 balls (SUCCESS_FRACTION = 0.6) inside the bowl (horizontal distance
   from its centre < its inner radius, below its rim + 1 cm).
 - Step limit: 260 (x the robot's horizon_scale).
@@ -29,13 +30,13 @@ from scipy.spatial.transform import Rotation
 from envs.experts import Waypoint, WaypointExpert, align_yaw
 from envs.registry import register
 from envs.rs_base import TABLE_Z, RobosuiteTask
-from envs.rs_objects import BOWL_H, BOWL_R, CUP_H, CUP_R, bowl, cup
+from envs.rs_objects import BOWL_H, BOWL_R, CUP_H, CUP_R, GRIP_OUT, bowl, cup
 from envs.rs_pick import close_steps, start_rot
 
 N_BALLS = 5
 BALL_R = 0.009
 SUCCESS_FRACTION = 0.6
-TILT = np.deg2rad(130.0)
+TILT = np.deg2rad(120.0)
 
 
 @register("robosuite", "pour")
@@ -97,14 +98,14 @@ class Pour(RobosuiteTask):
             p = ex.p
             rot0 = start_rot(self)
             axis = rot0[:, 0 if self.emb.closing_axis == "x" else 1]
-            R = align_yaw(rot0, axis, np.array([1.0, 0.0, 0.0]), np.pi)
+            R = align_yaw(rot0, axis, np.array([0.0, 1.0, 0.0]), np.pi)
             c = self.body_pos(self.cup.root_body)
-            wall = np.array([c[0] - CUP_R - 0.003, c[1], c[2] + CUP_H - 0.025])
+            wall = np.array([c[0] - CUP_R - 0.005 - GRIP_OUT / 2, c[1], c[2] + CUP_H - 0.025])
             g = wall + p["grasp_offset"] + np.array([0.0, 0.0, -self.emb.pad_height])
             up = np.array([0.0, 0.0, p["approach_height"]])
             cs = close_steps(self)
             carry_z = TABLE_Z + BOWL_H + 0.06 + (CUP_H - 0.025) + 0.01
-            pour_pt = np.array([self.bowl_center[0], self.bowl_center[1] - 0.01,
+            pour_pt = np.array([self.bowl_center[0], self.bowl_center[1] - 0.03,
                                 TABLE_Z + BOWL_H + 0.075])
             pour_pt += g - wall
             eef = self.eef_pos()
