@@ -9,7 +9,7 @@
   turns about the vertical as needed), so the hand stays clear of the cup mouth; it carries the
   cup so the grasp point is above the bowl, then commands OSC_POSE rotations about the world x
   axis (perpendicular to the finger-closing axis, so the pads' normal forces hold the torque) in
-  16 steps to TILT = 120 degrees, mouth toward +y (toward the bowl), and holds.
+  24 steps to TILT = 120 degrees, mouth toward +y (toward the bowl), and holds.
 - Success: at least 3 of the 5 balls (SUCCESS_FRACTION = 0.6) inside the bowl (horizontal distance
   from its centre < its inner radius, below its rim + 1 cm).
 - Step limit: 260 (x the robot's horizon_scale).
@@ -105,7 +105,7 @@ class Pour(RobosuiteTask):
             up = np.array([0.0, 0.0, p["approach_height"]])
             cs = close_steps(self)
             carry_z = TABLE_Z + BOWL_H + 0.06 + (CUP_H - 0.025) + 0.01
-            pour_pt = np.array([self.bowl_center[0], self.bowl_center[1] - 0.03,
+            pour_pt = np.array([self.bowl_center[0], self.bowl_center[1] - 0.055,
                                 TABLE_Z + BOWL_H + 0.075])
             pour_pt += g - wall
             eef = self.eef_pos()
@@ -123,10 +123,11 @@ class Pour(RobosuiteTask):
                          max_steps=100, max_speed=0.6),
                 Waypoint(pour_pt, 1.0, tol=0.01, max_steps=40, max_speed=0.5),
             ]
-            n = 16
+            n = 24
             for k in range(1, n + 1):
                 Rt = Rotation.from_euler("x", -TILT * k / n).as_matrix() @ R
-                wps.append(Waypoint(pour_pt, 1.0, rot=Rt, tol=0.03, rot_tol=0.12, max_steps=6))
+                wps.append(Waypoint(pour_pt, 1.0, rot=Rt, tol=0.03, rot_tol=0.1, max_steps=4,
+                                    max_speed=0.3))
             wps.append(Waypoint(pour_pt, 1.0, tol=0.05, rot_tol=0.2, hold=40, max_steps=60))
             return wps
 
