@@ -12,4 +12,5 @@
 pub mod cli;
 pub mod errors;
 pub mod paths;
+pub mod recording;
 pub mod seed;

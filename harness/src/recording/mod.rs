@@ -1,0 +1,49 @@
+//! Rerun recordings (`.rrd`, rerun 0.23 format) of evaluation episodes and training runs.
+//!
+//! - [`EpisodeRecorder`]: one rollout: the MuJoCo scene ([`SceneDescription`], from
+//!   `envs/scene.py`) with its bodies moving over the `step` and `sim_time` timelines, the
+//!   end-effector path, actions, gripper, reward, progress, success and a text log.
+//! - [`TrainingRecorder`]: one training run: w(t) per tier and per dataset, G_k(t) and the loss
+//!   on the `train_step` timeline.
+//!
+//! Both buffer everything in memory and write one file at the end with one `send_columns` per
+//! entity, atomically (temp file, then rename). Open with `.venv/bin/rerun file.rrd`; what each
+//! entity holds is in `docs/recordings.md`.
+mod episode;
+pub mod perf;
+mod scene;
+mod training;
+
+pub use episode::{
+    EpisodeMeta, EpisodeRecorder, EpisodeSummary, StepFrame, SIM_TIME_TIMELINE, STEP_TIMELINE,
+};
+pub use scene::{GeomKind, SceneBody, SceneDescription, SceneGeom, SceneMesh, SCENE_VERSION};
+pub use training::{TrainingMeta, TrainingPoint, TrainingRecorder, TRAIN_STEP_TIMELINE};
+
+use crate::errors::{BenchError, Result};
+use std::path::Path;
+
+/// Application id of every recording (the viewer groups recordings by it).
+pub const APPLICATION_ID: &str = "pyramidbench";
+
+/// A recording stream into memory, enabled whatever `RERUN` says in the environment.
+fn new_stream(
+    recording_id: &str,
+    path: &Path,
+) -> Result<(rerun::RecordingStream, rerun::sink::MemorySinkStorage)> {
+    rerun::RecordingStreamBuilder::new(APPLICATION_ID)
+        .recording_id(recording_id)
+        .enabled(true)
+        .memory()
+        .map_err(|e| rrd_err(path, e))
+}
+
+/// A rerun failure while building the recording for `path`.
+fn rrd_err(path: &Path, e: impl std::fmt::Display) -> BenchError {
+    BenchError::io(path, std::io::Error::other(format!("rerun recording: {e}")))
+}
+
+/// Writes the encoded recording atomically.
+fn write_rrd(path: &Path, bytes: &[u8]) -> Result<()> {
+    crate::paths::write_atomic(path, bytes)
+}
