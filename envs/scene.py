@@ -74,7 +74,8 @@ def _name(model: mujoco.MjModel, obj: mujoco.mjtObj, idx: int, prefix: str) -> s
 
 
 def _floats(values: np.ndarray) -> list[float]:
-    return [float(v) for v in np.round(np.asarray(values, dtype=np.float64), _DECIMALS).ravel()]
+    out: list[float] = np.round(np.asarray(values, dtype=np.float64), _DECIMALS).ravel().tolist()
+    return out
 
 
 def _rgba(model: mujoco.MjModel, g: int) -> np.ndarray:
@@ -123,12 +124,14 @@ def _mesh(model: mujoco.MjModel, m: int) -> dict[str, Any]:
     f0, nf = int(model.mesh_faceadr[m]), int(model.mesh_facenum[m])
     faces = np.asarray(model.mesh_face[f0 : f0 + nf], dtype=np.int64)
     if faces.size and (faces.min() < 0 or faces.max() >= nv):
-        raise ValueError(f"scene: mesh {_name(model, mujoco.mjtObj.mjOBJ_MESH, m, 'mesh')} "
-                         f"has face indices outside its {nv} vertices")
+        raise ValueError(
+            f"scene: mesh {_name(model, mujoco.mjtObj.mjOBJ_MESH, m, 'mesh')} "
+            f"has face indices outside its {nv} vertices"
+        )
     return {
         "name": _name(model, mujoco.mjtObj.mjOBJ_MESH, m, "mesh"),
         "vertices": _floats(model.mesh_vert[v0 : v0 + nv]),
-        "faces": [int(i) for i in faces.ravel()],
+        "faces": faces.ravel().tolist(),
     }
 
 
@@ -156,18 +159,21 @@ def extract_scene(model: mujoco.MjModel) -> dict[str, Any]:
                 mesh_index[m] = len(meshes)
                 meshes.append(_mesh(model, m))
             mesh = mesh_index[m]
-        geoms.append({
-            "name": _name(model, mujoco.mjtObj.mjOBJ_GEOM, g, "geom"),
-            "type": gtype,
-            "body": body_index[int(model.geom_bodyid[g])],
-            "size": _floats(model.geom_size[g]),
-            "rgba": _floats(_rgba(model, g)),
-            "pos": _floats(model.geom_pos[g]),
-            "quat": _floats(model.geom_quat[g]),
-            "mesh": mesh,
-        })
-    bodies = [{"id": b, "name": _name(model, mujoco.mjtObj.mjOBJ_BODY, b, "body")}
-              for b in body_ids]
+        geoms.append(
+            {
+                "name": _name(model, mujoco.mjtObj.mjOBJ_GEOM, g, "geom"),
+                "type": gtype,
+                "body": body_index[int(model.geom_bodyid[g])],
+                "size": _floats(model.geom_size[g]),
+                "rgba": _floats(_rgba(model, g)),
+                "pos": _floats(model.geom_pos[g]),
+                "quat": _floats(model.geom_quat[g]),
+                "mesh": mesh,
+            }
+        )
+    bodies = [
+        {"id": b, "name": _name(model, mujoco.mjtObj.mjOBJ_BODY, b, "body")} for b in body_ids
+    ]
     return {
         "version": SCENE_VERSION,
         "rule": VISIBILITY_RULE,

@@ -128,6 +128,35 @@ fn episode_recording_passes_rrd_verify_and_corruption_fails() {
             "{entity} missing from rrd print:\n{text}"
         );
     }
+    // one chunk of all 60 steps per moving entity (send_columns), the fixed world body static
+    let rows = |entity: &str| -> Vec<String> {
+        text.lines()
+            .filter(|l| l.ends_with(']') && l.contains(&format!(" - {entity} - ")))
+            .filter_map(|l| {
+                l.split(" with ")
+                    .nth(1)?
+                    .split(' ')
+                    .next()
+                    .map(str::to_owned)
+            })
+            .collect()
+    };
+    for moving in [
+        "/world/scene/cube_a",
+        "/world/scene/cube_b",
+        "/plots/action/0",
+    ] {
+        assert!(
+            rows(moving).contains(&"60".to_owned()),
+            "{moving}: {:?}",
+            rows(moving)
+        );
+    }
+    let world = rows("/world/scene/world");
+    assert!(
+        !world.is_empty() && world.iter().all(|r| r == "1"),
+        "{world:?}"
+    );
 
     // garbage in the middle of the file: decoding must fail
     let mut bytes = std::fs::read(&path).unwrap();
