@@ -69,17 +69,23 @@ pub fn synthetic_frame(step: usize, bodies: usize, steps: usize, f: &mut StepFra
 /// Seconds for `steps` synthetic steps with recording (buffer every step, write one `.rrd` into a
 /// temporary folder) and without; returns `(secs_with, secs_without)`.
 pub fn overhead(steps: usize) -> Result<(f64, f64)> {
+    overhead_with_scene(Arc::new(synthetic_scene(SYNTHETIC_BODIES)), steps)
+}
+
+/// [`overhead`] with a given scene (e.g. a real task's, from `envs.scene.scene_json`): its bodies
+/// move along synthetic paths, so the static scene's share of the write cost is included.
+pub fn overhead_with_scene(scene: Arc<SceneDescription>, steps: usize) -> Result<(f64, f64)> {
     if steps == 0 {
         return Err(BenchError::invalid("steps", "must be at least 1"));
     }
-    let scene = Arc::new(synthetic_scene(SYNTHETIC_BODIES));
+    let bodies = scene.bodies.len();
     let dir = std::env::temp_dir().join(format!("pyramidbench-rec-perf-{}", std::process::id()));
     let path = dir.join("overhead.rrd");
     let mut frame = StepFrame::default();
 
     let start = Instant::now();
     for i in 0..steps {
-        synthetic_frame(i, SYNTHETIC_BODIES, steps, &mut frame);
+        synthetic_frame(i, bodies, steps, &mut frame);
         black_box(&frame);
     }
     let without = start.elapsed().as_secs_f64();
@@ -94,7 +100,7 @@ pub fn overhead(steps: usize) -> Result<(f64, f64)> {
     };
     let mut rec = EpisodeRecorder::new(meta, scene, steps);
     for i in 0..steps {
-        synthetic_frame(i, SYNTHETIC_BODIES, steps, &mut frame);
+        synthetic_frame(i, bodies, steps, &mut frame);
         black_box(&frame);
         rec.push(&frame)?;
     }
@@ -103,4 +109,26 @@ pub fn overhead(steps: usize) -> Result<(f64, f64)> {
     let _ = std::fs::remove_dir_all(&dir);
     written?;
     Ok((with, without))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn synthetic_frames_fit_the_synthetic_scene_and_overhead_runs() {
+        let scene = Arc::new(synthetic_scene(3));
+        let mut rec = EpisodeRecorder::new(EpisodeMeta::default(), scene.clone(), 4);
+        let mut f = StepFrame::default();
+        for i in 0..4 {
+            synthetic_frame(i, 3, 4, &mut f);
+            rec.push(&f).unwrap();
+        }
+        assert!(rec.succeeded());
+        // body 1 at the last step (t = 0.15): radius 0.12, angle t + 1 rad
+        assert!((f.body_pos[3] - 0.12 * (0.15f64 + 1.0).cos()).abs() < 1e-12);
+        let (with, without) = overhead_with_scene(scene, 10).unwrap();
+        assert!(with > 0.0 && without >= 0.0);
+        assert!(overhead(0).is_err());
+    }
 }
