@@ -21,6 +21,7 @@ pub mod python;
 pub mod quality;
 pub mod report;
 pub mod results;
+pub mod recording;
 pub mod seed;
 pub mod sim;
 pub mod stats;
