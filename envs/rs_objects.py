@@ -59,7 +59,7 @@ def tray(name: str, inner: float, wall_h: float, rgba: str) -> MujocoXMLObject:
 CAB_DEPTH, CAB_WIDTH, CAB_HEIGHT = 0.26, 0.30, 0.16
 DRAWER_TRAVEL = 0.24
 HANDLE_Z = 0.09        # handle bar height above the table
-HANDLE_LEN = 0.08      # bar length, sticking out of the drawer front toward the robot
+HANDLE_LEN = 0.12      # bar length, sticking out of the drawer front toward the robot
 
 
 def cabinet(name: str) -> MujocoXMLObject:

@@ -1,10 +1,11 @@
 """drawer: pull a cabinet drawer open.
 
 A welded cabinet (26 x 30 x 16 cm) with one drawer on a slide joint (travel 0.24 m, damping 3,
-friction loss 0.5); a 8 cm handle bar (3 cm wide) sticks out of the drawer front toward the robot
+friction loss 0.5); a 12 cm handle bar (3 cm wide; long enough that every wrist clears the
+cabinet top) sticks out of the drawer front toward the robot
 and ends in a wider end cap, so a top-down grasp with the fingers on both sides of the bar holds
 it for every arm; the expert turns the wrist about the vertical so the fingers close across the bar.
-- Cabinet centre: x in [0.16, 0.22], y in [-0.10, 0.10], yaw in [-0.35, 0.35] rad (front faces
+- Cabinet centre: x in [0.20, 0.26], y in [-0.10, 0.10], yaw in [-0.35, 0.35] rad (front faces
   the robot at yaw 0). The drawer starts closed.
 - Success: drawer opened >= 0.15 m.
 - Step limit: 200 (x the robot's horizon_scale).
@@ -46,7 +47,7 @@ class Drawer(RobosuiteTask):
         return []  # physics overrides do not resize the cabinet
 
     def place(self, env: Any, rng: np.random.Generator) -> None:
-        xy = rng.uniform([0.16, -0.10], [0.22, 0.10])
+        xy = rng.uniform([0.20, -0.10], [0.26, 0.10])
         self.yaw = float(rng.uniform(-0.35, 0.35))
         self.center = np.array([xy[0], xy[1], TABLE_Z])
         self.set_fixed(self.cab, self.center, self.yaw)
