@@ -24,10 +24,13 @@ def start_rot(task: Any) -> np.ndarray:
 def pick_place_plan(ex: WaypointExpert, rot0: np.ndarray, obj_pos: np.ndarray, obj_yaw: float,
                     release_center: np.ndarray, yaw_period: float = np.pi / 2,
                     carry_z: float = CARRY_Z, start: np.ndarray | None = None,
-                    drop_height: float = 0.0) -> tuple[list[Waypoint], np.ndarray]:
+                    drop_height: float = 0.0, body: str | None = None
+                    ) -> tuple[list[Waypoint], np.ndarray]:
     """Waypoints that grasp an object whose centre is ``obj_pos`` (yaw ``obj_yaw``, square
     symmetry by default) top-down and release it with its centre at ``release_center``
-    (+ ``drop_height``). Returns (waypoints, the final grip-site point)."""
+    (+ ``drop_height``). With ``body`` (the object's body name) the transport targets correct
+    for where the object actually sits in the hand (it slips or is pushed while the fingers
+    close). Returns (waypoints, the nominal final grip-site point)."""
     task, p = ex.task, ex.p
     axis = rot0[:, 0 if task.emb.closing_axis == "x" else 1]
     face = np.array([np.cos(obj_yaw), np.sin(obj_yaw), 0.0])
@@ -53,11 +56,38 @@ def pick_place_plan(ex: WaypointExpert, rot0: np.ndarray, obj_pos: np.ndarray, o
     if p["detour"] > 0:
         wps.append(Waypoint(detour_point(lift, over, p["detour"], ex.rng), 1.0, tol=0.03,
                             max_steps=60))
+    over_t: Any = over
+    release_t: Any = release
+    if body is not None:
+        held = {"off": np.zeros(3)}
+
+        def in_hand() -> np.ndarray:
+            off = task.eef_pos() - task.body_pos(body) - rel
+            if np.linalg.norm(off) < 0.05:  # only while the object is really in the hand
+                held["off"] = off
+            return held["off"]
+
+        def over_t() -> np.ndarray:
+            o = in_hand()
+            return over + np.array([o[0], o[1], 0.0])
+
+        def release_t() -> np.ndarray:
+            return release + in_hand()
+
+    memo = {"p": release}
+
+    def stay() -> np.ndarray:
+        return memo["p"]
+
+    def lower() -> np.ndarray:
+        memo["p"] = release_t() if callable(release_t) else release_t
+        return memo["p"]
+
     wps += [
-        Waypoint(over, 1.0, tol=0.012, max_steps=100),
-        Waypoint(release, 1.0, tol=0.01, max_steps=60, max_speed=0.5),
-        Waypoint(release, -1.0, tol=0.03, hold=cs, max_steps=cs + 30),
-        Waypoint(release + np.array([0.0, 0.0, 0.10]), -1.0, tol=0.02, max_steps=40),
+        Waypoint(over_t, 1.0, tol=0.012, max_steps=100),
+        Waypoint(lower, 1.0, tol=0.01, max_steps=60, max_speed=0.5),
+        Waypoint(stay, -1.0, tol=0.03, hold=cs, max_steps=cs + 30),
+        Waypoint(lambda: memo["p"] + np.array([0.0, 0.0, 0.10]), -1.0, tol=0.02, max_steps=40),
     ]
     return wps, release + np.array([0.0, 0.0, 0.10])
 

@@ -96,7 +96,7 @@ class BinSort(RobosuiteTask):
                 yaw = float(np.arctan2(R[1, 0], R[0, 0]))
                 dst = self.tray_centers[i] + np.array([0.0, 0.0, 0.01 + HALF + 0.015])
                 more, start = pick_place_plan(ex, rot0, self.body_pos(o.root_body), yaw, dst,
-                                              start=start)
+                                              start=start, body=o.root_body)
                 wps += more
             return wps
 

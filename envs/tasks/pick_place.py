@@ -73,7 +73,8 @@ class PickPlace(RobosuiteTask):
             yaw = float(np.arctan2(self.body_rot(self.cube.root_body)[1, 0],
                                    self.body_rot(self.cube.root_body)[0, 0]))
             dst = self.tray_center + np.array([0.0, 0.0, 0.01 + HALF + 0.015])
-            wps, _ = pick_place_plan(ex, start_rot(self), c, yaw, dst, start=self.eef_pos())
+            wps, _ = pick_place_plan(ex, start_rot(self), c, yaw, dst, start=self.eef_pos(),
+                                    body=self.cube.root_body)
             return wps
 
         return WaypointExpert(self, plan, params)

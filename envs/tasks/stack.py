@@ -67,7 +67,8 @@ class Stack(RobosuiteTask):
             yaw = float(np.arctan2(Ra[1, 0], Ra[0, 0]))
             b = self.body_pos(self.b.root_body)
             dst = b + np.array([0.0, 0.0, HB + HA + 0.008])
-            wps, _ = pick_place_plan(ex, start_rot(self), a, yaw, dst, start=self.eef_pos())
+            wps, _ = pick_place_plan(ex, start_rot(self), a, yaw, dst, start=self.eef_pos(),
+                                    body=self.a.root_body)
             return wps
 
         return WaypointExpert(self, plan, params)
