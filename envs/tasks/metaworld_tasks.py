@@ -16,8 +16,10 @@ Success: MetaWorld's ``info["success"]``. Step limit: 300. Progress: 0.25 near t
 0.5 grasped (MetaWorld's grasp_success), 0.5 + 0.5 x fraction of the initial object-to-target
 distance covered, 1.0 success.
 Expert parameters: ``noise`` (action noise std), ``speed`` (scales the xyz action),
-``pause_prob``/``pause_len``, ``gripper_delay``; the geometric ones (grasp_offset,
-approach_height, detour) do not apply to MetaWorld's policies and are ignored.
+``pause_prob``/``pause_len`` (MetaWorld policies have no waypoints: a pause starts at each step
+with probability pause_prob / 20, about once per 20-step "waypoint"), ``gripper_delay``; the
+geometric ones (grasp_offset, approach_height, detour) do not apply to MetaWorld's policies and
+are ignored.
 """
 
 from __future__ import annotations
