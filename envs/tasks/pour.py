@@ -9,7 +9,8 @@
   turns about the vertical as needed), so the hand stays clear of the cup mouth; it carries the
   cup so the grasp point is above the bowl, then commands OSC_POSE rotations about the world x
   axis (perpendicular to the finger-closing axis, so the pads' normal forces hold the torque) in
-  24 steps to TILT = 120 degrees, mouth toward +y (toward the bowl), and holds.
+  24 steps to TILT = 110 degrees, mouth toward +y (toward the bowl), and holds (tilting further
+  drove UR5e's wrist into a singularity in a trace: the arm flipped and threw the balls).
 - Success: at least 3 of the 5 balls (SUCCESS_FRACTION = 0.6) inside the bowl (horizontal distance
   from its centre < its inner radius, below its rim + 1 cm).
 - Step limit: 260 (x the robot's horizon_scale).
@@ -36,7 +37,7 @@ from envs.rs_pick import close_steps, start_rot
 N_BALLS = 5
 BALL_R = 0.009
 SUCCESS_FRACTION = 0.6
-TILT = np.deg2rad(120.0)
+TILT = np.deg2rad(110.0)
 
 
 @register("robosuite", "pour")
