@@ -165,3 +165,23 @@ pub fn read_imports(root: &Path) -> Result<std::collections::BTreeMap<String, St
         reason: e.to_string(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn manifests_map_to_cache_folders() {
+        let root = Path::new("/r");
+        let c = crate::paths::cache_dir(root).join("corpus");
+        assert_eq!(dest_for(root, "default"), c.join("default"));
+        assert_eq!(
+            dest_for(root, "envs/collect/corpus/heldout-smoke.toml"),
+            c.join("heldout-smoke")
+        );
+        assert_eq!(dest_for(root, "x/corpus-mine.toml"), c.join("mine"));
+        assert_eq!(manifest_arg(root, "smoke"), "smoke");
+        assert_eq!(manifest_arg(root, "a/b.toml"), "/r/a/b.toml");
+        assert_eq!(manifest_arg(root, "/abs/b.toml"), "/abs/b.toml");
+    }
+}

@@ -83,7 +83,12 @@ fn a_killed_run_redoes_only_the_missing_trials() {
     let recs = lines(&trials);
     let keys: HashSet<String> = recs
         .iter()
-        .map(|r| format!("{}|{}|{}|{}", r["method"], r["task"], r["embodiment"], r["trial"]))
+        .map(|r| {
+            format!(
+                "{}|{}|{}|{}",
+                r["method"], r["task"], r["embodiment"], r["trial"]
+            )
+        })
         .collect();
     assert_eq!(keys.len(), 8, "1 task x 2 robots x 4 trials, all present");
     assert_eq!(recs.len(), 8, "no trial logged twice");

@@ -16,7 +16,11 @@ fn pool(log: &Path) -> Pool {
 fn synthetic_datasets(dir: &Path) -> Vec<TrainDataset> {
     let root = pyramidbench::paths::project_root();
     pyramidbench::python::start(&root).unwrap();
-    let specs = [("clean", 0.0, 0.0), ("noisy", 0.3, 0.0), ("corrupt", 0.0, 0.5)];
+    let specs = [
+        ("clean", 0.0, 0.0),
+        ("noisy", 0.3, 0.0),
+        ("corrupt", 0.0, 0.5),
+    ];
     let mut out = Vec::new();
     let robots = ["Panda", "Sawyer", "IIWA"];
     for (i, (name, noise, corrupt)) in specs.iter().enumerate() {
@@ -37,7 +41,11 @@ fn synthetic_datasets(dir: &Path) -> Vec<TrainDataset> {
         .map(|_| ())
         .or_else(|e| {
             // write_synthetic returns a Path, which JSON cannot hold; the folder is what counts
-            if path.join("meta/info.json").is_file() { Ok(()) } else { Err(e) }
+            if path.join("meta/info.json").is_file() {
+                Ok(())
+            } else {
+                Err(e)
+            }
         })
         .unwrap();
         out.push(TrainDataset {
@@ -82,7 +90,10 @@ fn a_killed_training_resumes_to_the_same_result() {
 
     let straight = run(&p, job(&data, &tmp.path().join("straight")));
     assert_eq!(straight.resumed_from, 0);
-    assert!(straight.updates > 0, "pyramidmix updates its weights online");
+    assert!(
+        straight.updates > 0,
+        "pyramidmix updates its weights online"
+    );
 
     let broken_dir = tmp.path().join("broken");
     let pids = p.pids();
@@ -102,9 +113,15 @@ fn a_killed_training_resumes_to_the_same_result() {
     });
     let resumed = run(&p, job(&data, &broken_dir));
     assert!(killer.join().unwrap(), "the worker was killed mid-training");
-    assert!(resumed.resumed_from > 0, "the retry resumed from a checkpoint");
+    assert!(
+        resumed.resumed_from > 0,
+        "the retry resumed from a checkpoint"
+    );
     assert_eq!(resumed.final_loss.to_bits(), straight.final_loss.to_bits());
-    assert_eq!(resumed.final_dataset_weights, straight.final_dataset_weights);
+    assert_eq!(
+        resumed.final_dataset_weights,
+        straight.final_dataset_weights
+    );
     let a = std::fs::read_to_string(&straight.weights_csv).unwrap();
     let b = std::fs::read_to_string(&resumed.weights_csv).unwrap();
     assert_eq!(a, b, "every logged loss, weight and alignment is identical");

@@ -74,7 +74,8 @@ fn build(preset: &str, only: Option<&str>, force: bool, workers: usize) -> anyho
     let root = common::root_with_python()?;
     let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
     let t = std::time::Instant::now();
-    let only: Option<Vec<String>> = only.map(|s| s.split(',').map(|x| x.trim().to_string()).collect());
+    let only: Option<Vec<String>> =
+        only.map(|s| s.split(',').map(|x| x.trim().to_string()).collect());
     let mut rows = Vec::new();
     let mut matched = 0usize;
     for (manifest, heldout) in manifests(preset)? {
@@ -90,7 +91,10 @@ fn build(preset: &str, only: Option<&str>, force: bool, workers: usize) -> anyho
             .iter()
             .filter(|s| only.as_ref().is_none_or(|o| o.contains(&s.name)))
             .count();
-        let pb = common::bar(names.len() as u64, if heldout { "held-out" } else { "datasets" });
+        let pb = common::bar(
+            names.len() as u64,
+            if heldout { "held-out" } else { "datasets" },
+        );
         let built = corpus::build(&pool, &root, &manifest, &dest, &names, force, |n, r| {
             pb.inc(1);
             match r {
@@ -116,14 +120,24 @@ fn build(preset: &str, only: Option<&str>, force: bool, workers: usize) -> anyho
     }
     if let Some(o) = &only {
         if matched < o.len() {
-            anyhow::bail!(BenchError::invalid("--only", "names a dataset not in the preset's manifests"));
+            anyhow::bail!(BenchError::invalid(
+                "--only",
+                "names a dataset not in the preset's manifests"
+            ));
         }
     }
     if !rows.is_empty() {
         println!(
             "{}",
             markdown_table(
-                &["dataset", "episodes", "frames", "successes/attempts", "control steps", "s"],
+                &[
+                    "dataset",
+                    "episodes",
+                    "frames",
+                    "successes/attempts",
+                    "control steps",
+                    "s"
+                ],
                 &rows
             )
         );
@@ -164,7 +178,11 @@ fn list(preset: &str, json: bool) -> anyhow::Result<()> {
         .map(|(s, h)| {
             vec![
                 s.name.clone(),
-                if *h { format!("{} (held-out)", s.profile) } else { s.profile.clone() },
+                if *h {
+                    format!("{} (held-out)", s.profile)
+                } else {
+                    s.profile.clone()
+                },
                 s.embodiments.join(","),
                 s.tasks.join(","),
                 s.episodes.to_string(),
@@ -172,12 +190,29 @@ fn list(preset: &str, json: bool) -> anyhow::Result<()> {
             ]
         })
         .chain(imports.iter().map(|(n, p)| {
-            vec![n.clone(), "imported".into(), "-".into(), "-".into(), "-".into(), p.clone()]
+            vec![
+                n.clone(),
+                "imported".into(),
+                "-".into(),
+                "-".into(),
+                "-".into(),
+                p.clone(),
+            ]
         }))
         .collect();
     println!(
         "{}",
-        markdown_table(&["dataset", "profile", "embodiments", "tasks", "episodes", "status"], &rows)
+        markdown_table(
+            &[
+                "dataset",
+                "profile",
+                "embodiments",
+                "tasks",
+                "episodes",
+                "status"
+            ],
+            &rows
+        )
     );
     let built = all.iter().filter(|(s, _)| s.status == "built").count();
     println!("{built}/{} built", all.len());
@@ -199,7 +234,10 @@ fn inspect(name: &str, preset: &str, json: bool) -> anyhow::Result<()> {
             }
         }
         found.ok_or_else(|| {
-            BenchError::invalid("NAME", format!("no built dataset '{name}' (see bench data list)"))
+            BenchError::invalid(
+                "NAME",
+                format!("no built dataset '{name}' (see bench data list)"),
+            )
         })?
     };
     let info = corpus::inspect(&path, false)?;
@@ -218,10 +256,9 @@ fn inspect(name: &str, preset: &str, json: bool) -> anyhow::Result<()> {
 
 fn import(path: &Path, name: Option<String>) -> anyhow::Result<()> {
     let root = common::root_with_python()?;
-    let abs = path
-        .canonicalize()
-        .map_err(|e| BenchError::io(path, e))?;
-    let info = corpus::inspect(&abs, false).with_context(|| format!("{} is not a usable LeRobot v3.0 dataset", abs.display()))?;
+    let abs = path.canonicalize().map_err(|e| BenchError::io(path, e))?;
+    let info = corpus::inspect(&abs, false)
+        .with_context(|| format!("{} is not a usable LeRobot v3.0 dataset", abs.display()))?;
     let name = name.unwrap_or_else(|| {
         abs.file_name()
             .map(|n| n.to_string_lossy().into_owned())

@@ -152,6 +152,7 @@ pub fn check(
                     params: serde_json::Value::Null,
                 },
                 max_steps: None,
+                record: None,
             });
         }
     }

@@ -10,8 +10,8 @@ pub mod quality;
 pub mod regress;
 pub mod report;
 pub mod run;
-pub mod train;
 pub mod theory;
+pub mod train;
 pub mod weights;
 pub mod worker;
 

@@ -213,6 +213,7 @@ fn unit(spec: &EnvSpec, seed: u64) -> EpisodeJob {
             params: serde_json::Value::Null,
         },
         max_steps: None,
+        record: None,
     }
 }
 

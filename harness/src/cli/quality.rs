@@ -22,13 +22,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut preset = crate::presets::load(&args.preset)?;
     if let Some(s) = args.seeds {
         if s == 0 {
-            anyhow::bail!(crate::errors::BenchError::invalid("--seeds", "must be at least 1"));
+            anyhow::bail!(crate::errors::BenchError::invalid(
+                "--seeds",
+                "must be at least 1"
+            ));
         }
         preset.quality.seeds = s;
     }
     if let Some(k) = args.k {
         if k == 0 {
-            anyhow::bail!(crate::errors::BenchError::invalid("--k", "must be at least 1"));
+            anyhow::bail!(crate::errors::BenchError::invalid(
+                "--k",
+                "must be at least 1"
+            ));
         }
         preset.strategy.k = k;
     }
@@ -66,7 +72,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     println!(
         "{}",
         markdown_table(
-            &["dataset", "profile", "embodiments", "episodes", "q (mean)", "q per seed", "tier"],
+            &[
+                "dataset",
+                "profile",
+                "embodiments",
+                "episodes",
+                "q (mean)",
+                "q per seed",
+                "tier"
+            ],
             &rows
         )
     );
@@ -76,7 +90,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .enumerate()
         .map(|(t, d)| format!("D_{} = {d}", t + 1))
         .collect();
-    println!("tiers: K = {}; per-tier embodiment diversity {}", table.k, div.join(", "));
+    println!(
+        "tiers: K = {}; per-tier embodiment diversity {}",
+        table.k,
+        div.join(", ")
+    );
     match table.kendall_tau {
         Some(tau) => println!(
             "Kendall tau of the rankings across {} proxy seeds: {tau:.3} (the paper reports 0.91)",

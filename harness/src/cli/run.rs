@@ -216,6 +216,13 @@ pub fn execute(
         let dst = results::weights_path(&req.out, &o.method, o.seed);
         let rows = results::read_weights(std::path::Path::new(&o.weights_csv))?;
         results::write_weights(&dst, &rows)?;
+        if req.record > 0 {
+            let rrd = req
+                .out
+                .join("recordings")
+                .join(format!("train-{}-seed{}.rrd", o.method, o.seed));
+            engine::record_training(&rows, &o.method, o.seed, &preset.name, &rrd)?;
+        }
     }
 
     let done = results::done_keys(&results::read_trials(&req.out)?);
@@ -230,6 +237,8 @@ pub fn execute(
             req.trials,
             max_steps,
             &done,
+            req.record,
+            &req.out.join("recordings"),
         ));
     }
     let t = Instant::now();

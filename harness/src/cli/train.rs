@@ -28,7 +28,10 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let methods = super::run::parse_methods(&args.method)?;
     if methods.len() != 1 {
-        anyhow::bail!(BenchError::invalid("--method", "bench train takes one method"));
+        anyhow::bail!(BenchError::invalid(
+            "--method",
+            "bench train takes one method"
+        ));
     }
     let mut preset = crate::presets::load(&args.preset)?;
     if let Some(s) = args.steps {
@@ -53,7 +56,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .join(format!("{}-seed{}", methods[0], args.seed))
     });
     let job = engine::train_job(
-        &preset, &methods[0], args.seed, &strategy, &rows, &paths, &vocab, &out,
+        &preset,
+        &methods[0],
+        args.seed,
+        &strategy,
+        &rows,
+        &paths,
+        &vocab,
+        &out,
     );
     let pb = common::bar(1, "training");
     let outs = engine::train_all(&pool, vec![job], |_, _| pb.inc(1))?;
@@ -67,9 +77,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "{} seed {}: {} steps (resumed from {}), {:.0} steps/s, {} online updates",
         o.method, o.seed, o.steps, o.resumed_from, o.steps_per_s, o.updates
     );
-    println!("beta-hat {beta:.3} ({beta_src}); alpha {:?}; mu {:?}", o.alpha, o.mu);
-    let fmt = |w: &[f64]| w.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(" ");
-    println!("tier weights: start {} -> end {}", fmt(&o.initial_tier_weights), fmt(&o.final_tier_weights));
+    println!(
+        "beta-hat {beta:.3} ({beta_src}); alpha {:?}; mu {:?}",
+        o.alpha, o.mu
+    );
+    let fmt = |w: &[f64]| {
+        w.iter()
+            .map(|x| format!("{x:.3}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    println!(
+        "tier weights: start {} -> end {}",
+        fmt(&o.initial_tier_weights),
+        fmt(&o.final_tier_weights)
+    );
     println!(
         "final training loss {:.4}; held-out loss {}",
         o.final_loss,

@@ -1,6 +1,6 @@
 //! Stage 4: evaluation trials as worker units, seeded from
 //! (run seed, method, task, embodiment, trial index).
-use crate::jobs::{ControllerSpec, EpisodeJob};
+use crate::jobs::{ControllerSpec, EpisodeJob, RecordSpec};
 use crate::results::{Split, TrialKey};
 use crate::sim::{EnvSpec, PairInfo};
 use std::collections::{BTreeMap, HashSet};
@@ -72,6 +72,8 @@ pub fn eval_units(
     trials: u64,
     max_steps: Option<u64>,
     done: &HashSet<TrialKey>,
+    record: u64,
+    record_dir: &std::path::Path,
 ) -> Vec<EvalUnit> {
     let mut out = Vec::new();
     for p in &plan.pairs {
@@ -101,6 +103,18 @@ pub fn eval_units(
                         task_text: plan.task_text.get(&p.task).cloned(),
                     },
                     max_steps,
+                    record: (t < record).then(|| RecordSpec {
+                        path: record_dir
+                            .join(format!(
+                                "{method}-seed{seed}-{}-{}-trial{t}.rrd",
+                                p.task, p.robot
+                            ))
+                            .to_string_lossy()
+                            .into_owned(),
+                        method: method.into(),
+                        seed,
+                        trial: t,
+                    }),
                 },
             });
         }
@@ -117,4 +131,72 @@ pub fn task_texts() -> crate::errors::Result<BTreeMap<String, String>> {
             .and_then(|d| d.extract::<BTreeMap<String, String>>())
             .map_err(|e| crate::python::py_err(py, "envs.collect.collect.TASK_TEXT", e))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pair(task: &str, robot: &str, split: &str) -> PairInfo {
+        PairInfo {
+            suite: "robosuite".into(),
+            task: task.into(),
+            robot: robot.into(),
+            split: split.into(),
+        }
+    }
+
+    fn plan() -> EvalPlan {
+        EvalPlan::new(
+            vec![
+                pair("stack", "Panda", "seen"),
+                pair("stack", "Sawyer", "seen"),
+                pair("stack", "UR5e", "unseen"),
+                pair("drawer", "Panda", "seen"),
+                pair("drawer", "Sawyer", "seen"),
+                pair("drawer", "UR5e", "unseen"),
+            ],
+            1,
+        )
+    }
+
+    #[test]
+    fn robots_per_split_keeps_the_first_of_each_split() {
+        let p = plan();
+        assert_eq!(p.seen, vec!["Panda"]);
+        assert_eq!(p.unseen, vec!["UR5e"]);
+        assert_eq!(p.tasks, vec!["stack", "drawer"]);
+        assert_eq!(p.pairs.len(), 4);
+    }
+
+    #[test]
+    fn units_skip_done_trials_and_seed_from_the_trial_identity() {
+        let p = plan();
+        let mut done = HashSet::new();
+        done.insert(TrialKey {
+            method: "uniform".into(),
+            seed: 0,
+            task: "stack".into(),
+            embodiment: "Panda".into(),
+            trial: 1,
+        });
+        let dir = std::path::Path::new("/tmp/rec");
+        let units = eval_units(&p, "uniform", 0, "/p.pt", 3, Some(50), &done, 1, dir);
+        assert_eq!(units.len(), 4 * 3 - 1);
+        for u in &units {
+            assert_eq!(
+                u.job.seed,
+                crate::seed::trial_seed(0, "uniform", &u.key.task, &u.key.embodiment, u.key.trial)
+            );
+            assert_eq!(
+                u.job.record.is_some(),
+                u.key.trial == 0,
+                "first trial recorded"
+            );
+            assert_eq!(u.split == Split::Unseen, u.key.embodiment == "UR5e");
+        }
+        let again = eval_units(&p, "uniform", 0, "/p.pt", 3, Some(50), &done, 1, dir);
+        let seeds: Vec<u64> = units.iter().map(|u| u.job.seed).collect();
+        assert_eq!(seeds, again.iter().map(|u| u.job.seed).collect::<Vec<_>>());
+    }
 }

@@ -221,3 +221,76 @@ pub fn embodiments_of(plan: &EvalPlan) -> Embodiments {
         unseen: plan.unseen.clone(),
     }
 }
+
+/// One `.rrd` per training run: w(t) per tier and per dataset, G_k(t) and the loss, from the
+/// run's weights log.
+pub fn record_training(
+    rows: &[results::WeightRow],
+    method: &str,
+    seed: u64,
+    label: &str,
+    path: &Path,
+) -> Result<()> {
+    use crate::recording::{TrainingMeta, TrainingPoint, TrainingRecorder};
+    use results::WeightKind;
+    use std::collections::BTreeMap;
+    let mut tiers: BTreeMap<u64, String> = BTreeMap::new();
+    let mut datasets: BTreeMap<u64, String> = BTreeMap::new();
+    for r in rows {
+        match r.kind {
+            WeightKind::WeightTier | WeightKind::Alignment => {
+                tiers
+                    .entry(r.index)
+                    .or_insert_with(|| format!("tier{}", r.index));
+            }
+            WeightKind::WeightDataset => {
+                datasets.entry(r.index).or_insert_with(|| r.name.clone());
+            }
+            WeightKind::Loss => {}
+        }
+    }
+    let tier_pos: BTreeMap<u64, usize> = tiers.keys().enumerate().map(|(i, k)| (*k, i)).collect();
+    let ds_pos: BTreeMap<u64, usize> = datasets.keys().enumerate().map(|(i, k)| (*k, i)).collect();
+    let mut by_step: BTreeMap<u64, Vec<&results::WeightRow>> = BTreeMap::new();
+    for r in rows {
+        by_step.entry(r.step).or_default().push(r);
+    }
+    let mut rec = TrainingRecorder::new(TrainingMeta {
+        method: method.into(),
+        seed,
+        label: label.into(),
+        tiers: tiers.values().cloned().collect(),
+        datasets: datasets.values().cloned().collect(),
+    })?;
+    for (step, rs) in by_step {
+        let mut p = TrainingPoint {
+            train_step: step as i64,
+            ..Default::default()
+        };
+        let (mut wt, mut wd, mut g) = (
+            vec![f64::NAN; tiers.len()],
+            vec![f64::NAN; datasets.len()],
+            vec![f64::NAN; tiers.len()],
+        );
+        for r in rs {
+            match r.kind {
+                WeightKind::Loss => p.loss = Some(r.value),
+                WeightKind::WeightTier => wt[tier_pos[&r.index]] = r.value,
+                WeightKind::WeightDataset => wd[ds_pos[&r.index]] = r.value,
+                WeightKind::Alignment => g[tier_pos[&r.index]] = r.value,
+            }
+        }
+        if wt.iter().all(|x| x.is_finite()) {
+            p.w_tier = wt;
+        }
+        if wd.iter().all(|x| x.is_finite()) {
+            p.w_dataset = wd;
+        }
+        if g.iter().all(|x| x.is_finite()) {
+            p.g_tier = g;
+        }
+        rec.push(&p)?;
+    }
+    rec.write(path)?;
+    Ok(())
+}

@@ -1,11 +1,13 @@
 //! One seeded episode of an environment under a controller, in a worker.
 use crate::errors::Result;
 use crate::python::py_err;
+use crate::recording::{EpisodeMeta, EpisodeRecorder, StepFrame};
 use crate::sim::{
     run_episode, Controller, EnvSpec, EpisodeOptions, EpisodeOutcome, ExpertController,
-    PolicyController,
+    PolicyController, Step,
 };
 use crate::workers::{Job, WorkerContext};
+use numpy::{PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -34,6 +36,18 @@ pub struct EpisodeJob {
     pub controller: ControllerSpec,
     #[serde(default)]
     pub max_steps: Option<u64>,
+    /// Write a rerun recording of this episode.
+    #[serde(default)]
+    pub record: Option<RecordSpec>,
+}
+
+/// Where and under which identity an episode is recorded.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordSpec {
+    pub path: String,
+    pub method: String,
+    pub seed: u64,
+    pub trial: u64,
 }
 
 impl Job for EpisodeJob {
@@ -59,19 +73,100 @@ impl Job for EpisodeJob {
                     Box::new(PolicyController::new(obj, task, &self.env.robot))
                 }
             };
-            let env = ctx.env(py, &self.env)?;
             let opts = EpisodeOptions {
                 max_steps: self.max_steps,
                 check_actions: true,
             };
-            Ok(run_episode(
+            let Some(rec) = &self.record else {
+                let env = ctx.env(py, &self.env)?;
+                return Ok(run_episode(
+                    py,
+                    env,
+                    controller.as_mut(),
+                    self.seed,
+                    &opts,
+                    None,
+                ));
+            };
+            // Recorded episode: the static scene once per env, body poses every step.
+            let env_obj = ctx.env(py, &self.env)?.py_object(py).clone();
+            let key = format!("scene:{}", self.env.cache_key());
+            let scene_obj = ctx.object(py, &key, |py| {
+                crate::python::import(py, "envs.recording")?
+                    .call_method1("EpisodeScene", (env_obj,))
+                    .map_err(|e| py_err(py, "envs.recording.EpisodeScene", e))
+            })?;
+            let scene = ctx.scene(&key, || {
+                scene_obj
+                    .getattr("scene")
+                    .and_then(|s| s.extract::<String>())
+                    .map_err(|e| py_err(py, "scene json", e))
+            })?;
+            let meta = EpisodeMeta {
+                task: self.env.task.clone(),
+                robot: self.env.robot.clone(),
+                method: rec.method.clone(),
+                seed: rec.seed,
+                trial: rec.trial,
+            };
+            let env = ctx.env(py, &self.env)?;
+            let mut recorder = EpisodeRecorder::new(meta, scene, env.max_steps as usize);
+            let mut frame = StepFrame::default();
+            let mut hook = |_: u64, action: &Bound<'_, PyAny>, step: &Step<'_>| -> Result<()> {
+                let poses = scene_obj
+                    .call_method0("poses")
+                    .map_err(|e| py_err(py, "scene poses", e))?;
+                let get = |i: usize| -> Result<Vec<f64>> {
+                    poses
+                        .get_item(i)
+                        .and_then(|a| Ok(a.extract::<PyReadonlyArray1<f64>>()?.to_vec()?))
+                        .map_err(|e| py_err(py, "scene poses", e))
+                };
+                frame.body_pos = get(0)?;
+                frame.body_quat = get(1)?;
+                frame.sim_time = poses
+                    .get_item(2)
+                    .and_then(|t| t.extract())
+                    .map_err(|e| py_err(py, "scene time", e))?;
+                frame.eef_pos = step.obs.array("eef_pos")?.to_vec().unwrap_or_default();
+                frame.gripper = step
+                    .obs
+                    .array("gripper")?
+                    .to_vec()
+                    .ok()
+                    .and_then(|g| g.first().copied())
+                    .unwrap_or(0.0);
+                frame.action = action
+                    .extract::<PyReadonlyArray1<f64>>()
+                    .map_err(|e| py_err(py, "action", e))?
+                    .to_vec()
+                    .unwrap_or_default();
+                frame.reward = step.reward;
+                frame.progress = step.progress;
+                frame.success = step.success;
+                recorder.push(&frame)
+            };
+            let out = run_episode(
                 py,
                 env,
                 controller.as_mut(),
                 self.seed,
                 &opts,
-                None,
-            ))
+                Some(&mut hook),
+            );
+            if !recorder.is_empty() {
+                let failure = if out.success {
+                    None
+                } else {
+                    Some(
+                        out.error
+                            .clone()
+                            .unwrap_or_else(|| "no success within the step limit".into()),
+                    )
+                };
+                recorder.write(std::path::Path::new(&rec.path), failure.as_deref())?;
+            }
+            Ok(out)
         })
         .map_err(Into::into)
     }

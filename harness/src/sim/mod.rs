@@ -8,6 +8,7 @@
 mod episode;
 mod spec;
 
+pub use episode::StepHook;
 pub use episode::{
     run_episode, Controller, EpisodeOptions, EpisodeOutcome, ExpertController, PolicyController,
 };

@@ -4,12 +4,16 @@ use crate::sim::{EnvSpec, SimEnv};
 use pyo3::prelude::*;
 use std::collections::HashMap;
 use std::path::PathBuf;
+use std::sync::Arc;
+
+use crate::recording::SceneDescription;
 
 pub struct WorkerContext {
     pub root: PathBuf,
     pub index: usize,
     envs: HashMap<String, SimEnv>,
     objects: HashMap<String, Py<PyAny>>,
+    scenes: HashMap<String, Arc<SceneDescription>>,
 }
 
 impl WorkerContext {
@@ -19,6 +23,7 @@ impl WorkerContext {
             index,
             envs: HashMap::new(),
             objects: HashMap::new(),
+            scenes: HashMap::new(),
         }
     }
 
@@ -51,6 +56,20 @@ impl WorkerContext {
         let o = make(py)?;
         self.objects.insert(key.to_string(), o.clone().unbind());
         Ok(o)
+    }
+
+    /// The parsed static scene of an environment (for recordings), built once per env.
+    pub fn scene(
+        &mut self,
+        key: &str,
+        json: impl FnOnce() -> Result<String>,
+    ) -> Result<Arc<SceneDescription>> {
+        if let Some(s) = self.scenes.get(key) {
+            return Ok(s.clone());
+        }
+        let s = Arc::new(SceneDescription::from_json(&json()?)?);
+        self.scenes.insert(key.to_string(), s.clone());
+        Ok(s)
     }
 
     pub fn forget(&mut self, key: &str) {
