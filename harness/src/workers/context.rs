@@ -36,6 +36,9 @@ impl WorkerContext {
                 for (_, env) in self.envs.drain() {
                     env.close(py);
                 }
+                // Objects bound to a closed simulator (recording scenes) go with it.
+                self.objects.retain(|k, _| !k.starts_with("scene:"));
+                self.scenes.clear();
             }
             let env = SimEnv::make(py, spec)?;
             self.envs.insert(key.clone(), env);
