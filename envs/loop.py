@@ -18,11 +18,15 @@ def _finite(obs: dict[str, np.ndarray]) -> bool:
     return all(np.isfinite(v).all() for v in obs.values() if isinstance(v, np.ndarray))
 
 
-def run_episode(env: TaskEnv, controller: Expert, seed: int, max_steps: int | None = None) -> dict[str, Any]:
+def run_episode(
+    env: TaskEnv, controller: Expert, seed: int, max_steps: int | None = None
+) -> dict[str, Any]:
     """One seeded episode, returning the same fields as the Rust `EpisodeOutcome`."""
     t0 = time.perf_counter()
     limit = env.max_steps if max_steps is None else max_steps
-    out: dict[str, Any] = {"success": False, "steps": 0, "return": 0.0, "progress": 0.0, "error": None}
+    out: dict[str, Any] = {
+        "success": False, "steps": 0, "return": 0.0, "progress": 0.0, "error": None,
+    }
     obs = env.reset(seed)
     controller.reset(obs, seed)
     while out["steps"] < limit:

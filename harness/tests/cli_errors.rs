@@ -48,3 +48,37 @@ fn an_unknown_task_is_named() {
     let line = one_line_error(&err);
     assert!(line.contains("unknown task 'juggle'"), "{line}");
 }
+
+#[test]
+fn envs_check_runs_real_expert_episodes_in_workers() {
+    let out = Command::new(env!("CARGO_BIN_EXE_bench"))
+        .args([
+            "envs",
+            "check",
+            "--suite",
+            "metaworld",
+            "--tasks",
+            "drawer-open-v3",
+            "--episodes",
+            "2",
+            "--workers",
+            "2",
+            "--json",
+        ])
+        .output()
+        .expect("bench runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json table");
+    let row = &rows[0];
+    assert_eq!(row["task"], "drawer-open-v3");
+    assert_eq!(row["episodes"], 2);
+    assert_eq!(
+        row["successes"], 2,
+        "MetaWorld's scripted policy opens the drawer: {row}"
+    );
+    assert!(row["steps_per_s"].as_f64().unwrap() > 0.0);
+}
