@@ -30,6 +30,12 @@ class TrainConfig:
     heldout_fraction: float = 0.0  # > 0: hold out this fraction of each dataset's episodes
     split_seed: int = 0  # seed of that split
     eval_batch: int = 4096  # batch size of loss evaluation
+    # Train on an episode subset: at most this many (training) episodes of each dataset, one int
+    # for all or one per dataset (order of the dataset paths); None = all. The kept episodes are
+    # the first ones of a permutation seeded by subset_seed, so smaller subsets nest in larger
+    # ones. Normalisation statistics still come from the whole datasets.
+    max_episodes_per_dataset: int | list[int] | None = None
+    subset_seed: int = 0
 
     @staticmethod
     def from_dict(d: dict[str, Any] | None) -> TrainConfig:
@@ -61,8 +67,27 @@ class TrainConfig:
             raise bad("heldout_fraction", "expected 0 <= f < 1")
         if self.weight_decay < 0 or self.grad_clip < 0:
             raise bad("weight_decay" if self.weight_decay < 0 else "grad_clip", "expected >= 0")
+        caps = self.max_episodes_per_dataset
+        if caps is not None:
+            items = caps if isinstance(caps, list) else [caps]
+            if not items or any(isinstance(c, bool) or not isinstance(c, int) or c < 1
+                                for c in items):
+                raise bad("max_episodes_per_dataset",
+                          "expected an integer >= 1 or a non-empty list of them")
         if not isinstance(self.model_params, dict):
             raise bad("model_params", "expected a table/dict")
+
+    def episode_caps(self, n_datasets: int) -> list[int] | None:
+        """``max_episodes_per_dataset`` as one cap per dataset (None = no subset)."""
+        caps = self.max_episodes_per_dataset
+        if caps is None:
+            return None
+        if isinstance(caps, int):
+            return [caps] * n_datasets
+        if len(caps) != n_datasets:
+            raise PolicyError(f"training config: max_episodes_per_dataset has {len(caps)} "
+                              f"entries for {n_datasets} datasets")
+        return list(caps)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)

@@ -48,6 +48,26 @@ def split_mask(ds: RawDataset, fraction: float, seed: int) -> np.ndarray:
     return np.isin(ds.episode, heldout_episodes(ds.episode, fraction, seed))
 
 
+def episode_subset(episodes: np.ndarray, n_keep: int, seed: int) -> np.ndarray:
+    """The kept episode ids (sorted) among the per-frame ids ``episodes``: the first ``n_keep`` of
+    a ``numpy.random.default_rng(seed)`` permutation of the distinct ids (all of them when there
+    are at most ``n_keep``). The subset for ``n`` is contained in the one for ``n + 1``."""
+    if n_keep < 1:
+        raise PolicyError(f"episode subset of {n_keep}: expected at least 1 episode")
+    ids = np.unique(episodes)
+    perm = np.random.default_rng(seed).permutation(ids.size)
+    return np.sort(ids[perm[:n_keep]])
+
+
+def subset_mask(ds: RawDataset, n_keep: int, seed: int, among: np.ndarray | None = None
+                ) -> np.ndarray:
+    """Boolean mask over ``ds``'s frames: the frames of ``episode_subset`` of the episodes that
+    have a frame in ``among`` (a frame mask; default every frame), intersected with ``among``."""
+    among = np.ones(ds.n_frames, bool) if among is None else among
+    kept = episode_subset(ds.episode[among], n_keep, seed)
+    return among & np.isin(ds.episode, kept)
+
+
 def task_vocab(datasets: list[RawDataset]) -> list[str]:
     """The sorted union of the datasets' task strings."""
     return sorted({t for ds in datasets for t in ds.tasks})

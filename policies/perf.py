@@ -1,6 +1,7 @@
 """Throughput of the training step: a bare torch loop and the Trainer, same model and batch.
 
-``bare_loop`` is the reference for ``bench perf train``: the Trainer's model, data tensors,
+``bare_loop`` is the reference for ``bench perf train`` (which times both loops from a fresh
+Trainer's first step, ``warmup=0``): the Trainer's model, data tensors,
 optimiser and schedule, but a plain Python loop with uniform random rows (``torch.randint``), no
 per-dataset index arrays, no scheduler. ``trainer_loop`` drives ``Trainer.step`` the way the Rust
 scheduler does (one index array per dataset, equal shares of the batch), from Python.
@@ -19,8 +20,10 @@ from policies.trainer import Trainer
 WARMUP_STEPS = 10
 
 
-def bare_loop(config: dict[str, Any], paths: list[str], steps: int) -> float:
-    """Steps per second of a bare torch training loop (after ``WARMUP_STEPS`` untimed steps)."""
+def bare_loop(
+    config: dict[str, Any], paths: list[str], steps: int, warmup: int = WARMUP_STEPS
+) -> float:
+    """Steps per second of a bare torch training loop (after ``warmup`` untimed steps)."""
     tr = Trainer(config, paths)
     model, opt, sched, data = tr.model, tr.optimizer, tr.scheduler, tr.data
     batch_size, history, chunk = tr.cfg.batch_size, tr.cfg.history, tr.cfg.chunk
@@ -33,7 +36,7 @@ def bare_loop(config: dict[str, Any], paths: list[str], steps: int) -> float:
         opt.step()
         sched.step()
 
-    for _ in range(WARMUP_STEPS):
+    for _ in range(warmup):
         one()
     t0 = time.perf_counter()
     for _ in range(steps):
@@ -58,6 +61,21 @@ def trainer_loop(config: dict[str, Any], paths: list[str], steps: int) -> float:
     for _ in range(steps):
         tr.step(draw())
     return steps / (time.perf_counter() - t0)
+
+
+class PolicyController:
+    """A ``policies.export.Policy`` behind the envs controller interface (``reset(obs, seed)``,
+    ``act(obs)``), as the Rust ``PolicyController`` drives it: the bare-loop side of
+    ``bench perf eval`` (``envs.loop.run_episode``)."""
+
+    def __init__(self, policy: Any, task: str, embodiment: str) -> None:
+        self.policy, self.task, self.embodiment = policy, task, embodiment
+
+    def reset(self, obs: Any, seed: int) -> None:
+        self.policy.reset(task=self.task, embodiment=self.embodiment)
+
+    def act(self, obs: Any) -> np.ndarray:
+        return self.policy.act(obs)
 
 
 def main() -> None:

@@ -27,7 +27,7 @@ import torch
 
 from policies import registry
 from policies.config import TrainConfig
-from policies.data import Batch, FrameData, load_frames, split_mask, task_vocab
+from policies.data import Batch, FrameData, load_frames, split_mask, subset_mask, task_vocab
 from policies.errors import PolicyError
 from policies.lerobot import read_dataset
 from policies.models.base import ModelSpec
@@ -74,15 +74,18 @@ class Trainer:
             stats_raws or raws, self.cfg.action_norm, fallback=raws if stats_raws else None
         )
         self.tasks = list(self.cfg.tasks) if self.cfg.tasks else task_vocab(raws + stats_raws)
+        train_keep: list[np.ndarray] | None = None
+        self.split_data: FrameData | None = None
         if self.cfg.heldout_fraction > 0:
             held = [split_mask(r, self.cfg.heldout_fraction, self.cfg.split_seed) for r in raws]
-            self.data = load_frames(raws, self.normalizer, self.tasks, keep=[~m for m in held])
-            self.split_data: FrameData | None = load_frames(
-                raws, self.normalizer, self.tasks, keep=held
-            )
-        else:
-            self.data = load_frames(raws, self.normalizer, self.tasks)
-            self.split_data = None
+            train_keep = [~m for m in held]
+            self.split_data = load_frames(raws, self.normalizer, self.tasks, keep=held)
+        caps = self.cfg.episode_caps(len(raws))
+        if caps is not None:
+            among: list[np.ndarray | None] = list(train_keep or [None] * len(raws))
+            train_keep = [subset_mask(r, cap, self.cfg.subset_seed, keep)
+                          for r, cap, keep in zip(raws, caps, among, strict=True)]
+        self.data = load_frames(raws, self.normalizer, self.tasks, keep=train_keep)
         self._eval_cache: dict[tuple[str, ...], FrameData] = {}
         self.spec = ModelSpec(
             obs_dim=int(self.data.obs.shape[1]),

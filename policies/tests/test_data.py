@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 import torch
 
-from policies.data import heldout_episodes, load_frames, split_mask, task_vocab
+from policies.data import (
+    episode_subset,
+    heldout_episodes,
+    load_frames,
+    split_mask,
+    subset_mask,
+    task_vocab,
+)
 from policies.errors import PolicyError
 from policies.lerobot import read_dataset, write_dataset
 from policies.normalize import build_normalizer
@@ -63,3 +70,27 @@ def test_unknown_task_rejected(tmp_path: Path) -> None:
     _, (a, b) = _frames(tmp_path)
     with pytest.raises(PolicyError, match="stack"):
         load_frames([a, b], build_normalizer([a, b]), ["lift"])
+
+
+def test_episode_subset_is_seeded_nested_and_capped() -> None:
+    episodes = np.repeat([3, 7, 8, 12, 20], 4)  # 5 episodes of 4 frames, non-contiguous ids
+    perm = np.random.default_rng(5).permutation(5)  # the documented construction
+    ids = np.array([3, 7, 8, 12, 20])
+    subsets = [episode_subset(episodes, n, seed=5) for n in range(1, 7)]
+    for n, sub in enumerate(subsets[:5], start=1):
+        np.testing.assert_array_equal(sub, np.sort(ids[perm[:n]]))
+        assert set(sub) <= set(subsets[n])  # nested
+    np.testing.assert_array_equal(subsets[5], ids)  # more than there are: all
+    with pytest.raises(PolicyError, match="at least 1"):
+        episode_subset(episodes, 0, 5)
+
+
+def test_subset_mask_respects_among(tmp_path: Path) -> None:
+    ds = read_dataset(write_dataset(tmp_path / "a", make_episodes(6, 3, 0, tasks=("lift",))))
+    held = split_mask(ds, 0.34, 1)  # 3 episodes held out
+    m = subset_mask(ds, 2, seed=4, among=~held)
+    kept = np.unique(ds.episode[m])
+    assert kept.size == 2 and not (m & held).any()
+    assert set(kept) <= set(np.unique(ds.episode[~held]))
+    # every frame of a kept episode is kept
+    assert m.sum() == 3 * 2

@@ -154,3 +154,25 @@ def test_sizes_losses_and_bad_input(corpus: dict[str, str]) -> None:
         Trainer({"lr": 1e-3, "learning_rate": 1}, [corpus["clean"]])
     with pytest.raises(PolicyError, match="not registered"):
         Trainer({"model": "nope"}, [corpus["clean"]])
+
+
+def test_episode_subset_keeps_split_and_normaliser(corpus: dict[str, str]) -> None:
+    paths = [corpus["clean"], corpus["clean2"]]
+    full = Trainer({**MLP, "heldout_fraction": 0.25}, paths)
+    sub = Trainer({**MLP, "heldout_fraction": 0.25, "max_episodes_per_dataset": [4, 2]}, paths)
+    assert [s["episodes"] for s in sub.dataset_sizes()] == [4, 2]  # of 9 and 6 training eps
+    assert [s["frames"] for s in sub.dataset_sizes()] == [4 * 30, 2 * 25]
+    one = Trainer({**MLP, "max_episodes_per_dataset": 100}, paths)  # cap above the size: all
+    assert [s["episodes"] for s in one.dataset_sizes()] == [12, 8]
+    # Held-out episodes are never trained on, and the held-out split is unchanged.
+    assert torch.equal(sub.split_data.obs, full.split_data.obs)
+    held = set(full.split_data.episode.tolist())
+    train_obs = {tuple(r) for r in sub.data.obs.numpy().round(6).tolist()}
+    held_obs = {tuple(r) for r in full.split_data.obs.numpy().round(6).tolist()}
+    assert held and not train_obs & held_obs
+    # Same normaliser as the full data: losses at different sizes are in the same units.
+    assert np.array_equal(sub.normalizer.obs_mean, full.normalizer.obs_mean)
+    with pytest.raises(PolicyError, match="3 entries for 2 datasets"):
+        Trainer({**MLP, "max_episodes_per_dataset": [1, 1, 1]}, paths)
+    with pytest.raises(PolicyError, match="max_episodes_per_dataset"):
+        Trainer({**MLP, "max_episodes_per_dataset": 0}, paths)

@@ -1,8 +1,11 @@
-//! `bench perf env`: the Rust episode loop against the pure-Python loop, and worker scaling.
+//! `bench perf env|train|eval`: the project's loops against bare Python loops, and worker scaling.
 //!
-//! Both loops drive the same live environment and the same expert with the same seeds,
-//! alternating repetition by repetition so that machine noise hits both alike; medians of the
-//! repetitions are compared.
+//! Each comparison runs both loops on the same work (environment, expert or policy, seeds, model
+//! and batch), alternating repetition by repetition ([`alternate`]) so that machine noise hits
+//! both alike; medians of the repetitions are compared.
+mod eval;
+mod train;
+
 use super::common::{self, markdown_table, median};
 use crate::jobs::{ControllerSpec, EpisodeJob};
 use crate::python::{import, py_err};
@@ -43,6 +46,11 @@ pub enum PerfCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Training steps/s: the Rust scheduler's TrainJob loop vs a bare torch loop, one process.
+    Train(train::TrainArgs),
+    /// Evaluation trials/s: the engine (policy episodes in workers) vs a bare Python loop, and
+    /// the speed-up of N workers over 1.
+    Eval(eval::EvalArgs),
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -58,12 +66,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             json,
         } => {
             let workers = common::workers(workers)?;
-            if episodes == 0 || repeats == 0 || scaling_episodes == 0 {
-                anyhow::bail!(crate::errors::BenchError::invalid(
-                    "--episodes/--repeats/--scaling-episodes",
-                    "must be at least 1"
-                ));
-            }
+            at_least_one(
+                "--episodes/--repeats/--scaling-episodes",
+                &[episodes, repeats as u64, scaling_episodes],
+            )?;
             let root = common::root_with_python()?;
             let pairs = common::filter_pairs(
                 common::registry_pairs(None)?,
@@ -79,10 +85,42 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
             let spec = EnvSpec::new(&suite, &task, &robot);
             let loops = compare_loops(&spec, episodes, repeats)?;
-            let scaling = worker_scaling(root, &spec, workers, scaling_episodes)?;
+            let scaling = worker_scaling(&root, workers, scaling_episodes, |i| unit(&spec, i))?;
             report(&spec, &loops, &scaling, json)
         }
+        PerfCommand::Train(a) => train::run(a),
+        PerfCommand::Eval(a) => eval::run(a),
     }
+}
+
+/// Runs `a` and `b` `repeats` times each, alternating which goes first.
+pub(crate) fn alternate<A, B>(
+    repeats: usize,
+    mut a: impl FnMut() -> anyhow::Result<A>,
+    mut b: impl FnMut() -> anyhow::Result<B>,
+) -> anyhow::Result<Vec<(A, B)>> {
+    let mut out = Vec::with_capacity(repeats);
+    for r in 0..repeats {
+        if r % 2 == 0 {
+            let x = a()?;
+            out.push((x, b()?));
+        } else {
+            let y = b()?;
+            out.push((a()?, y));
+        }
+    }
+    Ok(out)
+}
+
+/// `--repeats`-style counts must be at least 1.
+pub(crate) fn at_least_one(flags: &str, values: &[u64]) -> anyhow::Result<()> {
+    if values.contains(&0) {
+        anyhow::bail!(crate::errors::BenchError::invalid(
+            flags,
+            "must be at least 1"
+        ));
+    }
+    Ok(())
 }
 
 struct LoopTimes {
@@ -134,15 +172,7 @@ fn compare_loops(spec: &EnvSpec, episodes: u64, repeats: usize) -> anyhow::Resul
         python_once(py)?;
         let (mut rust, mut python) = (Vec::new(), Vec::new());
         let mut steps = 0;
-        for r in 0..repeats {
-            // Alternate which loop goes first.
-            let (a, b) = if r % 2 == 0 {
-                let a = rust_once(py)?;
-                (a, python_once(py)?)
-            } else {
-                let b = python_once(py)?;
-                (rust_once(py)?, b)
-            };
+        for (a, b) in alternate(repeats, || rust_once(py), || python_once(py))? {
             if a.0 != b.0 {
                 eprintln!(
                     "warning: the loops ran different step counts on the same seeds (Rust {}, \
@@ -163,38 +193,45 @@ fn compare_loops(spec: &EnvSpec, episodes: u64, repeats: usize) -> anyhow::Resul
     })
 }
 
-struct Scaling {
-    workers: usize,
-    one: f64,
-    many: f64,
+/// Work done in some wall time.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Rate {
+    pub trials: u64,
+    pub steps: u64,
+    pub secs: f64,
 }
 
-fn worker_scaling(
-    root: std::path::PathBuf,
-    spec: &EnvSpec,
+impl Rate {
+    pub fn steps_per_s(&self) -> f64 {
+        self.steps as f64 / self.secs
+    }
+    pub fn trials_per_s(&self) -> f64 {
+        self.trials as f64 / self.secs
+    }
+}
+
+pub(crate) struct Scaling {
+    pub workers: usize,
+    pub one: Rate,
+    pub many: Rate,
+}
+
+/// Episodes in a fresh pool of 1 and of `workers` workers (`per_worker` episodes each, after one
+/// untimed warm-up episode per worker); `make(i)` is the i-th episode.
+pub(crate) fn worker_scaling(
+    root: &std::path::Path,
     workers: usize,
     per_worker: u64,
+    make: impl Fn(u64) -> EpisodeJob,
 ) -> anyhow::Result<Scaling> {
-    let measure = |n: usize| -> anyhow::Result<f64> {
-        let pool = Pool::new(PoolOptions::new(root.clone(), n)?)?;
+    let measure = |n: usize| -> anyhow::Result<Rate> {
+        let pool = Pool::new(PoolOptions::new(root.to_path_buf(), n)?)?;
         pool.warm()?;
         // A warm-up episode per worker so every worker has built its simulator.
-        let warm: Vec<EpisodeJob> = (0..n as u64).map(|i| unit(spec, 10_000 + i)).collect();
+        let warm: Vec<EpisodeJob> = (0..n as u64).map(|i| make(10_000 + i)).collect();
         pool.run(warm, |_, _| {})?;
-        let units: Vec<EpisodeJob> = (0..per_worker * n as u64).map(|i| unit(spec, i)).collect();
-        let t = Instant::now();
-        let mut steps = 0u64;
-        let mut err = None;
-        pool.run(units, |_, r| match r {
-            Ok(o) => steps += o.steps,
-            Err(e) => {
-                err.get_or_insert(e);
-            }
-        })?;
-        if let Some(e) = err {
-            anyhow::bail!("scaling episode failed: {e}");
-        }
-        Ok(steps as f64 / t.elapsed().as_secs_f64())
+        let units: Vec<EpisodeJob> = (0..per_worker * n as u64).map(&make).collect();
+        run_episodes(&pool, units)
     };
     let one = measure(1).context("1 worker")?;
     let many = if workers > 1 {
@@ -203,6 +240,33 @@ fn worker_scaling(
         one
     };
     Ok(Scaling { workers, one, many })
+}
+
+/// Runs episode units through `pool`, timed; the first failed episode is an error.
+pub(crate) fn run_episodes(pool: &Pool, units: Vec<EpisodeJob>) -> anyhow::Result<Rate> {
+    let trials = units.len() as u64;
+    let t = Instant::now();
+    let mut steps = 0u64;
+    let mut err = None;
+    pool.run(units, |_, r| match r {
+        Ok(o) => match o.error {
+            Some(e) => {
+                err.get_or_insert(e);
+            }
+            None => steps += o.steps,
+        },
+        Err(e) => {
+            err.get_or_insert(e);
+        }
+    })?;
+    if let Some(e) = err {
+        anyhow::bail!("episode failed: {e}");
+    }
+    Ok(Rate {
+        trials,
+        steps,
+        secs: t.elapsed().as_secs_f64(),
+    })
 }
 
 fn unit(spec: &EnvSpec, seed: u64) -> EpisodeJob {
@@ -219,7 +283,7 @@ fn unit(spec: &EnvSpec, seed: u64) -> EpisodeJob {
 fn report(spec: &EnvSpec, l: &LoopTimes, s: &Scaling, json: bool) -> anyhow::Result<()> {
     let (rust, python) = (median(&l.rust), median(&l.python));
     let ratio = rust / python;
-    let speedup = s.many / s.one;
+    let speedup = s.many.steps_per_s() / s.one.steps_per_s();
     if json {
         let v = serde_json::json!({
             "env": spec.label(),
@@ -230,8 +294,8 @@ fn report(spec: &EnvSpec, l: &LoopTimes, s: &Scaling, json: bool) -> anyhow::Res
             "python_median": python,
             "ratio": ratio,
             "workers": s.workers,
-            "one_worker_steps_per_s": s.one,
-            "n_workers_steps_per_s": s.many,
+            "one_worker_steps_per_s": s.one.steps_per_s(),
+            "n_workers_steps_per_s": s.many.steps_per_s(),
             "speedup": speedup,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
@@ -247,8 +311,11 @@ fn report(spec: &EnvSpec, l: &LoopTimes, s: &Scaling, json: bool) -> anyhow::Res
         vec!["Rust loop (embedded)".into(), format!("{rust:.0}")],
         vec!["pure-Python loop".into(), format!("{python:.0}")],
         vec!["ratio Rust / Python".into(), format!("{ratio:.3}")],
-        vec!["1 worker".into(), format!("{:.0}", s.one)],
-        vec![format!("{} workers", s.workers), format!("{:.0}", s.many)],
+        vec!["1 worker".into(), format!("{:.0}", s.one.steps_per_s())],
+        vec![
+            format!("{} workers", s.workers),
+            format!("{:.0}", s.many.steps_per_s()),
+        ],
         vec![
             format!("speed-up {}x / 1x", s.workers),
             format!("{speedup:.2}"),

@@ -1,4 +1,5 @@
-//! `bench theory fit|check`: the scaling-law fit and the closed forms vs the exact loss.
+//! `bench theory fit|check|scaling`: the scaling-law fit, the closed forms vs the exact loss, and
+//! the measured data-scaling law of a preset's corpus.
 use crate::cli::weights::parse_list;
 use crate::errors::BenchError;
 use crate::theory::{check, fit};
@@ -17,6 +18,32 @@ pub enum TheoryCommand {
     Fit(FitArgs),
     /// Eq. (3)/(6) against the exact mixture loss and its optimum; the paper's own numbers.
     Check(CheckArgs),
+    /// Train at several corpus sizes N, fit held-out loss L = A·N^-beta + L_inf; the measured
+    /// beta becomes the strategies' default.
+    Scaling(ScalingArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ScalingArgs {
+    /// smoke | default | paper, or a preset TOML file.
+    #[arg(long, default_value = "default")]
+    pub preset: String,
+    /// Corpus sizes N in episodes, N1,N2,... (default: 5 sizes spaced geometrically from one
+    /// episode per dataset to the whole corpus).
+    #[arg(long)]
+    pub sizes: Option<String>,
+    /// Training steps at every size (default: the preset's).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Training seed (also the episode-subset and bootstrap seed).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long, default_value_t = 1000)]
+    pub bootstrap: usize,
+    #[arg(long)]
+    pub workers: Option<usize>,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -227,9 +254,133 @@ fn run_check(a: CheckArgs) -> Result<()> {
     Ok(())
 }
 
+fn run_scaling(a: ScalingArgs) -> Result<()> {
+    use crate::engine::scaling::{check_sizes, run_scaling, ScalingSpec};
+    // Everything checkable before the interpreter starts.
+    let sizes = a
+        .sizes
+        .as_deref()
+        .map(|s| parse_list::<u64>("--sizes", s).and_then(|v| check_sizes(&v)))
+        .transpose()?;
+    if a.steps == Some(0) {
+        return Err(BenchError::invalid("--steps", "must be at least 1").into());
+    }
+    if a.bootstrap == 0 {
+        return Err(BenchError::invalid("--bootstrap", "must be at least 1").into());
+    }
+    let workers = crate::cli::common::workers(a.workers)?;
+    let preset = crate::presets::load(&a.preset)?;
+    let spec = ScalingSpec {
+        sizes,
+        steps: a.steps.unwrap_or(preset.train.steps),
+        seed: a.seed,
+        bootstrap: a.bootstrap,
+    };
+    let root = crate::cli::common::root_with_python()?;
+    let vocab: Vec<String> = crate::engine::task_texts()?.into_values().collect();
+    let pool = crate::workers::Pool::new(crate::workers::PoolOptions::new(root.clone(), workers)?)?;
+    let t = std::time::Instant::now();
+    let pb = crate::cli::common::bar(0, "sizes");
+    let r = run_scaling(&pool, &root, &preset, &spec, &vocab, |j, r| {
+        pb.inc(1);
+        if let Err(e) = r {
+            let n: u64 = j.datasets.iter().map(|d| d.size).sum();
+            pb.println(format!("size N = {n} failed: {e}"));
+        }
+    })
+    .context("theory scaling")?;
+    pb.finish_and_clear();
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+        return Ok(());
+    }
+    println!(
+        "scaling of corpus '{}' (preset {}): {} policy, uniform mixture, {} steps per size, \
+         seed {}, held-out loss on {} dataset(s) ({:.0} s, {workers} workers)",
+        r.corpus,
+        r.preset,
+        r.policy
+            .get("model")
+            .and_then(|m| m.as_str())
+            .unwrap_or("default"),
+        r.steps,
+        r.seed,
+        r.heldout.len(),
+        t.elapsed().as_secs_f64()
+    );
+    let rows: Vec<Vec<String>> = r
+        .sizes
+        .iter()
+        .map(|s| {
+            vec![
+                s.n.to_string(),
+                s.episodes_per_dataset
+                    .iter()
+                    .map(u64::to_string)
+                    .collect::<Vec<_>>()
+                    .join("+"),
+                format!("{:.5}", s.heldout_loss),
+                format!("{:.5}", s.final_train_loss),
+                format!("{:.0}", s.steps_per_s),
+            ]
+        })
+        .collect();
+    println!(
+        "{}",
+        crate::cli::common::markdown_table(
+            &[
+                "N",
+                "episodes per dataset",
+                "held-out loss",
+                "train loss",
+                "steps/s"
+            ],
+            &rows
+        )
+    );
+    println!(
+        "fit L = A*N^-beta + L_inf (SSE {:.3e}, {} residual-bootstrap resamples)",
+        r.sse, r.bootstrap
+    );
+    println!(
+        "  A     = {:.6}  95% CI [{:.6}, {:.6}]",
+        r.scaling.a, r.a_ci[0], r.a_ci[1]
+    );
+    println!(
+        "  beta  = {:.6}  95% CI [{:.6}, {:.6}]",
+        r.scaling.beta, r.beta_ci[0], r.beta_ci[1]
+    );
+    println!(
+        "  L_inf = {:.6}  95% CI [{:.6}, {:.6}]",
+        r.scaling.l_inf, r.l_inf_ci[0], r.l_inf_ci[1]
+    );
+    for w in &r.warnings {
+        println!("  warning: {w}");
+    }
+    match &r.written {
+        Some(p) if r.scaling.beta > 0.0 && r.scaling.beta < 1.0 => {
+            println!(
+                "wrote {p}: `bench run` on this corpus now uses beta-hat = {:.4}",
+                r.scaling.beta
+            )
+        }
+        Some(p) => println!(
+            "wrote {p}, but beta-hat = {:.4} is outside (0, 1): `bench run` ignores it and keeps \
+             the paper's 0.38",
+            r.scaling.beta
+        ),
+        None => println!(
+            "not written as the strategies' beta (the fit is degenerate); the report is in {}",
+            crate::paths::cache_dir(&root).join("scaling").display()
+        ),
+    }
+    Ok(())
+}
+
 pub fn run(args: Args) -> Result<()> {
     match args.command {
         TheoryCommand::Fit(a) => run_fit(a),
         TheoryCommand::Check(a) => run_check(a),
+        TheoryCommand::Scaling(a) => run_scaling(a),
     }
 }

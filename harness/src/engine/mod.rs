@@ -8,6 +8,7 @@
 //!    as they finish; a rerun of the same command redoes only the missing trials.
 mod eval;
 mod prepare;
+pub mod scaling;
 
 pub use eval::{eval_units, task_texts, EvalPlan, EvalUnit};
 pub use prepare::{prepare_corpus, quality_table, Prepared};
@@ -39,9 +40,7 @@ pub fn beta_for(root: &Path, preset: &Preset) -> (f64, String) {
     if let Some(b) = preset.strategy.beta {
         return (b, "preset".into());
     }
-    let p = crate::paths::cache_dir(root)
-        .join("scaling")
-        .join(format!("{}.json", preset.corpus));
+    let p = scaling_path(root, preset);
     if let Ok(bytes) = std::fs::read(&p) {
         if let Ok(s) = serde_json::from_slice::<results::Scaling>(&bytes) {
             if s.beta.is_finite() && s.beta > 0.0 && s.beta < 1.0 {
@@ -53,6 +52,13 @@ pub fn beta_for(root: &Path, preset: &Preset) -> (f64, String) {
         0.38,
         "paper default (run `bench theory scaling` to measure it)".into(),
     )
+}
+
+/// Where `bench theory scaling` leaves the measured scaling law of the preset's corpus.
+pub fn scaling_path(root: &Path, preset: &Preset) -> PathBuf {
+    crate::paths::cache_dir(root)
+        .join("scaling")
+        .join(format!("{}.json", preset.corpus))
 }
 
 pub fn strategy_config(preset: &Preset, beta: f64) -> StrategyConfig {
@@ -99,6 +105,7 @@ pub fn train_job(
         out_dir: out_dir.to_string_lossy().into_owned(),
         checkpoint_every: preset.train.checkpoint_every,
         log_every: preset.train.log_every,
+        heldout_paths: Vec::new(),
     }
 }
 

@@ -42,6 +42,10 @@ pub struct TrainJob {
     pub out_dir: String,
     pub checkpoint_every: u64,
     pub log_every: u64,
+    /// Datasets whose every frame makes the held-out loss of the output; empty = the trainer's
+    /// own split (`heldout_fraction`), if any.
+    #[serde(default)]
+    pub heldout_paths: Vec<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -301,10 +305,18 @@ fn train(py: Python<'_>, job: &TrainJob) -> Result<TrainOutput> {
             (job.policy_path().to_string_lossy().as_ref(),),
         )
         .map_err(|e| py_err(py, "trainer.export_policy", e))?;
-    let heldout_loss = trainer
-        .call_method1("heldout_loss", ("split",))
-        .and_then(|v| v.extract::<f64>())
-        .ok();
+    let heldout_loss = if job.heldout_paths.is_empty() {
+        trainer
+            .call_method1("heldout_loss", ("split",))
+            .and_then(|v| v.extract::<f64>())
+            .ok()
+    } else {
+        let loss = trainer
+            .call_method1("heldout_loss", (job.heldout_paths.clone(),))
+            .and_then(|v| v.extract::<f64>())
+            .map_err(|e| py_err(py, "trainer.heldout_loss", e))?;
+        Some(loss)
+    };
     write_weights(&job.weights_path(), &rows)?;
     let out = TrainOutput {
         method: job.method.clone(),

@@ -1,0 +1,515 @@
+//! `bench theory scaling`: the data-scaling law of a preset's corpus.
+//!
+//! The preset's policy is trained under the `uniform` mixture on deterministic episode subsets of
+//! N trajectories (one [`TrainJob`] per N, a self-contained unit for the worker pool), with the
+//! same number of steps at every N; its loss on every frame of the preset's held-out split is
+//! fitted with L = A·N^(−β) + L∞ ([`crate::theory::fit_with_bootstrap`]). The subsets nest: each
+//! dataset's episodes are taken in one seeded order (`policies.data.episode_subset`) and a larger
+//! N never gives a dataset fewer episodes ([`allocate`]). Normalisation statistics and the task
+//! vocabulary are those of the whole corpus at every N, so the losses are in the same units.
+//!
+//! A usable fit (β̂ inside the fit's bounds, A > 0) is written to [`super::scaling_path`] in the
+//! [`results::Scaling`] format (plus intervals and provenance), where [`super::beta_for`] reads
+//! it; the full report always goes to `cache/scaling/<corpus>/report.json`.
+use super::{prepare_corpus, scaling_path, strategy_config, train_all, trainer_config, Prepared};
+use crate::errors::{BenchError, Result};
+use crate::mixture::StrategyConfig;
+use crate::presets::Preset;
+use crate::results::{self, ScalingPoint};
+use crate::theory::fit::{fit_with_bootstrap, BETA_MAX, BETA_MIN};
+use crate::training::{TrainDataset, TrainJob, TrainOutput};
+use crate::workers::Pool;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// Sizes the default ladder has (geometric from K to the whole corpus).
+pub const DEFAULT_POINTS: usize = 5;
+
+/// What to measure.
+#[derive(Debug, Clone)]
+pub struct ScalingSpec {
+    /// Corpus sizes N (episodes); None = [`default_sizes`].
+    pub sizes: Option<Vec<u64>>,
+    pub steps: u64,
+    pub seed: u64,
+    pub bootstrap: usize,
+}
+
+/// One measured size.
+#[derive(Debug, Clone, Serialize)]
+pub struct SizeResult {
+    pub n: u64,
+    pub episodes_per_dataset: Vec<u64>,
+    pub heldout_loss: f64,
+    pub final_train_loss: f64,
+    pub steps_per_s: f64,
+}
+
+/// `cache/scaling/<corpus>.json`: [`results::Scaling`] plus intervals and provenance.
+#[derive(Debug, Clone, Serialize)]
+pub struct ScalingReport {
+    #[serde(flatten)]
+    pub scaling: results::Scaling,
+    #[serde(rename = "A_ci")]
+    pub a_ci: [f64; 2],
+    pub beta_ci: [f64; 2],
+    #[serde(rename = "L_inf_ci")]
+    pub l_inf_ci: [f64; 2],
+    pub ci_level: f64,
+    pub sse: f64,
+    pub bootstrap: usize,
+    pub preset: String,
+    pub corpus: String,
+    pub method: String,
+    pub policy: serde_json::Value,
+    pub steps: u64,
+    pub seed: u64,
+    pub datasets: Vec<String>,
+    pub heldout: Vec<String>,
+    pub sizes: Vec<SizeResult>,
+    /// Why the fit should not be trusted (empty = no reservation found).
+    pub warnings: Vec<String>,
+    /// Written to [`scaling_path`] (β̂ inside the fit's bounds and A > 0).
+    pub usable: bool,
+    /// Where the usable fit was written, if it was.
+    pub written: Option<String>,
+}
+
+/// Splits `n` episodes over datasets holding `episodes[k]` each: at least one and at most
+/// `episodes[k]` per dataset, otherwise in proportion to the sizes by the Sainte-Laguë divisor
+/// rule applied one episode at a time (the next episode goes to the dataset with the largest
+/// `episodes[k] / (c_k + 1/2)`, ties to the first). One at a time makes the allocation
+/// monotone in `n`, so the episode subsets of a larger N contain those of a smaller one.
+pub fn allocate(episodes: &[u64], n: u64) -> Result<Vec<u64>> {
+    let k = episodes.len() as u64;
+    let total: u64 = episodes.iter().sum();
+    if episodes.is_empty() || episodes.contains(&0) {
+        return Err(BenchError::invalid(
+            "corpus",
+            "every dataset needs at least one episode",
+        ));
+    }
+    if n < k {
+        return Err(BenchError::invalid(
+            "--sizes",
+            format!(
+                "N = {n} is below the number of datasets ({k}): each keeps at least one episode"
+            ),
+        ));
+    }
+    if n > total {
+        return Err(BenchError::invalid(
+            "--sizes",
+            format!("N = {n} exceeds the corpus' {total} episodes"),
+        ));
+    }
+    let mut c = vec![1u64; episodes.len()];
+    for _ in k..n {
+        let mut best: Option<(usize, f64)> = None;
+        for (i, (&e, &ci)) in episodes.iter().zip(&c).enumerate() {
+            if ci >= e {
+                continue;
+            }
+            let p = e as f64 / (ci as f64 + 0.5);
+            if best.is_none_or(|(_, b)| p > b) {
+                best = Some((i, p));
+            }
+        }
+        // n <= total guarantees a dataset with room.
+        let (i, _) = best.ok_or_else(|| BenchError::invalid("--sizes", "no room left"))?;
+        c[i] += 1;
+    }
+    Ok(c)
+}
+
+/// `points` sizes spaced geometrically from `k` (one episode per dataset) to `total`, rounded
+/// and without repeats.
+pub fn default_sizes(k: usize, total: u64, points: usize) -> Vec<u64> {
+    let (lo, hi) = (k.max(1) as f64, total.max(1) as f64);
+    let mut out: Vec<u64> = (0..points.max(2))
+        .map(|i| {
+            let t = i as f64 / (points.max(2) - 1) as f64;
+            (lo * (hi / lo).powf(t)).round() as u64
+        })
+        .collect();
+    out.dedup();
+    out
+}
+
+/// `--sizes` as given: positive, sorted, repeats dropped, at least three distinct.
+pub fn check_sizes(sizes: &[u64]) -> Result<Vec<u64>> {
+    if sizes.contains(&0) {
+        return Err(BenchError::invalid("--sizes", "N = 0: sizes must be >= 1"));
+    }
+    let mut v = sizes.to_vec();
+    v.sort_unstable();
+    v.dedup();
+    if v.len() < 3 {
+        return Err(BenchError::invalid(
+            "--sizes",
+            format!(
+                "{} distinct size(s); fitting A, beta and L_inf needs at least 3",
+                v.len()
+            ),
+        ));
+    }
+    Ok(v)
+}
+
+/// Reservations about a fit, in words (empty = none found).
+pub fn diagnose(fit: &crate::theory::BootstrapFit) -> Vec<String> {
+    let f = &fit.fit;
+    let mut w = Vec::new();
+    if f.beta <= BETA_MIN * 10.0 || f.beta >= BETA_MAX * 0.999 {
+        w.push(format!(
+            "beta = {:.4} sits at the fit's bound [{BETA_MIN}, {BETA_MAX}]: the points do not \
+             determine beta",
+            f.beta
+        ));
+    }
+    if f.a <= 0.0 {
+        w.push(
+            "A = 0: the held-out loss does not fall with N (no power law in these points)".into(),
+        );
+    }
+    if f.l_inf <= 0.0 {
+        w.push("L_inf = 0 (at its bound): the floor is not identified".into());
+    }
+    if fit.n_points < 5 {
+        w.push(format!(
+            "only {} sizes: intervals from a residual bootstrap over {} residuals are rough",
+            fit.n_points, fit.n_points
+        ));
+    }
+    if fit.beta_ci[1] > 4.0 * fit.beta_ci[0].max(1e-12) && f.beta > 0.0 {
+        w.push(format!(
+            "beta's 95% interval [{:.3}, {:.3}] spans more than a factor 4",
+            fit.beta_ci[0], fit.beta_ci[1]
+        ));
+    }
+    w
+}
+
+/// The preset's corpus as training datasets for strategies that ignore quality (`uniform`):
+/// one quality value for all puts every dataset in Tier 1.
+pub fn unscored_datasets(prepared: &Prepared) -> Vec<TrainDataset> {
+    prepared
+        .datasets
+        .iter()
+        .map(|d| TrainDataset {
+            name: d.name.clone(),
+            path: d.path.clone(),
+            quality: 1.0,
+            size: d.episodes,
+            embodiments: d.embodiments.clone(),
+        })
+        .collect()
+}
+
+/// A `uniform` training unit of the preset's policy on `datasets`.
+pub fn uniform_job(
+    preset: &Preset,
+    datasets: &[TrainDataset],
+    vocab: &[String],
+    steps: u64,
+    seed: u64,
+    out_dir: &Path,
+) -> TrainJob {
+    TrainJob {
+        method: "uniform".into(),
+        seed,
+        strategy: strategy_config(preset, StrategyConfig::default().beta),
+        datasets: datasets.to_vec(),
+        steps,
+        batch: preset.train.batch,
+        alignment_batch: preset.train.alignment_batch,
+        trainer: trainer_config(preset, vocab),
+        out_dir: out_dir.to_string_lossy().into_owned(),
+        checkpoint_every: preset.train.checkpoint_every,
+        log_every: preset.train.log_every,
+        heldout_paths: Vec::new(),
+    }
+}
+
+/// The unit of one size, with its output folder keyed by everything that defines it.
+fn size_job(
+    root: &Path,
+    preset: &Preset,
+    datasets: &[TrainDataset],
+    caps: &[u64],
+    heldout: &[String],
+    vocab: &[String],
+    spec: &ScalingSpec,
+) -> Result<TrainJob> {
+    let sub: Vec<TrainDataset> = datasets
+        .iter()
+        .zip(caps)
+        .map(|(d, &c)| TrainDataset {
+            size: c,
+            ..d.clone()
+        })
+        .collect();
+    let mut job = uniform_job(preset, &sub, vocab, spec.steps, spec.seed, Path::new(""));
+    job.trainer["max_episodes_per_dataset"] = serde_json::json!(caps);
+    job.trainer["subset_seed"] = serde_json::json!(spec.seed);
+    job.trainer["heldout_fraction"] = serde_json::json!(0.0);
+    job.heldout_paths = heldout.to_vec();
+    let key = serde_json::to_string(&job).map_err(|e| BenchError::invalid("job", e.to_string()))?;
+    let hash = crate::seed::derive(&["scaling-unit".into(), key.as_str().into()]);
+    let n: u64 = caps.iter().sum();
+    job.out_dir = run_dir(root, preset)
+        .join(format!("n{n}-{hash:016x}"))
+        .to_string_lossy()
+        .into_owned();
+    Ok(job)
+}
+
+fn run_dir(root: &Path, preset: &Preset) -> PathBuf {
+    let stem = crate::corpus::dest_for(root, &preset.corpus);
+    let name = stem
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "corpus".into());
+    crate::paths::cache_dir(root).join("scaling").join(name)
+}
+
+/// Builds the corpus if needed, trains one policy per size, fits, writes the result.
+pub fn run_scaling(
+    pool: &Pool,
+    root: &Path,
+    preset: &Preset,
+    spec: &ScalingSpec,
+    vocab: &[String],
+    on_done: impl FnMut(&TrainJob, &std::result::Result<TrainOutput, String>),
+) -> Result<ScalingReport> {
+    if spec.steps == 0 {
+        return Err(BenchError::invalid("--steps", "must be at least 1"));
+    }
+    let prepared = prepare_corpus(pool, root, preset)?;
+    if prepared.heldout.is_empty() {
+        return Err(BenchError::invalid(
+            "preset",
+            format!("'{}' has no held-out split to measure on", preset.name),
+        ));
+    }
+    let episodes: Vec<u64> = prepared.datasets.iter().map(|d| d.episodes).collect();
+    let total: u64 = episodes.iter().sum();
+    let sizes = match &spec.sizes {
+        Some(s) => check_sizes(s)?,
+        None => {
+            check_sizes(&default_sizes(episodes.len(), total, DEFAULT_POINTS)).map_err(|_| {
+                BenchError::invalid(
+                    "corpus",
+                    format!(
+                        "{} datasets with {total} episodes in all leave fewer than 3 sizes \
+                         between one episode per dataset and all of them",
+                        episodes.len()
+                    ),
+                )
+            })?
+        }
+    };
+    let allocations: Vec<Vec<u64>> = sizes
+        .iter()
+        .map(|&n| allocate(&episodes, n))
+        .collect::<Result<_>>()?;
+    let datasets = unscored_datasets(&prepared);
+    let jobs: Vec<TrainJob> = allocations
+        .iter()
+        .map(|caps| {
+            size_job(
+                root,
+                preset,
+                &datasets,
+                caps,
+                &prepared.heldout,
+                vocab,
+                spec,
+            )
+        })
+        .collect::<Result<_>>()?;
+    let outs = train_all(pool, jobs.clone(), on_done)?;
+    let mut results_ = Vec::new();
+    for ((n, caps), o) in sizes.iter().zip(&allocations).zip(&outs) {
+        let loss = o.heldout_loss.ok_or_else(|| BenchError::Worker {
+            worker: 0,
+            reason: format!("size N = {n}: the training gave no held-out loss"),
+        })?;
+        results_.push(SizeResult {
+            n: *n,
+            episodes_per_dataset: caps.clone(),
+            heldout_loss: loss,
+            final_train_loss: o.final_loss,
+            steps_per_s: o.steps_per_s,
+        });
+    }
+    let points: Vec<(f64, f64)> = results_
+        .iter()
+        .map(|r| (r.n as f64, r.heldout_loss))
+        .collect();
+    let fit = fit_with_bootstrap(&points, spec.bootstrap, spec.seed)?;
+    let warnings = diagnose(&fit);
+    let f = fit.fit;
+    let usable = f.a > 0.0 && f.beta > BETA_MIN * 10.0 && f.beta < BETA_MAX * 0.999;
+    let mut report = ScalingReport {
+        scaling: results::Scaling {
+            points: results_
+                .iter()
+                .map(|r| ScalingPoint {
+                    n: r.n,
+                    loss: r.heldout_loss,
+                })
+                .collect(),
+            a: f.a,
+            beta: f.beta,
+            l_inf: f.l_inf,
+        },
+        a_ci: fit.a_ci,
+        beta_ci: fit.beta_ci,
+        l_inf_ci: fit.l_inf_ci,
+        ci_level: fit.ci_level,
+        sse: f.sse,
+        bootstrap: fit.bootstrap,
+        preset: preset.name.clone(),
+        corpus: preset.corpus.clone(),
+        method: "uniform".into(),
+        policy: preset.policy_json(),
+        steps: spec.steps,
+        seed: spec.seed,
+        datasets: datasets.iter().map(|d| d.name.clone()).collect(),
+        heldout: prepared.heldout.clone(),
+        sizes: results_,
+        warnings,
+        usable,
+        written: None,
+    };
+    if usable {
+        let p = scaling_path(root, preset);
+        write_json(&p, &report)?;
+        report.written = Some(p.to_string_lossy().into_owned());
+    }
+    write_json(&run_dir(root, preset).join("report.json"), &report)?;
+    Ok(report)
+}
+
+fn write_json(path: &Path, report: &ScalingReport) -> Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| BenchError::io(dir, e))?;
+    }
+    let bytes = serde_json::to_vec_pretty(report)
+        .map_err(|e| BenchError::invalid("scaling report", e.to_string()))?;
+    crate::paths::write_atomic(path, &bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn allocation_is_proportional_bounded_and_nested() {
+        // Exactly proportional sizes give exactly proportional shares.
+        assert_eq!(allocate(&[30, 10], 8).unwrap(), vec![6, 2]);
+        assert_eq!(allocate(&[10, 10, 20], 20).unwrap(), vec![5, 5, 10]);
+        assert_eq!(allocate(&[2, 2, 2], 6).unwrap(), vec![2, 2, 2]);
+        assert_eq!(allocate(&[2, 2, 2], 3).unwrap(), vec![1, 1, 1]);
+        // A dataset at its size gives the rest to the others.
+        assert_eq!(allocate(&[1, 9], 6).unwrap(), vec![1, 5]);
+        let eps = [7, 3, 12, 1, 5];
+        let total: u64 = eps.iter().sum();
+        let mut prev = vec![1; eps.len()];
+        for n in eps.len() as u64..=total {
+            let c = allocate(&eps, n).unwrap();
+            assert_eq!(c.iter().sum::<u64>(), n);
+            for k in 0..eps.len() {
+                assert!(c[k] >= 1 && c[k] <= eps[k], "{c:?}");
+                assert!(c[k] >= prev[k], "not nested at n = {n}: {prev:?} -> {c:?}");
+            }
+            prev = c;
+        }
+        assert_eq!(prev, eps.to_vec());
+    }
+
+    #[test]
+    fn allocation_rejects_sizes_outside_the_corpus() {
+        let e = allocate(&[2, 2, 2], 2).unwrap_err().to_string();
+        assert!(
+            e.contains("--sizes") && e.contains("number of datasets (3)"),
+            "{e}"
+        );
+        let e = allocate(&[2, 2, 2], 7).unwrap_err().to_string();
+        assert!(e.contains("exceeds the corpus' 6 episodes"), "{e}");
+        assert!(allocate(&[2, 0], 2).is_err());
+    }
+
+    #[test]
+    fn default_ladder_is_geometric_and_distinct() {
+        // 3 * 2^(i/4), i = 0..4: 3, 3.57, 4.24, 5.04, 6 -> rounded, repeats dropped.
+        assert_eq!(default_sizes(3, 6, 5), vec![3, 4, 5, 6]);
+        // 25 * 24^(i/4): 25, 55.3, 122.5, 271.1, 600.
+        assert_eq!(default_sizes(25, 600, 5), vec![25, 55, 122, 271, 600]);
+        assert_eq!(default_sizes(3, 3, 5), vec![3]);
+    }
+
+    #[test]
+    fn sizes_need_three_distinct_positive_values() {
+        assert_eq!(check_sizes(&[8, 2, 4, 4]).unwrap(), vec![2, 4, 8]);
+        assert!(check_sizes(&[4, 4, 8])
+            .unwrap_err()
+            .to_string()
+            .contains("2 distinct"));
+        assert!(check_sizes(&[0, 4, 8])
+            .unwrap_err()
+            .to_string()
+            .contains("N = 0"));
+    }
+
+    #[test]
+    fn a_flat_curve_is_reported_as_unusable() {
+        let pts = [(3.0, 1.0), (4.0, 1.0), (5.0, 1.0), (6.0, 1.0)];
+        let fit = fit_with_bootstrap(&pts, 50, 0).unwrap();
+        let w = diagnose(&fit);
+        assert!(w.iter().any(|s| s.contains("A = 0")), "{w:?}");
+        assert!(w.iter().any(|s| s.contains("only 4 sizes")), "{w:?}");
+        // A clean power law with a floor is not flagged at the bounds.
+        let pts: Vec<(f64, f64)> = [10.0, 20.0, 40.0, 80.0, 160.0, 320.0]
+            .iter()
+            .map(|&n: &f64| (n, 2.0 * n.powf(-0.4) + 0.1))
+            .collect();
+        let fit = fit_with_bootstrap(&pts, 50, 0).unwrap();
+        assert!((fit.fit.beta - 0.4).abs() < 1e-3, "{:?}", fit.fit);
+        assert!(diagnose(&fit).iter().all(|s| !s.contains("bound")));
+    }
+
+    #[test]
+    fn the_report_reads_back_as_the_scaling_format() {
+        let r = ScalingReport {
+            scaling: results::Scaling {
+                points: vec![ScalingPoint { n: 3, loss: 1.5 }],
+                a: 2.0,
+                beta: 0.3,
+                l_inf: 0.1,
+            },
+            a_ci: [1.0, 3.0],
+            beta_ci: [0.2, 0.4],
+            l_inf_ci: [0.0, 0.2],
+            ci_level: 0.95,
+            sse: 0.0,
+            bootstrap: 10,
+            preset: "smoke".into(),
+            corpus: "smoke".into(),
+            method: "uniform".into(),
+            policy: serde_json::Value::Null,
+            steps: 1,
+            seed: 0,
+            datasets: vec![],
+            heldout: vec![],
+            sizes: vec![],
+            warnings: vec![],
+            usable: true,
+            written: None,
+        };
+        let back: results::Scaling =
+            serde_json::from_slice(&serde_json::to_vec(&r).unwrap()).unwrap();
+        assert_eq!(back, r.scaling);
+    }
+}
