@@ -15,22 +15,38 @@ from typing import Any
 import numpy as np
 import torch
 
+from policies.errors import PolicyError
 from policies.trainer import Trainer
 
 WARMUP_STEPS = 10
 
 
 def bare_loop(
-    config: dict[str, Any], paths: list[str], steps: int, warmup: int = WARMUP_STEPS
+    config: dict[str, Any],
+    paths: list[str],
+    steps: int,
+    warmup: int = WARMUP_STEPS,
+    counts: list[int] | None = None,
 ) -> float:
-    """Steps per second of a bare torch training loop (after ``warmup`` untimed steps)."""
+    """Steps per second of a bare torch training loop (after ``warmup`` untimed steps). Rows are
+    uniform over all frames, or with ``counts`` (one per dataset) ``counts[k]`` uniform rows of
+    dataset k: the batch composition of a mixture, still drawn with plain ``torch.randint``."""
     tr = Trainer(config, paths)
     model, opt, sched, data = tr.model, tr.optimizer, tr.scheduler, tr.data
     batch_size, history, chunk = tr.cfg.batch_size, tr.cfg.history, tr.cfg.chunk
     gen = torch.Generator().manual_seed(tr.cfg.seed)
+    if counts is not None and len(counts) != len(paths):
+        raise PolicyError(f"bare_loop: {len(counts)} counts for {len(paths)} datasets")
+    spans = [(int(data.offsets[k]), int(data.offsets[k + 1]), int(c))
+             for k, c in enumerate(counts or []) if c > 0]
+
+    def draw() -> torch.Tensor:
+        if not spans:
+            return torch.randint(0, data.n_rows, (batch_size,), generator=gen)
+        return torch.cat([torch.randint(lo, hi, (c,), generator=gen) for lo, hi, c in spans])
 
     def one() -> None:
-        rows = torch.randint(0, data.n_rows, (batch_size,), generator=gen)
+        rows = draw()
         opt.zero_grad(set_to_none=True)
         model.loss(data.batch(rows, history, chunk)).backward()
         opt.step()
@@ -44,8 +60,11 @@ def bare_loop(
     return steps / (time.perf_counter() - t0)
 
 
-def trainer_loop(config: dict[str, Any], paths: list[str], steps: int) -> float:
-    """Steps per second of ``Trainer.step`` with per-dataset numpy index arrays."""
+def trainer_loop(
+    config: dict[str, Any], paths: list[str], steps: int, warmup: int = WARMUP_STEPS
+) -> float:
+    """Steps per second of ``Trainer.step`` with per-dataset numpy index arrays (after ``warmup``
+    untimed steps)."""
     tr = Trainer(config, paths)
     k = len(paths)
     counts = [tr.cfg.batch_size // k + (1 if i < tr.cfg.batch_size % k else 0) for i in range(k)]
@@ -55,7 +74,7 @@ def trainer_loop(config: dict[str, Any], paths: list[str], steps: int) -> float:
     def draw() -> list[np.ndarray]:
         return [rng.integers(0, n, size=c) for n, c in zip(sizes, counts, strict=True)]
 
-    for _ in range(WARMUP_STEPS):
+    for _ in range(warmup):
         tr.step(draw())
     t0 = time.perf_counter()
     for _ in range(steps):

@@ -85,7 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
             let spec = EnvSpec::new(&suite, &task, &robot);
             let loops = compare_loops(&spec, episodes, repeats)?;
-            let scaling = worker_scaling(&root, workers, scaling_episodes, |i| unit(&spec, i))?;
+            let scaling = worker_scaling(&root, workers, scaling_episodes, 1, |i| unit(&spec, i))?;
             report(&spec, &loops, &scaling, json)
         }
         PerfCommand::Train(a) => train::run(a),
@@ -110,6 +110,30 @@ pub(crate) fn alternate<A, B>(
         }
     }
     Ok(out)
+}
+
+/// Runs every loop `repeats` times; repetition r starts with loop r mod n and goes round, so each
+/// loop takes every position equally often. Returns one vector of results per loop.
+pub(crate) fn rotate<T>(
+    repeats: usize,
+    loops: &mut [&mut dyn FnMut() -> anyhow::Result<T>],
+) -> anyhow::Result<Vec<Vec<T>>> {
+    let n = loops.len();
+    let mut out: Vec<Vec<T>> = (0..n).map(|_| Vec::with_capacity(repeats)).collect();
+    for r in 0..repeats {
+        for i in 0..n {
+            let k = (r + i) % n;
+            out[k].push(loops[k]()?);
+        }
+    }
+    Ok(out)
+}
+
+/// Median over repetitions of the within-repetition ratio a/b: slow drifts of the machine's load
+/// hit both loops of one repetition alike, so this is steadier than a ratio of medians.
+pub(crate) fn paired_ratio(pairs: &[(f64, f64)]) -> f64 {
+    let r: Vec<f64> = pairs.iter().map(|(a, b)| a / b).collect();
+    median(&r)
 }
 
 /// `--repeats`-style counts must be at least 1.
@@ -210,36 +234,67 @@ impl Rate {
     }
 }
 
+/// Pools of 1 and of N workers on the same per-worker load, repetition by repetition.
 pub(crate) struct Scaling {
     pub workers: usize,
-    pub one: Rate,
-    pub many: Rate,
+    pub one: Vec<Rate>,
+    pub many: Vec<Rate>,
 }
 
-/// Episodes in a fresh pool of 1 and of `workers` workers (`per_worker` episodes each, after one
-/// untimed warm-up episode per worker); `make(i)` is the i-th episode.
+impl Scaling {
+    /// Median steps/s of (1 worker, N workers).
+    pub fn steps_per_s(&self) -> (f64, f64) {
+        let m = |v: &[Rate]| median(&v.iter().map(Rate::steps_per_s).collect::<Vec<_>>());
+        (m(&self.one), m(&self.many))
+    }
+    /// Median trials/s of (1 worker, N workers).
+    pub fn trials_per_s(&self) -> (f64, f64) {
+        let m = |v: &[Rate]| median(&v.iter().map(Rate::trials_per_s).collect::<Vec<_>>());
+        (m(&self.one), m(&self.many))
+    }
+}
+
+/// Episodes in a pool of 1 and one of `workers` workers (`per_worker` episodes each, after one
+/// untimed warm-up episode per worker), both started first and then timed alternately
+/// `repeats` times; `make(i)` is the i-th episode.
 pub(crate) fn worker_scaling(
     root: &std::path::Path,
     workers: usize,
     per_worker: u64,
+    repeats: usize,
     make: impl Fn(u64) -> EpisodeJob,
 ) -> anyhow::Result<Scaling> {
-    let measure = |n: usize| -> anyhow::Result<Rate> {
+    let start = |n: usize| -> anyhow::Result<Pool> {
         let pool = Pool::new(PoolOptions::new(root.to_path_buf(), n)?)?;
         pool.warm()?;
         // A warm-up episode per worker so every worker has built its simulator.
         let warm: Vec<EpisodeJob> = (0..n as u64).map(|i| make(10_000 + i)).collect();
-        pool.run(warm, |_, _| {})?;
-        let units: Vec<EpisodeJob> = (0..per_worker * n as u64).map(&make).collect();
-        run_episodes(&pool, units)
+        run_episodes(&pool, warm).with_context(|| format!("warm-up of {n} worker(s)"))?;
+        Ok(pool)
     };
-    let one = measure(1).context("1 worker")?;
-    let many = if workers > 1 {
-        measure(workers).with_context(|| format!("{workers} workers"))?
-    } else {
-        one
-    };
-    Ok(Scaling { workers, one, many })
+    let units = |n: usize| -> Vec<EpisodeJob> { (0..per_worker * n as u64).map(&make).collect() };
+    let one = start(1)?;
+    if workers <= 1 {
+        let r: Vec<Rate> = (0..repeats)
+            .map(|_| run_episodes(&one, units(1)))
+            .collect::<anyhow::Result<_>>()?;
+        return Ok(Scaling {
+            workers,
+            one: r.clone(),
+            many: r,
+        });
+    }
+    let many = start(workers)?;
+    let pairs = alternate(
+        repeats,
+        || run_episodes(&one, units(1)).context("1 worker"),
+        || run_episodes(&many, units(workers)).with_context(|| format!("{workers} workers")),
+    )?;
+    Ok(Scaling {
+        workers,
+        one: pairs.iter().map(|p| p.0).collect(),
+        many: pairs.iter().map(|p| p.1).collect(),
+    })
 }
 
 /// Runs episode units through `pool`, timed; the first failed episode is an error.
@@ -283,7 +338,8 @@ fn unit(spec: &EnvSpec, seed: u64) -> EpisodeJob {
 fn report(spec: &EnvSpec, l: &LoopTimes, s: &Scaling, json: bool) -> anyhow::Result<()> {
     let (rust, python) = (median(&l.rust), median(&l.python));
     let ratio = rust / python;
-    let speedup = s.many.steps_per_s() / s.one.steps_per_s();
+    let (one, many) = s.steps_per_s();
+    let speedup = many / one;
     if json {
         let v = serde_json::json!({
             "env": spec.label(),
@@ -294,8 +350,8 @@ fn report(spec: &EnvSpec, l: &LoopTimes, s: &Scaling, json: bool) -> anyhow::Res
             "python_median": python,
             "ratio": ratio,
             "workers": s.workers,
-            "one_worker_steps_per_s": s.one.steps_per_s(),
-            "n_workers_steps_per_s": s.many.steps_per_s(),
+            "one_worker_steps_per_s": one,
+            "n_workers_steps_per_s": many,
             "speedup": speedup,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
@@ -311,11 +367,8 @@ fn report(spec: &EnvSpec, l: &LoopTimes, s: &Scaling, json: bool) -> anyhow::Res
         vec!["Rust loop (embedded)".into(), format!("{rust:.0}")],
         vec!["pure-Python loop".into(), format!("{python:.0}")],
         vec!["ratio Rust / Python".into(), format!("{ratio:.3}")],
-        vec!["1 worker".into(), format!("{:.0}", s.one.steps_per_s())],
-        vec![
-            format!("{} workers", s.workers),
-            format!("{:.0}", s.many.steps_per_s()),
-        ],
+        vec!["1 worker".into(), format!("{one:.0}")],
+        vec![format!("{} workers", s.workers), format!("{many:.0}")],
         vec![
             format!("speed-up {}x / 1x", s.workers),
             format!("{speedup:.2}"),
@@ -326,4 +379,58 @@ fn report(spec: &EnvSpec, l: &LoopTimes, s: &Scaling, json: bool) -> anyhow::Res
         markdown_table(&["measure", "steps/s (median)"], &rows)
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn alternate_swaps_the_order_every_repetition() {
+        let log = std::cell::RefCell::new(Vec::new());
+        let pairs = alternate(
+            3,
+            || {
+                log.borrow_mut().push('a');
+                Ok(1)
+            },
+            || {
+                log.borrow_mut().push('b');
+                Ok(2)
+            },
+        )
+        .unwrap();
+        assert_eq!(pairs, vec![(1, 2); 3]);
+        assert_eq!(log.into_inner(), vec!['a', 'b', 'b', 'a', 'a', 'b']);
+    }
+
+    #[test]
+    fn rotate_gives_every_loop_every_position() {
+        let log = std::cell::RefCell::new(Vec::new());
+        let mut a = || {
+            log.borrow_mut().push(0);
+            Ok(0)
+        };
+        let mut b = || {
+            log.borrow_mut().push(1);
+            Ok(1)
+        };
+        let mut c = || {
+            log.borrow_mut().push(2);
+            Ok(2)
+        };
+        let out = rotate(3, &mut [&mut a, &mut b, &mut c]).unwrap();
+        assert_eq!(out, vec![vec![0; 3], vec![1; 3], vec![2; 3]]);
+        assert_eq!(log.into_inner(), vec![0, 1, 2, 1, 2, 0, 2, 0, 1]);
+    }
+
+    #[test]
+    fn paired_ratio_is_the_median_of_ratios() {
+        // ratios 0.5, 2.0, 1.0 -> median 1.0; the ratio of medians would be 2/2 = 1 too, so
+        // add a case where they differ: ratios 0.9, 0.95, 1.2 (medians 95/100).
+        assert_eq!(paired_ratio(&[(1.0, 2.0), (4.0, 2.0), (3.0, 3.0)]), 1.0);
+        let p = [(90.0, 100.0), (190.0, 200.0), (60.0, 50.0)];
+        assert!((paired_ratio(&p) - 0.95).abs() < 1e-12);
+        assert!(at_least_one("--x", &[1, 0]).is_err() && at_least_one("--x", &[1]).is_ok());
+    }
 }

@@ -7,7 +7,7 @@
 //! same episodes (same environment, seeds, horizon and policy file) in this process with
 //! `envs.loop.run_episode` and the loaded policy behind `policies.perf.PolicyController`.
 use super::super::common::{self, markdown_table, median};
-use super::{alternate, at_least_one, run_episodes, worker_scaling, Rate};
+use super::{alternate, at_least_one, paired_ratio, run_episodes, worker_scaling, Rate};
 use crate::engine::scaling::{uniform_job, unscored_datasets};
 use crate::engine::{eval_units, EvalPlan};
 use crate::errors::BenchError;
@@ -215,15 +215,27 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
             );
         }
     }
-    let scaling = worker_scaling(&root, workers, a.scaling_episodes, extra)?;
+    let scaling = worker_scaling(&root, workers, a.scaling_episodes, a.repeats, extra)?;
 
     let engine: Vec<f64> = pairs.iter().map(|p| p.0.trials_per_s()).collect();
     let bare_: Vec<f64> = pairs.iter().map(|p| p.1.trials_per_s()).collect();
     let (me, mb) = (median(&engine), median(&bare_));
     let ratio = me / mb;
-    let (one, many) = (scaling.one.trials_per_s(), scaling.many.trials_per_s());
+    let paired = paired_ratio(
+        &engine
+            .iter()
+            .zip(&bare_)
+            .map(|(e, b)| (*e, *b))
+            .collect::<Vec<_>>(),
+    );
+    let (one, many) = scaling.trials_per_s();
+    let (one_steps, many_steps) = scaling.steps_per_s();
     let speedup = many / one;
     let steps_per_rep = pairs.first().map(|p| p.0.steps).unwrap_or(0);
+    let (engine_steps, bare_steps) = (
+        median(&pairs.iter().map(|p| p.0.steps_per_s()).collect::<Vec<_>>()),
+        median(&pairs.iter().map(|p| p.1.steps_per_s()).collect::<Vec<_>>()),
+    );
     if a.json {
         let v = serde_json::json!({
             "preset": preset.name,
@@ -236,9 +248,13 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
             "engine_median": me,
             "bare_median": mb,
             "ratio": ratio,
+            "paired_ratio_median": paired,
             "workers": scaling.workers,
             "one_worker_trials_per_s": one,
             "n_workers_trials_per_s": many,
+            "one_worker_steps_per_s": one_steps,
+            "n_workers_steps_per_s": many_steps,
+            "scaling_trials_per_worker": a.scaling_episodes,
             "speedup": speedup,
             "goals": {"ratio": 0.95, "speedup_on_2": 1.8},
         });
@@ -255,20 +271,34 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         a.repeats
     );
     let rows = vec![
-        vec!["engine, 1 worker".into(), format!("{me:.3}")],
-        vec!["bare Python loop".into(), format!("{mb:.3}")],
         vec![
-            "ratio engine / bare (goal >= 0.95)".into(),
+            format!("engine, 1 worker ({engine_steps:.0} steps/s)"),
+            format!("{me:.3}"),
+        ],
+        vec![
+            format!("bare Python loop ({bare_steps:.0} steps/s)"),
+            format!("{mb:.3}"),
+        ],
+        vec![
+            "ratio of the medians (goal >= 0.95)".into(),
             format!("{ratio:.3}"),
         ],
         vec![
-            format!("1 worker ({} trials)", scaling.one.trials),
+            "median of the per-repetition ratios".into(),
+            format!("{paired:.3}"),
+        ],
+        vec![
+            format!(
+                "1 worker ({} trials, {one_steps:.0} steps/s)",
+                a.scaling_episodes
+            ),
             format!("{one:.3}"),
         ],
         vec![
             format!(
-                "{} workers ({} trials)",
-                scaling.workers, scaling.many.trials
+                "{} workers ({} trials, {many_steps:.0} steps/s)",
+                scaling.workers,
+                a.scaling_episodes * scaling.workers as u64
             ),
             format!("{many:.3}"),
         ],

@@ -3,13 +3,18 @@
 //! Scheduler side: a real `uniform` [`TrainJob`] run in this process (its own Trainer, per-step
 //! batch counts by stochastic rounding, index drawing in Rust, `Trainer.step`, loss logging); the
 //! figure is the job's own `steps_per_s`, which times its step loop only. Bare side:
-//! `policies.perf.bare_loop` on the same datasets, model config, seed, schedule length and batch
-//! size (uniform random rows, no per-dataset index arrays). Both time a freshly built Trainer
+//! `policies.perf.bare_loop` on the same datasets, model config, seed, schedule length, batch size
+//! and batch composition (B/K rows of each of the K datasets, drawn with `torch.randint` inside
+//! each dataset's row range; the job's stochastic rounding moves at most one row per dataset).
+//! A third loop, `policies.perf.trainer_loop` (`Trainer.step` driven from Python with numpy index
+//! arrays), splits the gap: scheduler / Python-driven = the Rust scheduler's own cost,
+//! Python-driven / bare = the cost of `Trainer.step`'s per-dataset index API.
+//! All three time a freshly built Trainer
 //! from its first step (no untimed warm-up inside a repetition; the process is warmed once for
 //! both before the timed repetitions). The job checkpoints only at its end, which is outside the
 //! timed loop, as the bare loop has no checkpoints.
 use super::super::common::{self, markdown_table, median};
-use super::{alternate, at_least_one};
+use super::{at_least_one, paired_ratio, rotate};
 use crate::engine::scaling::{uniform_job, unscored_datasets};
 use crate::python::{import, py_err};
 use crate::training::TrainJob;
@@ -24,10 +29,10 @@ pub struct TrainArgs {
     #[arg(long, default_value = "smoke")]
     pub preset: String,
     /// Timed steps per repetition.
-    #[arg(long, default_value_t = 300)]
+    #[arg(long, default_value_t = 200)]
     pub steps: u64,
     /// Repetitions of each loop (medians are reported).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 9)]
     pub repeats: usize,
     #[arg(long)]
     pub json: bool,
@@ -46,21 +51,47 @@ fn bare_config(job: &TrainJob) -> serde_json::Value {
     cfg
 }
 
-fn bare_loop(job: &TrainJob, steps: u64) -> anyhow::Result<f64> {
+/// `batch` rows split over `k` datasets as evenly as integers allow (the first ones get the
+/// remainder): the uniform mixture's batch without its stochastic rounding.
+pub(crate) fn even_split(batch: usize, k: usize) -> Vec<usize> {
+    (0..k)
+        .map(|i| batch / k.max(1) + usize::from(i < batch % k.max(1)))
+        .collect()
+}
+
+/// Steps/s of `policies.perf.<function>(config, paths, steps, warmup=0, **extra)`.
+fn python_loop(
+    job: &TrainJob,
+    function: &str,
+    steps: u64,
+    extra: Option<(&str, Vec<usize>)>,
+) -> anyhow::Result<f64> {
     let cfg = bare_config(job).to_string();
     let paths: Vec<String> = job.datasets.iter().map(|d| d.path.clone()).collect();
+    let what = format!("policies.perf.{function}");
     Ok(Python::attach(|py| -> crate::errors::Result<f64> {
         let cfg = import(py, "json")?
             .call_method1("loads", (cfg,))
-            .map_err(|e| py_err(py, "bare loop config", e))?;
+            .map_err(|e| py_err(py, &what, e))?;
         let kw = PyDict::new(py);
-        kw.set_item("warmup", 0)
-            .map_err(|e| py_err(py, "bare loop", e))?;
+        kw.set_item("warmup", 0).map_err(|e| py_err(py, &what, e))?;
+        if let Some((k, v)) = extra {
+            kw.set_item(k, v).map_err(|e| py_err(py, &what, e))?;
+        }
         import(py, "policies.perf")?
-            .call_method("bare_loop", (cfg, paths, steps), Some(&kw))
+            .call_method(function, (cfg, paths, steps), Some(&kw))
             .and_then(|v| v.extract::<f64>())
-            .map_err(|e| py_err(py, "policies.perf.bare_loop", e))
+            .map_err(|e| py_err(py, &what, e))
     })?)
+}
+
+fn bare_loop(job: &TrainJob, steps: u64) -> anyhow::Result<f64> {
+    let counts = even_split(job.batch, job.datasets.len());
+    python_loop(job, "bare_loop", steps, Some(("counts", counts)))
+}
+
+fn trainer_loop(job: &TrainJob, steps: u64) -> anyhow::Result<f64> {
+    python_loop(job, "trainer_loop", steps, None)
 }
 
 fn scheduled_loop(
@@ -95,21 +126,25 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
         &dir,
     );
     job.checkpoint_every = a.steps; // only at the end, outside the timed loop
-                                    // Warm the process for both paths (imports, allocator, first torch calls).
+                                    // Warm the process for every path (imports, allocator, first torch calls).
     let mut warm = job.clone();
     warm.steps = 20.min(a.steps);
     scheduled_loop(&root, &warm, &dir).context("warm-up of the scheduled loop")?;
     bare_loop(&warm, warm.steps).context("warm-up of the bare loop")?;
-    let pairs = alternate(
-        a.repeats,
-        || scheduled_loop(&root, &job, &dir),
-        || bare_loop(&job, a.steps),
-    )?;
+    trainer_loop(&warm, warm.steps).context("warm-up of the Python-driven loop")?;
+    let mut l_sched = || scheduled_loop(&root, &job, &dir);
+    let mut l_bare = || bare_loop(&job, a.steps);
+    let mut l_py = || trainer_loop(&job, a.steps);
+    let runs = rotate(a.repeats, &mut [&mut l_sched, &mut l_bare, &mut l_py])?;
     let _ = std::fs::remove_dir_all(&dir);
-    let sched: Vec<f64> = pairs.iter().map(|p| p.0).collect();
-    let bare: Vec<f64> = pairs.iter().map(|p| p.1).collect();
-    let (ms, mb) = (median(&sched), median(&bare));
+    let (sched, bare, pyd) = (&runs[0], &runs[1], &runs[2]);
+    let pair = |x: &[f64], y: &[f64]| -> f64 {
+        paired_ratio(&x.iter().copied().zip(y.iter().copied()).collect::<Vec<_>>())
+    };
+    let (ms, mb, mp) = (median(sched), median(bare), median(pyd));
     let ratio = ms / mb;
+    let paired = pair(sched, bare);
+    let (rust_cost, api_cost) = (pair(sched, pyd), pair(pyd, bare));
     let model = job
         .trainer
         .get("model")
@@ -125,9 +160,14 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
             "steps_per_repeat": a.steps,
             "scheduler_steps_per_s": sched,
             "bare_steps_per_s": bare,
+            "python_driven_steps_per_s": pyd,
             "scheduler_median": ms,
             "bare_median": mb,
+            "python_driven_median": mp,
             "ratio": ratio,
+            "paired_ratio_median": paired,
+            "scheduler_over_python_driven": rust_cost,
+            "python_driven_over_bare": api_cost,
             "goal": 0.95,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
@@ -145,9 +185,22 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
     let rows = vec![
         vec!["scheduler (TrainJob loop)".into(), format!("{ms:.1}")],
         vec!["bare torch loop".into(), format!("{mb:.1}")],
+        vec!["Trainer.step driven from Python".into(), format!("{mp:.1}")],
         vec![
-            "ratio scheduler / bare (goal >= 0.95)".into(),
+            "ratio of the medians (goal >= 0.95)".into(),
             format!("{ratio:.3}"),
+        ],
+        vec![
+            "median of the per-repetition ratios".into(),
+            format!("{paired:.3}"),
+        ],
+        vec![
+            "  of which scheduler / Python-driven".into(),
+            format!("{rust_cost:.3}"),
+        ],
+        vec![
+            "  and Python-driven / bare".into(),
+            format!("{api_cost:.3}"),
         ],
     ];
     println!(
@@ -155,4 +208,14 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
         markdown_table(&["measure", "steps/s (median)"], &rows)
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn even_split_sums_to_the_batch() {
+        assert_eq!(super::even_split(256, 3), vec![86, 85, 85]);
+        assert_eq!(super::even_split(256, 4), vec![64; 4]);
+        assert_eq!(super::even_split(2, 3), vec![1, 1, 0]);
+    }
 }
