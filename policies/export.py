@@ -124,6 +124,10 @@ def save_policy(path: str | os.PathLike[str], trainer: Any) -> None:
 def load_policy(
     path: str | os.PathLike[str], task: str | None = None, embodiment: str | None = None
 ) -> Policy:
+    # One torch thread per process, as in training: an evaluation worker that never imported the
+    # trainer would otherwise run torch on every core (measured by `bench perf eval`: ~2.5x slower
+    # episodes on the loaded 2-core machine, and no gain from a second worker).
+    torch.set_num_threads(1)
     path = Path(path)
     try:
         d = torch.load(path, map_location="cpu", weights_only=True)

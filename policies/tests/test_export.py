@@ -65,3 +65,14 @@ def test_policy_context_errors(corpus: dict[str, str], tmp_path: Path) -> None:
     (tmp_path / "bad.pt").write_bytes(b"not a policy")
     with pytest.raises(PolicyError, match="bad.pt"):
         load_policy(tmp_path / "bad.pt")
+
+
+def test_loading_a_policy_sets_one_torch_thread(corpus: dict[str, str], tmp_path: Path) -> None:
+    tr = _trained(TRANSFORMER, [corpus["clean"]])
+    tr.export_policy(tmp_path / "p.pt")
+    torch.set_num_threads(2)  # what a fresh worker process that never imported the trainer has
+    try:
+        load_policy(tmp_path / "p.pt")
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(1)

@@ -217,15 +217,57 @@ fn compare_loops(spec: &EnvSpec, episodes: u64, repeats: usize) -> anyhow::Resul
     })
 }
 
-/// Work done in some wall time.
+/// Work done in some wall time, and the CPU time the processes doing it used (NaN if unknown).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Rate {
     pub trials: u64,
     pub steps: u64,
     pub secs: f64,
+    pub cpu_secs: f64,
+}
+
+/// User + system CPU seconds of a process so far, from `/proc/<pid>/stat` (Linux).
+pub(crate) fn cpu_secs(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    parse_cpu_ticks(&stat).map(|t| t as f64 / clock_ticks())
+}
+
+/// utime + stime (fields 14 and 15) of a `/proc/<pid>/stat` line; the command name (field 2)
+/// may hold spaces and parentheses, so fields are counted after its last ')'.
+pub(crate) fn parse_cpu_ticks(stat: &str) -> Option<u64> {
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    Some(f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?)
+}
+
+fn clock_ticks() -> f64 {
+    // SAFETY: sysconf has no preconditions.
+    let t = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    if t > 0 {
+        t as f64
+    } else {
+        100.0
+    }
+}
+
+/// Summed CPU seconds of the pool's live workers.
+fn pool_cpu_secs(pool: &Pool) -> f64 {
+    let pids = pool.pids();
+    let pids = match pids.lock() {
+        Ok(g) => g.clone(),
+        Err(p) => p.into_inner().clone(),
+    };
+    pids.iter()
+        .flatten()
+        .map(|&p| cpu_secs(p).unwrap_or(f64::NAN))
+        .sum()
 }
 
 impl Rate {
+    /// Trials per CPU second (load-independent cross-check of `trials_per_s`).
+    pub fn trials_per_cpu_s(&self) -> f64 {
+        self.trials as f64 / self.cpu_secs
+    }
     pub fn steps_per_s(&self) -> f64 {
         self.steps as f64 / self.secs
     }
@@ -300,6 +342,7 @@ pub(crate) fn worker_scaling(
 /// Runs episode units through `pool`, timed; the first failed episode is an error.
 pub(crate) fn run_episodes(pool: &Pool, units: Vec<EpisodeJob>) -> anyhow::Result<Rate> {
     let trials = units.len() as u64;
+    let cpu0 = pool_cpu_secs(pool);
     let t = Instant::now();
     let mut steps = 0u64;
     let mut err = None;
@@ -317,10 +360,12 @@ pub(crate) fn run_episodes(pool: &Pool, units: Vec<EpisodeJob>) -> anyhow::Resul
     if let Some(e) = err {
         anyhow::bail!("episode failed: {e}");
     }
+    let secs = t.elapsed().as_secs_f64();
     Ok(Rate {
         trials,
         steps,
-        secs: t.elapsed().as_secs_f64(),
+        secs,
+        cpu_secs: pool_cpu_secs(pool) - cpu0,
     })
 }
 
@@ -422,6 +467,16 @@ mod tests {
         let out = rotate(3, &mut [&mut a, &mut b, &mut c]).unwrap();
         assert_eq!(out, vec![vec![0; 3], vec![1; 3], vec![2; 3]]);
         assert_eq!(log.into_inner(), vec![0, 1, 2, 1, 2, 0, 2, 0, 1]);
+    }
+
+    #[test]
+    fn cpu_ticks_are_fields_14_and_15() {
+        // pid (comm) state ppid pgrp session tty tpgid flags minflt cminflt majflt cmajflt utime stime
+        let line = "42 (a b) c) S 1 2 3 4 5 6 7 8 9 10 1234 56 0 0 20 0 1 0";
+        assert_eq!(parse_cpu_ticks(line), Some(1290));
+        assert_eq!(parse_cpu_ticks("42 (x) S 1"), None);
+        let own = cpu_secs(std::process::id()).unwrap();
+        assert!(own.is_finite() && own >= 0.0);
     }
 
     #[test]

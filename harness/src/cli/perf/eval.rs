@@ -79,6 +79,8 @@ impl Bare {
     fn run(&self, units: &[EpisodeJob]) -> anyhow::Result<Rate> {
         Ok(Python::attach(|py| -> crate::errors::Result<Rate> {
             let pyloop = import(py, "envs.loop")?;
+            let me = std::process::id();
+            let cpu0 = super::cpu_secs(me).unwrap_or(f64::NAN);
             let t = Instant::now();
             let mut steps = 0u64;
             for u in units {
@@ -107,10 +109,12 @@ impl Bare {
                     .extract::<u64>()
                     .map_err(|e| py_err(py, "run_episode", e))?;
             }
+            let secs = t.elapsed().as_secs_f64();
             Ok(Rate {
                 trials: units.len() as u64,
                 steps,
-                secs: t.elapsed().as_secs_f64(),
+                secs,
+                cpu_secs: super::cpu_secs(me).unwrap_or(f64::NAN) - cpu0,
             })
         })?)
     }
@@ -232,6 +236,20 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     let (one_steps, many_steps) = scaling.steps_per_s();
     let speedup = many / one;
     let steps_per_rep = pairs.first().map(|p| p.0.steps).unwrap_or(0);
+    let (engine_cpu, bare_cpu) = (
+        median(
+            &pairs
+                .iter()
+                .map(|p| p.0.trials_per_cpu_s())
+                .collect::<Vec<_>>(),
+        ),
+        median(
+            &pairs
+                .iter()
+                .map(|p| p.1.trials_per_cpu_s())
+                .collect::<Vec<_>>(),
+        ),
+    );
     let (engine_steps, bare_steps) = (
         median(&pairs.iter().map(|p| p.0.steps_per_s()).collect::<Vec<_>>()),
         median(&pairs.iter().map(|p| p.1.steps_per_s()).collect::<Vec<_>>()),
@@ -249,6 +267,9 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
             "bare_median": mb,
             "ratio": ratio,
             "paired_ratio_median": paired,
+            "engine_trials_per_cpu_s": engine_cpu,
+            "bare_trials_per_cpu_s": bare_cpu,
+            "cpu_ratio": engine_cpu / bare_cpu,
             "workers": scaling.workers,
             "one_worker_trials_per_s": one,
             "n_workers_trials_per_s": many,
@@ -286,6 +307,10 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         vec![
             "median of the per-repetition ratios".into(),
             format!("{paired:.3}"),
+        ],
+        vec![
+            format!("per CPU second: engine {engine_cpu:.3}, bare {bare_cpu:.3}; ratio"),
+            format!("{:.3}", engine_cpu / bare_cpu),
         ],
         vec![
             format!(
