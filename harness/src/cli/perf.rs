@@ -289,6 +289,12 @@ impl Scaling {
         let m = |v: &[Rate]| median(&v.iter().map(Rate::steps_per_s).collect::<Vec<_>>());
         (m(&self.one), m(&self.many))
     }
+    /// Median cores used (CPU seconds per wall second) by (1 worker, N workers): how much of the
+    /// machine the pools actually got.
+    pub fn cores_used(&self) -> (f64, f64) {
+        let m = |v: &[Rate]| median(&v.iter().map(|r| r.cpu_secs / r.secs).collect::<Vec<_>>());
+        (m(&self.one), m(&self.many))
+    }
     /// Median trials/s of (1 worker, N workers).
     pub fn trials_per_s(&self) -> (f64, f64) {
         let m = |v: &[Rate]| median(&v.iter().map(Rate::trials_per_s).collect::<Vec<_>>());

@@ -234,6 +234,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     );
     let (one, many) = scaling.trials_per_s();
     let (one_steps, many_steps) = scaling.steps_per_s();
+    let (one_cores, many_cores) = scaling.cores_used();
     let speedup = many / one;
     let steps_per_rep = pairs.first().map(|p| p.0.steps).unwrap_or(0);
     let (engine_cpu, bare_cpu) = (
@@ -276,6 +277,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
             "one_worker_steps_per_s": one_steps,
             "n_workers_steps_per_s": many_steps,
             "scaling_trials_per_worker": a.scaling_episodes,
+            "one_worker_cores_used": one_cores,
+            "n_workers_cores_used": many_cores,
             "speedup": speedup,
             "goals": {"ratio": 0.95, "speedup_on_2": 1.8},
         });
@@ -314,14 +317,14 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         ],
         vec![
             format!(
-                "1 worker ({} trials, {one_steps:.0} steps/s)",
+                "1 worker ({} trials, {one_steps:.0} steps/s, {one_cores:.2} cores used)",
                 a.scaling_episodes
             ),
             format!("{one:.3}"),
         ],
         vec![
             format!(
-                "{} workers ({} trials, {many_steps:.0} steps/s)",
+                "{} workers ({} trials, {many_steps:.0} steps/s, {many_cores:.2} cores used)",
                 scaling.workers,
                 a.scaling_episodes * scaling.workers as u64
             ),
