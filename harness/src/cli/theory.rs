@@ -35,9 +35,13 @@ pub struct ScalingArgs {
     /// Training steps at every size (default: the preset's).
     #[arg(long)]
     pub steps: Option<u64>,
-    /// Training seed (also the episode-subset and bootstrap seed).
+    /// First training seed (also the bootstrap seed).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Training seeds per size, each with its own episode subset; every (N, seed) is a point of
+    /// the fit.
+    #[arg(long, default_value_t = 1)]
+    pub seeds: u64,
     #[arg(long, default_value_t = 1000)]
     pub bootstrap: usize,
     #[arg(long)]
@@ -265,6 +269,9 @@ fn run_scaling(a: ScalingArgs) -> Result<()> {
     if a.steps == Some(0) {
         return Err(BenchError::invalid("--steps", "must be at least 1").into());
     }
+    if a.seeds == 0 {
+        return Err(BenchError::invalid("--seeds", "must be at least 1").into());
+    }
     if a.bootstrap == 0 {
         return Err(BenchError::invalid("--bootstrap", "must be at least 1").into());
     }
@@ -274,6 +281,7 @@ fn run_scaling(a: ScalingArgs) -> Result<()> {
         sizes,
         steps: a.steps.unwrap_or(preset.train.steps),
         seed: a.seed,
+        seeds: a.seeds,
         bootstrap: a.bootstrap,
     };
     let root = crate::cli::common::root_with_python()?;
@@ -296,7 +304,7 @@ fn run_scaling(a: ScalingArgs) -> Result<()> {
     }
     println!(
         "scaling of corpus '{}' (preset {}): {} policy, uniform mixture, {} steps per size, \
-         seed {}, held-out loss on {} dataset(s) ({:.0} s, {workers} workers)",
+         seeds {}..{}, held-out loss on {} dataset(s) ({:.0} s, {workers} workers)",
         r.corpus,
         r.preset,
         r.policy
@@ -305,6 +313,7 @@ fn run_scaling(a: ScalingArgs) -> Result<()> {
             .unwrap_or("default"),
         r.steps,
         r.seed,
+        r.seed + r.seeds - 1,
         r.heldout.len(),
         t.elapsed().as_secs_f64()
     );
@@ -314,6 +323,7 @@ fn run_scaling(a: ScalingArgs) -> Result<()> {
         .map(|s| {
             vec![
                 s.n.to_string(),
+                s.seed.to_string(),
                 s.episodes_per_dataset
                     .iter()
                     .map(u64::to_string)
@@ -330,6 +340,7 @@ fn run_scaling(a: ScalingArgs) -> Result<()> {
         crate::cli::common::markdown_table(
             &[
                 "N",
+                "seed",
                 "episodes per dataset",
                 "held-out loss",
                 "train loss",

@@ -54,11 +54,21 @@ pub fn beta_for(root: &Path, preset: &Preset) -> (f64, String) {
     )
 }
 
-/// Where `bench theory scaling` leaves the measured scaling law of the preset's corpus.
+/// Where `bench theory scaling` leaves the measured scaling law of the preset's corpus:
+/// `cache/scaling/<corpus>.json`, `<corpus>` the name its datasets are cached under (the
+/// preset name, or a manifest file's stem), so a manifest path never escapes the cache.
 pub fn scaling_path(root: &Path, preset: &Preset) -> PathBuf {
     crate::paths::cache_dir(root)
         .join("scaling")
-        .join(format!("{}.json", preset.corpus))
+        .join(format!("{}.json", corpus_name(root, preset)))
+}
+
+/// The name the preset's corpus is cached under (`corpus::dest_for`'s last component).
+pub fn corpus_name(root: &Path, preset: &Preset) -> String {
+    crate::corpus::dest_for(root, &preset.corpus)
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "corpus".into())
 }
 
 pub fn strategy_config(preset: &Preset, beta: f64) -> StrategyConfig {

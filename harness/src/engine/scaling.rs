@@ -31,7 +31,10 @@ pub struct ScalingSpec {
     /// Corpus sizes N (episodes); None = [`default_sizes`].
     pub sizes: Option<Vec<u64>>,
     pub steps: u64,
+    /// First training seed; also the bootstrap seed.
     pub seed: u64,
+    /// Training seeds per size (seed, seed + 1, ...); each also draws its own episode subset.
+    pub seeds: u64,
     pub bootstrap: usize,
 }
 
@@ -39,6 +42,7 @@ pub struct ScalingSpec {
 #[derive(Debug, Clone, Serialize)]
 pub struct SizeResult {
     pub n: u64,
+    pub seed: u64,
     pub episodes_per_dataset: Vec<u64>,
     pub heldout_loss: f64,
     pub final_train_loss: f64,
@@ -64,6 +68,7 @@ pub struct ScalingReport {
     pub policy: serde_json::Value,
     pub steps: u64,
     pub seed: u64,
+    pub seeds: u64,
     pub datasets: Vec<String>,
     pub heldout: Vec<String>,
     pub sizes: Vec<SizeResult>,
@@ -156,8 +161,8 @@ pub fn check_sizes(sizes: &[u64]) -> Result<Vec<u64>> {
     Ok(v)
 }
 
-/// Reservations about a fit, in words (empty = none found).
-pub fn diagnose(fit: &crate::theory::BootstrapFit) -> Vec<String> {
+/// Reservations about a fit on `sizes` distinct N, in words (empty = none found).
+pub fn diagnose(fit: &crate::theory::BootstrapFit, sizes: usize) -> Vec<String> {
     let f = &fit.fit;
     let mut w = Vec::new();
     if f.beta <= BETA_MIN * 10.0 || f.beta >= BETA_MAX * 0.999 {
@@ -175,10 +180,11 @@ pub fn diagnose(fit: &crate::theory::BootstrapFit) -> Vec<String> {
     if f.l_inf <= 0.0 {
         w.push("L_inf = 0 (at its bound): the floor is not identified".into());
     }
-    if fit.n_points < 5 {
+    if sizes < 5 {
         w.push(format!(
-            "only {} sizes: intervals from a residual bootstrap over {} residuals are rough",
-            fit.n_points, fit.n_points
+            "only {sizes} sizes for 3 parameters: the fit nearly interpolates them and the \
+             residual-bootstrap intervals ({} residuals) understate the uncertainty",
+            fit.n_points
         ));
     }
     if fit.beta_ci[1] > 4.0 * fit.beta_ci[0].max(1e-12) && f.beta > 0.0 {
@@ -231,7 +237,8 @@ pub fn uniform_job(
     }
 }
 
-/// The unit of one size, with its output folder keyed by everything that defines it.
+/// The unit of one (size, seed), with its output folder keyed by everything that defines it.
+#[allow(clippy::too_many_arguments)]
 fn size_job(
     root: &Path,
     preset: &Preset,
@@ -240,6 +247,7 @@ fn size_job(
     heldout: &[String],
     vocab: &[String],
     spec: &ScalingSpec,
+    seed: u64,
 ) -> Result<TrainJob> {
     let sub: Vec<TrainDataset> = datasets
         .iter()
@@ -249,9 +257,9 @@ fn size_job(
             ..d.clone()
         })
         .collect();
-    let mut job = uniform_job(preset, &sub, vocab, spec.steps, spec.seed, Path::new(""));
+    let mut job = uniform_job(preset, &sub, vocab, spec.steps, seed, Path::new(""));
     job.trainer["max_episodes_per_dataset"] = serde_json::json!(caps);
-    job.trainer["subset_seed"] = serde_json::json!(spec.seed);
+    job.trainer["subset_seed"] = serde_json::json!(seed);
     job.trainer["heldout_fraction"] = serde_json::json!(0.0);
     job.heldout_paths = heldout.to_vec();
     let key = serde_json::to_string(&job).map_err(|e| BenchError::invalid("job", e.to_string()))?;
@@ -265,12 +273,9 @@ fn size_job(
 }
 
 fn run_dir(root: &Path, preset: &Preset) -> PathBuf {
-    let stem = crate::corpus::dest_for(root, &preset.corpus);
-    let name = stem
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "corpus".into());
-    crate::paths::cache_dir(root).join("scaling").join(name)
+    crate::paths::cache_dir(root)
+        .join("scaling")
+        .join(super::corpus_name(root, preset))
 }
 
 /// Builds the corpus if needed, trains one policy per size, fits, writes the result.
@@ -314,29 +319,28 @@ pub fn run_scaling(
         .map(|&n| allocate(&episodes, n))
         .collect::<Result<_>>()?;
     let datasets = unscored_datasets(&prepared);
-    let jobs: Vec<TrainJob> = allocations
-        .iter()
-        .map(|caps| {
-            size_job(
-                root,
-                preset,
-                &datasets,
-                caps,
-                &prepared.heldout,
-                vocab,
-                spec,
-            )
-        })
-        .collect::<Result<_>>()?;
-    let outs = train_all(pool, jobs.clone(), on_done)?;
+    if spec.seeds == 0 {
+        return Err(BenchError::invalid("--seeds", "must be at least 1"));
+    }
+    let mut keys = Vec::new();
+    let mut jobs = Vec::new();
+    for (n, caps) in sizes.iter().zip(&allocations) {
+        for seed in spec.seed..spec.seed + spec.seeds {
+            let (h, v) = (&prepared.heldout, vocab);
+            jobs.push(size_job(root, preset, &datasets, caps, h, v, spec, seed)?);
+            keys.push((*n, caps, seed));
+        }
+    }
+    let outs = train_all(pool, jobs, on_done)?;
     let mut results_ = Vec::new();
-    for ((n, caps), o) in sizes.iter().zip(&allocations).zip(&outs) {
+    for ((n, caps, seed), o) in keys.into_iter().zip(&outs) {
         let loss = o.heldout_loss.ok_or_else(|| BenchError::Worker {
             worker: 0,
-            reason: format!("size N = {n}: the training gave no held-out loss"),
+            reason: format!("size N = {n} seed {seed}: the training gave no held-out loss"),
         })?;
         results_.push(SizeResult {
-            n: *n,
+            n,
+            seed,
             episodes_per_dataset: caps.clone(),
             heldout_loss: loss,
             final_train_loss: o.final_loss,
@@ -348,7 +352,7 @@ pub fn run_scaling(
         .map(|r| (r.n as f64, r.heldout_loss))
         .collect();
     let fit = fit_with_bootstrap(&points, spec.bootstrap, spec.seed)?;
-    let warnings = diagnose(&fit);
+    let warnings = diagnose(&fit, sizes.len());
     let f = fit.fit;
     let usable = f.a > 0.0 && f.beta > BETA_MIN * 10.0 && f.beta < BETA_MAX * 0.999;
     let mut report = ScalingReport {
@@ -376,6 +380,7 @@ pub fn run_scaling(
         policy: preset.policy_json(),
         steps: spec.steps,
         seed: spec.seed,
+        seeds: spec.seeds,
         datasets: datasets.iter().map(|d| d.name.clone()).collect(),
         heldout: prepared.heldout.clone(),
         sizes: results_,
@@ -467,7 +472,7 @@ mod tests {
     fn a_flat_curve_is_reported_as_unusable() {
         let pts = [(3.0, 1.0), (4.0, 1.0), (5.0, 1.0), (6.0, 1.0)];
         let fit = fit_with_bootstrap(&pts, 50, 0).unwrap();
-        let w = diagnose(&fit);
+        let w = diagnose(&fit, 4);
         assert!(w.iter().any(|s| s.contains("A = 0")), "{w:?}");
         assert!(w.iter().any(|s| s.contains("only 4 sizes")), "{w:?}");
         // A clean power law with a floor is not flagged at the bounds.
@@ -477,7 +482,24 @@ mod tests {
             .collect();
         let fit = fit_with_bootstrap(&pts, 50, 0).unwrap();
         assert!((fit.fit.beta - 0.4).abs() < 1e-3, "{:?}", fit.fit);
-        assert!(diagnose(&fit).iter().all(|s| !s.contains("bound")));
+        assert!(diagnose(&fit, 6).iter().all(|s| !s.contains("bound")));
+    }
+
+    #[test]
+    fn a_manifest_path_stays_inside_the_cache() {
+        let mut p = crate::presets::load("smoke").unwrap();
+        let root = Path::new("/r");
+        let cache = crate::paths::cache_dir(root);
+        assert_eq!(
+            scaling_path(root, &p),
+            cache.join("scaling").join("smoke.json")
+        );
+        p.corpus = "/elsewhere/corpus-big.toml".into();
+        assert_eq!(
+            scaling_path(root, &p),
+            cache.join("scaling").join("big.json")
+        );
+        assert_eq!(run_dir(root, &p), cache.join("scaling").join("big"));
     }
 
     #[test]
@@ -501,6 +523,7 @@ mod tests {
             policy: serde_json::Value::Null,
             steps: 1,
             seed: 0,
+            seeds: 1,
             datasets: vec![],
             heldout: vec![],
             sizes: vec![],
