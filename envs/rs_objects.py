@@ -59,8 +59,7 @@ def tray(name: str, inner: float, wall_h: float, rgba: str) -> MujocoXMLObject:
 CAB_DEPTH, CAB_WIDTH, CAB_HEIGHT = 0.26, 0.30, 0.16
 DRAWER_TRAVEL = 0.24
 HANDLE_Z = 0.09        # handle bar height above the table
-HANDLE_LEN = 0.08      # bar length, sticking out of the drawer front toward the robot
-HANDLE_GRASP_BACK = 0.03  # grasp point: this far behind (toward the drawer) the end cap's inner face
+HANDLE_LEN = 0.12      # bar length, sticking out of the drawer front toward the robot
 
 
 def cabinet(name: str) -> MujocoXMLObject:
@@ -107,7 +106,8 @@ CUP_R, CUP_H = 0.032, 0.085
 BOWL_R, BOWL_H = 0.075, 0.045
 
 
-def _ring(r: float, height: float, n: int, thick: float, z0: float, rgba: str, extra: str = "") -> list[str]:
+def _ring(r: float, height: float, n: int, thick: float, z0: float, rgba: str,
+          extra: str = "") -> list[str]:
     half_w = r * math.tan(math.pi / n) + thick / 2
     out = []
     for i in range(n):
@@ -120,12 +120,22 @@ def _ring(r: float, height: float, n: int, thick: float, z0: float, rgba: str, e
     return out
 
 
+GRIP_W = 0.032       # width (y) of the grip block the fingers squeeze
+GRIP_OUT = 0.026     # how far the grip block sticks out of the wall (radially, -x)
+GRIP_H = 0.04        # height of the grip block, its top 5 mm below the rim
+
+
 def cup(name: str) -> MujocoXMLObject:
-    """A free cup: a disc bottom and a ring of 12 box staves, inner radius CUP_R, height CUP_H."""
+    """A free cup: a disc bottom and a ring of 12 box staves (6 mm), inner radius CUP_R, height
+    CUP_H, with a grip block on its -x side (GRIP_W wide, GRIP_OUT deep), grasped top-down with
+    the fingers closing along y, so the hand stays clear of the cup mouth."""
     rgba = "0.2 0.45 0.85 1"
+    fr = 'density="600" friction="1.5 0.005 0.0001"'
     parts = [_g("cylinder", (CUP_R + 0.006, 0.004), (0, 0, 0.004), rgba, extra='density="600"')]
-    parts += _ring(CUP_R, CUP_H - 0.008, 12, 0.006, 0.008, rgba,
-                   extra='density="600" friction="1.5 0.005 0.0001"')
+    parts += _ring(CUP_R, CUP_H - 0.008, 12, 0.006, 0.008, rgba, extra=fr)
+    parts.append(_g("box", (GRIP_OUT / 2, GRIP_W / 2, GRIP_H / 2),
+                    (-(CUP_R + 0.005 + GRIP_OUT / 2), 0, CUP_H - 0.005 - GRIP_H / 2), rgba,
+                    extra=fr))
     return _xml_object(name, "\n".join(parts), CUP_H, CUP_R + 0.006, free=True)
 
 

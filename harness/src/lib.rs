@@ -19,6 +19,7 @@ pub mod paths;
 pub mod presets;
 pub mod python;
 pub mod quality;
+pub mod recording;
 pub mod report;
 pub mod results;
 pub mod seed;

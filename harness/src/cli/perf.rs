@@ -383,6 +383,7 @@ fn unit(spec: &EnvSpec, seed: u64) -> EpisodeJob {
             params: serde_json::Value::Null,
         },
         max_steps: None,
+        record: None,
     }
 }
 

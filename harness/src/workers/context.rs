@@ -4,12 +4,16 @@ use crate::sim::{EnvSpec, SimEnv};
 use pyo3::prelude::*;
 use std::collections::HashMap;
 use std::path::PathBuf;
+use std::sync::Arc;
+
+use crate::recording::SceneDescription;
 
 pub struct WorkerContext {
     pub root: PathBuf,
     pub index: usize,
     envs: HashMap<String, SimEnv>,
     objects: HashMap<String, Py<PyAny>>,
+    scenes: HashMap<String, Arc<SceneDescription>>,
 }
 
 impl WorkerContext {
@@ -19,6 +23,7 @@ impl WorkerContext {
             index,
             envs: HashMap::new(),
             objects: HashMap::new(),
+            scenes: HashMap::new(),
         }
     }
 
@@ -31,6 +36,9 @@ impl WorkerContext {
                 for (_, env) in self.envs.drain() {
                     env.close(py);
                 }
+                // Objects bound to a closed simulator (recording scenes) go with it.
+                self.objects.retain(|k, _| !k.starts_with("scene:"));
+                self.scenes.clear();
             }
             let env = SimEnv::make(py, spec)?;
             self.envs.insert(key.clone(), env);
@@ -51,6 +59,20 @@ impl WorkerContext {
         let o = make(py)?;
         self.objects.insert(key.to_string(), o.clone().unbind());
         Ok(o)
+    }
+
+    /// The parsed static scene of an environment (for recordings), built once per env.
+    pub fn scene(
+        &mut self,
+        key: &str,
+        json: impl FnOnce() -> Result<String>,
+    ) -> Result<Arc<SceneDescription>> {
+        if let Some(s) = self.scenes.get(key) {
+            return Ok(s.clone());
+        }
+        let s = Arc::new(SceneDescription::from_json(&json()?)?);
+        self.scenes.insert(key.to_string(), s.clone());
+        Ok(s)
     }
 
     pub fn forget(&mut self, key: &str) {
