@@ -1,8 +1,11 @@
-//! `bench perf env`: the Rust episode loop against the pure-Python loop, and worker scaling.
+//! `bench perf env|train|eval`: the project's loops against bare Python loops, and worker scaling.
 //!
-//! Both loops drive the same live environment and the same expert with the same seeds,
-//! alternating repetition by repetition so that machine noise hits both alike; medians of the
-//! repetitions are compared.
+//! Each comparison runs both loops on the same work (environment, expert or policy, seeds, model
+//! and batch), alternating repetition by repetition ([`alternate`]) so that machine noise hits
+//! both alike; medians of the repetitions are compared.
+mod eval;
+mod train;
+
 use super::common::{self, markdown_table, median};
 use crate::jobs::{ControllerSpec, EpisodeJob};
 use crate::python::{import, py_err};
@@ -43,6 +46,11 @@ pub enum PerfCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Training steps/s: the Rust scheduler's TrainJob loop vs a bare torch loop, one process.
+    Train(train::TrainArgs),
+    /// Evaluation trials/s: the engine (policy episodes in workers) vs a bare Python loop, and
+    /// the speed-up of N workers over 1.
+    Eval(eval::EvalArgs),
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -58,12 +66,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             json,
         } => {
             let workers = common::workers(workers)?;
-            if episodes == 0 || repeats == 0 || scaling_episodes == 0 {
-                anyhow::bail!(crate::errors::BenchError::invalid(
-                    "--episodes/--repeats/--scaling-episodes",
-                    "must be at least 1"
-                ));
-            }
+            at_least_one(
+                "--episodes/--repeats/--scaling-episodes",
+                &[episodes, repeats as u64, scaling_episodes],
+            )?;
             let root = common::root_with_python()?;
             let pairs = common::filter_pairs(
                 common::registry_pairs(None)?,
@@ -79,10 +85,66 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
             let spec = EnvSpec::new(&suite, &task, &robot);
             let loops = compare_loops(&spec, episodes, repeats)?;
-            let scaling = worker_scaling(root, &spec, workers, scaling_episodes)?;
+            let scaling = worker_scaling(&root, workers, scaling_episodes, 1, |i| unit(&spec, i))?;
             report(&spec, &loops, &scaling, json)
         }
+        PerfCommand::Train(a) => train::run(a),
+        PerfCommand::Eval(a) => eval::run(a),
     }
+}
+
+/// Runs `a` and `b` `repeats` times each, alternating which goes first.
+pub(crate) fn alternate<A, B>(
+    repeats: usize,
+    mut a: impl FnMut() -> anyhow::Result<A>,
+    mut b: impl FnMut() -> anyhow::Result<B>,
+) -> anyhow::Result<Vec<(A, B)>> {
+    let mut out = Vec::with_capacity(repeats);
+    for r in 0..repeats {
+        if r % 2 == 0 {
+            let x = a()?;
+            out.push((x, b()?));
+        } else {
+            let y = b()?;
+            out.push((a()?, y));
+        }
+    }
+    Ok(out)
+}
+
+/// Runs every loop `repeats` times; repetition r starts with loop r mod n and goes round, so each
+/// loop takes every position equally often. Returns one vector of results per loop.
+pub(crate) fn rotate<T>(
+    repeats: usize,
+    loops: &mut [&mut dyn FnMut() -> anyhow::Result<T>],
+) -> anyhow::Result<Vec<Vec<T>>> {
+    let n = loops.len();
+    let mut out: Vec<Vec<T>> = (0..n).map(|_| Vec::with_capacity(repeats)).collect();
+    for r in 0..repeats {
+        for i in 0..n {
+            let k = (r + i) % n;
+            out[k].push(loops[k]()?);
+        }
+    }
+    Ok(out)
+}
+
+/// Median over repetitions of the within-repetition ratio a/b: slow drifts of the machine's load
+/// hit both loops of one repetition alike, so this is steadier than a ratio of medians.
+pub(crate) fn paired_ratio(pairs: &[(f64, f64)]) -> f64 {
+    let r: Vec<f64> = pairs.iter().map(|(a, b)| a / b).collect();
+    median(&r)
+}
+
+/// `--repeats`-style counts must be at least 1.
+pub(crate) fn at_least_one(flags: &str, values: &[u64]) -> anyhow::Result<()> {
+    if values.contains(&0) {
+        anyhow::bail!(crate::errors::BenchError::invalid(
+            flags,
+            "must be at least 1"
+        ));
+    }
+    Ok(())
 }
 
 struct LoopTimes {
@@ -134,15 +196,7 @@ fn compare_loops(spec: &EnvSpec, episodes: u64, repeats: usize) -> anyhow::Resul
         python_once(py)?;
         let (mut rust, mut python) = (Vec::new(), Vec::new());
         let mut steps = 0;
-        for r in 0..repeats {
-            // Alternate which loop goes first.
-            let (a, b) = if r % 2 == 0 {
-                let a = rust_once(py)?;
-                (a, python_once(py)?)
-            } else {
-                let b = python_once(py)?;
-                (rust_once(py)?, b)
-            };
+        for (a, b) in alternate(repeats, || rust_once(py), || python_once(py))? {
             if a.0 != b.0 {
                 eprintln!(
                     "warning: the loops ran different step counts on the same seeds (Rust {}, \
@@ -163,46 +217,162 @@ fn compare_loops(spec: &EnvSpec, episodes: u64, repeats: usize) -> anyhow::Resul
     })
 }
 
-struct Scaling {
-    workers: usize,
-    one: f64,
-    many: f64,
+/// Work done in some wall time, and the CPU time the processes doing it used (NaN if unknown).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Rate {
+    pub trials: u64,
+    pub steps: u64,
+    pub secs: f64,
+    pub cpu_secs: f64,
 }
 
-fn worker_scaling(
-    root: std::path::PathBuf,
-    spec: &EnvSpec,
+/// User + system CPU seconds of a process so far, from `/proc/<pid>/stat` (Linux).
+pub(crate) fn cpu_secs(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    parse_cpu_ticks(&stat).map(|t| t as f64 / clock_ticks())
+}
+
+/// utime + stime (fields 14 and 15) of a `/proc/<pid>/stat` line; the command name (field 2)
+/// may hold spaces and parentheses, so fields are counted after its last ')'.
+pub(crate) fn parse_cpu_ticks(stat: &str) -> Option<u64> {
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    Some(f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?)
+}
+
+fn clock_ticks() -> f64 {
+    // SAFETY: sysconf has no preconditions.
+    let t = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    if t > 0 {
+        t as f64
+    } else {
+        100.0
+    }
+}
+
+/// Summed CPU seconds of the pool's live workers.
+fn pool_cpu_secs(pool: &Pool) -> f64 {
+    let pids = pool.pids();
+    let pids = match pids.lock() {
+        Ok(g) => g.clone(),
+        Err(p) => p.into_inner().clone(),
+    };
+    pids.iter()
+        .flatten()
+        .map(|&p| cpu_secs(p).unwrap_or(f64::NAN))
+        .sum()
+}
+
+impl Rate {
+    /// Trials per CPU second (load-independent cross-check of `trials_per_s`).
+    pub fn trials_per_cpu_s(&self) -> f64 {
+        self.trials as f64 / self.cpu_secs
+    }
+    pub fn steps_per_s(&self) -> f64 {
+        self.steps as f64 / self.secs
+    }
+    pub fn trials_per_s(&self) -> f64 {
+        self.trials as f64 / self.secs
+    }
+}
+
+/// Pools of 1 and of N workers on the same per-worker load, repetition by repetition.
+pub(crate) struct Scaling {
+    pub workers: usize,
+    pub one: Vec<Rate>,
+    pub many: Vec<Rate>,
+}
+
+impl Scaling {
+    /// Median steps/s of (1 worker, N workers).
+    pub fn steps_per_s(&self) -> (f64, f64) {
+        let m = |v: &[Rate]| median(&v.iter().map(Rate::steps_per_s).collect::<Vec<_>>());
+        (m(&self.one), m(&self.many))
+    }
+    /// Median cores used (CPU seconds per wall second) by (1 worker, N workers): how much of the
+    /// machine the pools actually got.
+    pub fn cores_used(&self) -> (f64, f64) {
+        let m = |v: &[Rate]| median(&v.iter().map(|r| r.cpu_secs / r.secs).collect::<Vec<_>>());
+        (m(&self.one), m(&self.many))
+    }
+    /// Median trials/s of (1 worker, N workers).
+    pub fn trials_per_s(&self) -> (f64, f64) {
+        let m = |v: &[Rate]| median(&v.iter().map(Rate::trials_per_s).collect::<Vec<_>>());
+        (m(&self.one), m(&self.many))
+    }
+}
+
+/// Episodes in a pool of 1 and one of `workers` workers (`per_worker` episodes each, after one
+/// untimed warm-up episode per worker), both started first and then timed alternately
+/// `repeats` times; `make(i)` is the i-th episode.
+pub(crate) fn worker_scaling(
+    root: &std::path::Path,
     workers: usize,
     per_worker: u64,
+    repeats: usize,
+    make: impl Fn(u64) -> EpisodeJob,
 ) -> anyhow::Result<Scaling> {
-    let measure = |n: usize| -> anyhow::Result<f64> {
-        let pool = Pool::new(PoolOptions::new(root.clone(), n)?)?;
+    let start = |n: usize| -> anyhow::Result<Pool> {
+        let pool = Pool::new(PoolOptions::new(root.to_path_buf(), n)?)?;
         pool.warm()?;
         // A warm-up episode per worker so every worker has built its simulator.
-        let warm: Vec<EpisodeJob> = (0..n as u64).map(|i| unit(spec, 10_000 + i)).collect();
-        pool.run(warm, |_, _| {})?;
-        let units: Vec<EpisodeJob> = (0..per_worker * n as u64).map(|i| unit(spec, i)).collect();
-        let t = Instant::now();
-        let mut steps = 0u64;
-        let mut err = None;
-        pool.run(units, |_, r| match r {
-            Ok(o) => steps += o.steps,
-            Err(e) => {
+        let warm: Vec<EpisodeJob> = (0..n as u64).map(|i| make(10_000 + i)).collect();
+        run_episodes(&pool, warm).with_context(|| format!("warm-up of {n} worker(s)"))?;
+        Ok(pool)
+    };
+    let units = |n: usize| -> Vec<EpisodeJob> { (0..per_worker * n as u64).map(&make).collect() };
+    let one = start(1)?;
+    if workers <= 1 {
+        let r: Vec<Rate> = (0..repeats)
+            .map(|_| run_episodes(&one, units(1)))
+            .collect::<anyhow::Result<_>>()?;
+        return Ok(Scaling {
+            workers,
+            one: r.clone(),
+            many: r,
+        });
+    }
+    let many = start(workers)?;
+    let pairs = alternate(
+        repeats,
+        || run_episodes(&one, units(1)).context("1 worker"),
+        || run_episodes(&many, units(workers)).with_context(|| format!("{workers} workers")),
+    )?;
+    Ok(Scaling {
+        workers,
+        one: pairs.iter().map(|p| p.0).collect(),
+        many: pairs.iter().map(|p| p.1).collect(),
+    })
+}
+
+/// Runs episode units through `pool`, timed; the first failed episode is an error.
+pub(crate) fn run_episodes(pool: &Pool, units: Vec<EpisodeJob>) -> anyhow::Result<Rate> {
+    let trials = units.len() as u64;
+    let cpu0 = pool_cpu_secs(pool);
+    let t = Instant::now();
+    let mut steps = 0u64;
+    let mut err = None;
+    pool.run(units, |_, r| match r {
+        Ok(o) => match o.error {
+            Some(e) => {
                 err.get_or_insert(e);
             }
-        })?;
-        if let Some(e) = err {
-            anyhow::bail!("scaling episode failed: {e}");
+            None => steps += o.steps,
+        },
+        Err(e) => {
+            err.get_or_insert(e);
         }
-        Ok(steps as f64 / t.elapsed().as_secs_f64())
-    };
-    let one = measure(1).context("1 worker")?;
-    let many = if workers > 1 {
-        measure(workers).with_context(|| format!("{workers} workers"))?
-    } else {
-        one
-    };
-    Ok(Scaling { workers, one, many })
+    })?;
+    if let Some(e) = err {
+        anyhow::bail!("episode failed: {e}");
+    }
+    let secs = t.elapsed().as_secs_f64();
+    Ok(Rate {
+        trials,
+        steps,
+        secs,
+        cpu_secs: pool_cpu_secs(pool) - cpu0,
+    })
 }
 
 fn unit(spec: &EnvSpec, seed: u64) -> EpisodeJob {
@@ -220,7 +390,8 @@ fn unit(spec: &EnvSpec, seed: u64) -> EpisodeJob {
 fn report(spec: &EnvSpec, l: &LoopTimes, s: &Scaling, json: bool) -> anyhow::Result<()> {
     let (rust, python) = (median(&l.rust), median(&l.python));
     let ratio = rust / python;
-    let speedup = s.many / s.one;
+    let (one, many) = s.steps_per_s();
+    let speedup = many / one;
     if json {
         let v = serde_json::json!({
             "env": spec.label(),
@@ -231,8 +402,8 @@ fn report(spec: &EnvSpec, l: &LoopTimes, s: &Scaling, json: bool) -> anyhow::Res
             "python_median": python,
             "ratio": ratio,
             "workers": s.workers,
-            "one_worker_steps_per_s": s.one,
-            "n_workers_steps_per_s": s.many,
+            "one_worker_steps_per_s": one,
+            "n_workers_steps_per_s": many,
             "speedup": speedup,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
@@ -248,8 +419,8 @@ fn report(spec: &EnvSpec, l: &LoopTimes, s: &Scaling, json: bool) -> anyhow::Res
         vec!["Rust loop (embedded)".into(), format!("{rust:.0}")],
         vec!["pure-Python loop".into(), format!("{python:.0}")],
         vec!["ratio Rust / Python".into(), format!("{ratio:.3}")],
-        vec!["1 worker".into(), format!("{:.0}", s.one)],
-        vec![format!("{} workers", s.workers), format!("{:.0}", s.many)],
+        vec!["1 worker".into(), format!("{one:.0}")],
+        vec![format!("{} workers", s.workers), format!("{many:.0}")],
         vec![
             format!("speed-up {}x / 1x", s.workers),
             format!("{speedup:.2}"),
@@ -260,4 +431,68 @@ fn report(spec: &EnvSpec, l: &LoopTimes, s: &Scaling, json: bool) -> anyhow::Res
         markdown_table(&["measure", "steps/s (median)"], &rows)
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn alternate_swaps_the_order_every_repetition() {
+        let log = std::cell::RefCell::new(Vec::new());
+        let pairs = alternate(
+            3,
+            || {
+                log.borrow_mut().push('a');
+                Ok(1)
+            },
+            || {
+                log.borrow_mut().push('b');
+                Ok(2)
+            },
+        )
+        .unwrap();
+        assert_eq!(pairs, vec![(1, 2); 3]);
+        assert_eq!(log.into_inner(), vec!['a', 'b', 'b', 'a', 'a', 'b']);
+    }
+
+    #[test]
+    fn rotate_gives_every_loop_every_position() {
+        let log = std::cell::RefCell::new(Vec::new());
+        let mut a = || {
+            log.borrow_mut().push(0);
+            Ok(0)
+        };
+        let mut b = || {
+            log.borrow_mut().push(1);
+            Ok(1)
+        };
+        let mut c = || {
+            log.borrow_mut().push(2);
+            Ok(2)
+        };
+        let out = rotate(3, &mut [&mut a, &mut b, &mut c]).unwrap();
+        assert_eq!(out, vec![vec![0; 3], vec![1; 3], vec![2; 3]]);
+        assert_eq!(log.into_inner(), vec![0, 1, 2, 1, 2, 0, 2, 0, 1]);
+    }
+
+    #[test]
+    fn cpu_ticks_are_fields_14_and_15() {
+        // pid (comm) state ppid pgrp session tty tpgid flags minflt cminflt majflt cmajflt utime stime
+        let line = "42 (a b) c) S 1 2 3 4 5 6 7 8 9 10 1234 56 0 0 20 0 1 0";
+        assert_eq!(parse_cpu_ticks(line), Some(1290));
+        assert_eq!(parse_cpu_ticks("42 (x) S 1"), None);
+        let own = cpu_secs(std::process::id()).unwrap();
+        assert!(own.is_finite() && own >= 0.0);
+    }
+
+    #[test]
+    fn paired_ratio_is_the_median_of_ratios() {
+        // ratios 0.5, 2.0, 1.0 -> median 1.0; the ratio of medians would be 2/2 = 1 too, so
+        // add a case where they differ: ratios 0.9, 0.95, 1.2 (medians 95/100).
+        assert_eq!(paired_ratio(&[(1.0, 2.0), (4.0, 2.0), (3.0, 3.0)]), 1.0);
+        let p = [(90.0, 100.0), (190.0, 200.0), (60.0, 50.0)];
+        assert!((paired_ratio(&p) - 0.95).abs() < 1e-12);
+        assert!(at_least_one("--x", &[1, 0]).is_err() && at_least_one("--x", &[1]).is_ok());
+    }
 }
