@@ -187,6 +187,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         a.episodes,
         max_steps,
         &HashSet::new(),
+        0,
+        std::path::Path::new(""),
     )
     .into_iter()
     .map(|u| u.job)
