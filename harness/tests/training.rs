@@ -72,6 +72,7 @@ fn job(datasets: &[TrainDataset], out: &Path) -> TrainJob {
         out_dir: out.to_string_lossy().into_owned(),
         checkpoint_every: 10,
         log_every: 1,
+        heldout_paths: Vec::new(),
     }
 }
 
