@@ -154,3 +154,13 @@ pub fn median(xs: &[f64]) -> f64 {
         (v[n / 2 - 1] + v[n / 2]) / 2.0
     }
 }
+
+/// Prints a line above a progress bar, or plainly on stderr when the bar is hidden (not a
+/// terminal: CI logs, pipes), so that no message is lost.
+pub fn say(pb: &ProgressBar, msg: impl AsRef<str>) {
+    if pb.is_hidden() {
+        eprintln!("{}", msg.as_ref());
+    } else {
+        pb.println(msg.as_ref());
+    }
+}

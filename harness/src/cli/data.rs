@@ -98,11 +98,14 @@ fn build(preset: &str, only: Option<&str>, force: bool, workers: usize) -> anyho
         let built = corpus::build(&pool, &root, &manifest, &dest, &names, force, |n, r| {
             pb.inc(1);
             match r {
-                Ok(c) => pb.println(format!(
-                    "built {n}: {} episodes, {} frames, {} control steps, {:.0} s",
-                    c.episodes, c.frames, c.control_steps, c.seconds
-                )),
-                Err(e) => pb.println(format!("FAILED {n}: {e}")),
+                Ok(c) => common::say(
+                    &pb,
+                    format!(
+                        "built {n}: {} episodes, {} frames, {} control steps, {:.0} s",
+                        c.episodes, c.frames, c.control_steps, c.seconds
+                    ),
+                ),
+                Err(e) => common::say(&pb, format!("FAILED {n}: {e}")),
             }
         })
         .with_context(|| format!("building {manifest}"))?;

@@ -192,17 +192,23 @@ pub fn execute(
     let outs = engine::train_all(pool, jobs.clone(), |j, r| {
         pb.inc(1);
         match r {
-            Ok(o) => pb.println(format!(
-                "trained {} seed {}: loss {:.4}{}, {:.0} steps/s",
-                j.method,
-                j.seed,
-                o.final_loss,
-                o.heldout_loss
-                    .map(|h| format!(", held-out {h:.4}"))
-                    .unwrap_or_default(),
-                o.steps_per_s
-            )),
-            Err(e) => pb.println(format!("training {} seed {} failed: {e}", j.method, j.seed)),
+            Ok(o) => common::say(
+                &pb,
+                format!(
+                    "trained {} seed {}: loss {:.4}{}, {:.0} steps/s",
+                    j.method,
+                    j.seed,
+                    o.final_loss,
+                    o.heldout_loss
+                        .map(|h| format!(", held-out {h:.4}"))
+                        .unwrap_or_default(),
+                    o.steps_per_s
+                ),
+            ),
+            Err(e) => common::say(
+                &pb,
+                format!("training {} seed {} failed: {e}", j.method, j.seed),
+            ),
         }
     })
     .context("training")?;

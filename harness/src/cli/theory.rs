@@ -293,7 +293,7 @@ fn run_scaling(a: ScalingArgs) -> Result<()> {
         pb.inc(1);
         if let Err(e) = r {
             let n: u64 = j.datasets.iter().map(|d| d.size).sum();
-            pb.println(format!("size N = {n} failed: {e}"));
+            crate::cli::common::say(&pb, format!("size N = {n} failed: {e}"));
         }
     })
     .context("theory scaling")?;

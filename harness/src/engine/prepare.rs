@@ -32,7 +32,7 @@ pub fn prepare_corpus(pool: &Pool, root: &Path, preset: &Preset) -> Result<Prepa
             corpus::build(pool, root, manifest, &dest, &missing, false, |n, r| {
                 pb.inc(1);
                 if let Err(e) = r {
-                    pb.println(format!("dataset {n} failed: {e}"));
+                    crate::cli::common::say(&pb, format!("dataset {n} failed: {e}"));
                 }
             })?;
             pb.finish_and_clear();
