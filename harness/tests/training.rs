@@ -72,6 +72,7 @@ fn job(datasets: &[TrainDataset], out: &Path) -> TrainJob {
         out_dir: out.to_string_lossy().into_owned(),
         checkpoint_every: 10,
         log_every: 1,
+        heldout_paths: Vec::new(),
     }
 }
 
@@ -125,4 +126,25 @@ fn a_killed_training_resumes_to_the_same_result() {
     let a = std::fs::read_to_string(&straight.weights_csv).unwrap();
     let b = std::fs::read_to_string(&resumed.weights_csv).unwrap();
     assert_eq!(a, b, "every logged loss, weight and alignment is identical");
+}
+
+#[test]
+fn heldout_paths_give_a_heldout_loss_or_an_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    let datasets = synthetic_datasets(&tmp.path().join("data"));
+    let pool = pool(&tmp.path().join("logs"));
+    let mut j = job(&datasets[..2], &tmp.path().join("a"));
+    j.method = "uniform".into();
+    j.steps = 20;
+    j.trainer["max_episodes_per_dataset"] = serde_json::json!([2, 1]);
+    j.heldout_paths = vec![datasets[2].path.clone()];
+    let out = run(&pool, j.clone());
+    let loss = out.heldout_loss.expect("a held-out loss");
+    assert!(loss.is_finite() && loss > 0.0, "{loss}");
+    // A held-out path that is not a dataset is an error, not a silent None.
+    j.out_dir = tmp.path().join("b").to_string_lossy().into_owned();
+    j.heldout_paths = vec![tmp.path().join("missing").to_string_lossy().into_owned()];
+    let mut err = None;
+    pool.run(vec![j], |_, r| err = r.err()).unwrap();
+    assert!(err.expect("an error").contains("heldout_loss"));
 }

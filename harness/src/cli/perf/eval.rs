@@ -187,6 +187,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         a.episodes,
         max_steps,
         &HashSet::new(),
+        0, // no recordings: the bare loop records nothing either
+        std::path::Path::new(""),
     )
     .into_iter()
     .map(|u| u.job)
