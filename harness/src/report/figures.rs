@@ -13,11 +13,9 @@ pub struct Figure {
     pub plot: Plot,
 }
 
-/// Eq. (3) of the paper: α* = ln ρ / (β ln ρ + 1/(K − 1)).
-/// NOTE for the lead: the mixture module has the same closed form; dedupe onto it when merged.
+/// Eq. (3) of the paper (`theory::alpha_star`); NaN where it is undefined (a curve gap).
 pub fn alpha_star(rho: f64, beta: f64, k: usize) -> f64 {
-    let l = rho.ln();
-    l / (beta * l + 1.0 / (k as f64 - 1.0))
+    crate::theory::alpha_star(rho, beta, k).unwrap_or(f64::NAN)
 }
 
 /// ρ̂ = q̄₁ / q̄_K: mean quality of the first tier over that of the last; and K.
