@@ -258,35 +258,28 @@ pub fn execute(
     let mut write_err = None;
     pool.run(jobs, |i, r| {
         let (key, split, trial_seed) = &keys[i];
-        let rec = match r {
-            Ok(o) => TrialRecord {
-                method: key.method.clone(),
-                seed: key.seed,
-                task: key.task.clone(),
-                embodiment: key.embodiment.clone(),
-                split: *split,
-                trial: key.trial,
-                trial_seed: *trial_seed,
-                success: o.success,
-                steps: o.steps,
-                ret: o.ret,
-                wall_s: o.wall_s,
-                error: o.error,
-            },
-            Err(e) => TrialRecord {
-                method: key.method.clone(),
-                seed: key.seed,
-                task: key.task.clone(),
-                embodiment: key.embodiment.clone(),
-                split: *split,
-                trial: key.trial,
-                trial_seed: *trial_seed,
-                success: false,
-                steps: 0,
-                ret: 0.0,
-                wall_s: 0.0,
-                error: Some(format!("worker: {e}")),
-            },
+        // A unit whose worker failed twice is logged as a failed trial with the reason.
+        let o = r.unwrap_or_else(|e| crate::sim::EpisodeOutcome {
+            success: false,
+            steps: 0,
+            ret: 0.0,
+            progress: 0.0,
+            wall_s: 0.0,
+            error: Some(format!("worker: {e}")),
+        });
+        let rec = TrialRecord {
+            method: key.method.clone(),
+            seed: key.seed,
+            task: key.task.clone(),
+            embodiment: key.embodiment.clone(),
+            split: *split,
+            trial: key.trial,
+            trial_seed: *trial_seed,
+            success: o.success,
+            steps: o.steps,
+            ret: o.ret,
+            wall_s: o.wall_s,
+            error: o.error,
         };
         if let Err(e) = results::append_trial(&req.out, &rec) {
             write_err.get_or_insert(e);
