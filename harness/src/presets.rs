@@ -25,6 +25,10 @@ pub struct Preset {
     pub tasks: Vec<String>,
     /// Evaluate on the first N seen and N unseen robots of the split (0 = all).
     pub robots_per_split: usize,
+    /// Robots to evaluate on, by name (empty = per `robots_per_split`); `--embodiments`
+    /// overrides it.
+    #[serde(default)]
+    pub embodiments: Vec<String>,
     /// Evaluation horizon cap (0 = the task's own step limit).
     pub max_steps: u64,
     /// Rerun recordings of the first N trials per cell.
@@ -117,6 +121,20 @@ impl Preset {
         Ok(())
     }
 
+    /// Which robots a run evaluates: an explicit list (from `--embodiments`, else the preset's
+    /// `embodiments`) and how many robots of each split to keep (0 = all of those listed).
+    pub fn robot_selection(&self, cli: Option<&str>) -> (Option<String>, usize) {
+        let listed = cli
+            .map(str::to_string)
+            .or_else(|| (!self.embodiments.is_empty()).then(|| self.embodiments.join(",")));
+        let per_split = if listed.is_some() {
+            0
+        } else {
+            self.robots_per_split
+        };
+        (listed, per_split)
+    }
+
     /// The trainer config as JSON.
     pub fn policy_json(&self) -> serde_json::Value {
         serde_json::to_value(&self.train.policy).unwrap_or(serde_json::Value::Null)
@@ -134,6 +152,22 @@ mod tests {
             assert_eq!(p.name, n);
         }
         assert_eq!(load("default").unwrap().trials, 100);
+    }
+
+    #[test]
+    fn robot_selection_prefers_the_flag_then_the_preset_list() {
+        let default = load("default").unwrap();
+        assert_eq!(
+            default.robot_selection(None),
+            (Some("Panda,UR5e".to_string()), 0)
+        );
+        assert_eq!(
+            default.robot_selection(Some("Jaco")),
+            (Some("Jaco".to_string()), 0)
+        );
+        let smoke = load("smoke").unwrap();
+        assert!(smoke.embodiments.is_empty());
+        assert_eq!(smoke.robot_selection(None), (None, smoke.robots_per_split));
     }
 
     #[test]

@@ -82,3 +82,39 @@ fn envs_check_runs_real_expert_episodes_in_workers() {
     );
     assert!(row["steps_per_s"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn stop_early_needs_two_methods_and_a_valid_level() {
+    let (code, err) = bench(
+        &[
+            "run",
+            "--method",
+            "uniform",
+            "--preset",
+            "smoke",
+            "--stop-early",
+        ],
+        &[],
+    );
+    assert_ne!(code, 0);
+    let line = one_line_error(&err);
+    assert!(
+        line.contains("--stop-early") && line.contains("got 1"),
+        "{line}"
+    );
+    let (code, err) = bench(
+        &[
+            "run",
+            "--method",
+            "uniform,pyramidmix",
+            "--preset",
+            "smoke",
+            "--stop-early",
+            "--stop-alpha",
+            "1.5",
+        ],
+        &[],
+    );
+    assert_ne!(code, 0);
+    assert!(one_line_error(&err).contains("--stop-alpha"), "{err}");
+}

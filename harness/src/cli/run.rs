@@ -1,6 +1,6 @@
 //! `bench run`: the main job — corpus, quality, mixtures, training, evaluation, results.
 use super::common;
-use crate::engine::{self, EvalPlan, RunRequest};
+use crate::engine::{self, early_stop, EvalPlan, RunRequest};
 use crate::errors::BenchError;
 use crate::mixture::registry;
 use crate::results::{self, RunMeta, TrialRecord};
@@ -37,6 +37,16 @@ pub struct Args {
     /// Rerun recordings of the first N trials per cell, or `all`.
     #[arg(long)]
     pub record: Option<String>,
+    /// With exactly two methods: evaluate them in rounds of paired trials and stop once an
+    /// anytime-valid sequential test (level --stop-alpha) says which has the higher success rate.
+    #[arg(long)]
+    pub stop_early: bool,
+    /// Level of the --stop-early test.
+    #[arg(long, default_value_t = 0.05)]
+    pub stop_alpha: f64,
+    /// Trial indices per cell in each --stop-early round.
+    #[arg(long, default_value_t = 10)]
+    pub stop_round: u64,
 }
 
 pub fn parse_methods(arg: &str) -> anyhow::Result<Vec<String>> {
@@ -79,22 +89,38 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             BenchError::invalid("--record", format!("'{n}' is not a number or 'all'"))
         })?,
     };
+    let stop_early = if args.stop_early {
+        if methods.len() != 2 {
+            anyhow::bail!(BenchError::invalid(
+                "--stop-early",
+                format!("compares exactly two methods, got {}", methods.len())
+            ));
+        }
+        if !(args.stop_alpha > 0.0 && args.stop_alpha < 1.0) {
+            anyhow::bail!(BenchError::invalid(
+                "--stop-alpha",
+                format!("{} not in (0, 1)", args.stop_alpha)
+            ));
+        }
+        if args.stop_round == 0 {
+            anyhow::bail!(BenchError::invalid("--stop-round", "must be at least 1"));
+        }
+        Some((args.stop_alpha, args.stop_round))
+    } else {
+        None
+    };
     let root = common::root_with_python()?;
     let tasks_arg = args
         .tasks
         .clone()
         .or_else(|| (!preset.tasks.is_empty()).then(|| preset.tasks.join(",")));
+    let (robots_arg, per_split) = preset.robot_selection(args.embodiments.as_deref());
     let pairs = common::filter_pairs(
         common::registry_pairs(None)?,
         Some(&preset.suite),
         tasks_arg.as_deref(),
-        args.embodiments.as_deref(),
+        robots_arg.as_deref(),
     )?;
-    let per_split = if args.embodiments.is_some() {
-        0
-    } else {
-        preset.robots_per_split
-    };
     let mut plan = EvalPlan::new(pairs, per_split);
     plan.task_text = engine::task_texts()?;
     if plan.pairs.is_empty() {
@@ -116,6 +142,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         robots: None,
         out,
         record,
+        stop_early,
         command: std::env::args().collect::<Vec<_>>().join(" "),
     };
     let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
@@ -250,6 +277,62 @@ pub fn execute(
     let t = Instant::now();
     let total = units.len();
     let pb = common::bar(total as u64, "trials");
+    let mut ran = 0;
+    match req.stop_early {
+        None => ran += run_trials(pool, req, units, &pb)?,
+        Some((alpha, round)) => {
+            let (a, b) = (&req.methods[0], &req.methods[1]);
+            let max_pairs = req.trials * req.seeds * plan.pairs.len() as u64;
+            let mut rest = units;
+            let state = loop {
+                let state =
+                    early_stop::replay(&results::read_trials(&req.out)?, a, b, alpha, max_pairs)?;
+                if state.stopped() || rest.is_empty() {
+                    break state;
+                }
+                let next = rest.iter().map(|u| u.key.trial).min().unwrap_or(0);
+                let end = (next / round + 1) * round;
+                let (now, later): (Vec<_>, Vec<_>) =
+                    rest.into_iter().partition(|u| u.key.trial < end);
+                rest = later;
+                ran += run_trials(pool, req, now, &pb)?;
+                common::say(&pb, format!("round up to trial {end}: {ran} trials run"));
+            };
+            results::write_json(&req.out.join(early_stop::FILE), &state)?;
+            pb.finish_and_clear();
+            eprintln!("{}", state.line());
+        }
+    }
+    pb.finish_and_clear();
+    eprintln!(
+        "evaluation: {ran} new trials of {total} planned ({:.0} s), {} already logged",
+        t.elapsed().as_secs_f64(),
+        done.len()
+    );
+    let all = results::read_trials(&req.out)?;
+    let errored: Vec<&TrialRecord> = all.iter().filter(|t| t.error.is_some()).collect();
+    if let Some(first) = errored.first() {
+        eprintln!(
+            "warning: {} of {} trials ended with an error (counted as failures); first: {}",
+            errored.len(),
+            all.len(),
+            first.error.as_deref().unwrap_or("")
+        );
+    }
+    results::write_summary(&req.out)?;
+    print_table(&req.out, &req.methods, &plan.tasks)?;
+    println!("results in {}", req.out.display());
+    Ok(())
+}
+
+/// Runs `units` on the pool, appending one trial record per finished unit; returns how many ran.
+fn run_trials(
+    pool: &Pool,
+    req: &RunRequest,
+    units: Vec<engine::EvalUnit>,
+    pb: &indicatif::ProgressBar,
+) -> anyhow::Result<usize> {
+    let n = units.len();
     let keys: Vec<_> = units
         .iter()
         .map(|u| (u.key.clone(), u.split, u.job.seed))
@@ -287,29 +370,10 @@ pub fn execute(
         pb.inc(1);
     })
     .context("evaluation")?;
-    pb.finish_and_clear();
     if let Some(e) = write_err {
         return Err(e.into());
     }
-    eprintln!(
-        "evaluation: {total} new trials ({:.0} s), {} already logged",
-        t.elapsed().as_secs_f64(),
-        done.len()
-    );
-    let all = results::read_trials(&req.out)?;
-    let errored: Vec<&TrialRecord> = all.iter().filter(|t| t.error.is_some()).collect();
-    if let Some(first) = errored.first() {
-        eprintln!(
-            "warning: {} of {} trials ended with an error (counted as failures); first: {}",
-            errored.len(),
-            all.len(),
-            first.error.as_deref().unwrap_or("")
-        );
-    }
-    results::write_summary(&req.out)?;
-    print_table(&req.out, &req.methods, &plan.tasks)?;
-    println!("results in {}", req.out.display());
-    Ok(())
+    Ok(n)
 }
 
 /// Table 1 (seen / unseen) for what ran.

@@ -1,12 +1,15 @@
-//! `bench train`: one policy under one mixture strategy, on the preset's corpus.
+//! `bench train`: policies under one or more mixture strategies, on the preset's corpus, one
+//! worker unit per (method, seed); prints each policy's held-out loss.
 use super::common;
 use crate::engine;
 use crate::errors::BenchError;
+use crate::training::TrainOutput;
 use crate::workers::{Pool, PoolOptions};
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
+    /// One strategy, a comma list, or `all` (every registered strategy).
     #[arg(long)]
     pub method: String,
     #[arg(long, default_value_t = 0)]
@@ -16,7 +19,8 @@ pub struct Args {
     /// Training steps (overrides the preset).
     #[arg(long)]
     pub steps: Option<u64>,
-    /// Output folder (default runs/<preset>/policies/<method>-seed<S>).
+    /// Output folder for one method (default runs/<preset>/policies/<method>-seed<S>); with
+    /// several methods, the folder that holds one `<method>-seed<S>` folder per method.
     #[arg(long)]
     pub out: Option<PathBuf>,
     #[arg(long)]
@@ -27,12 +31,6 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let methods = super::run::parse_methods(&args.method)?;
-    if methods.len() != 1 {
-        anyhow::bail!(BenchError::invalid(
-            "--method",
-            "bench train takes one method"
-        ));
-    }
     let mut preset = crate::presets::load(&args.preset)?;
     if let Some(s) = args.steps {
         if s == 0 {
@@ -49,56 +47,128 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let strategy = engine::strategy_config(&preset, beta);
     let vocab: Vec<String> = engine::task_texts()?.into_values().collect();
     let paths: Vec<String> = table.datasets.iter().map(|d| d.path.clone()).collect();
-    let out = args.out.clone().unwrap_or_else(|| {
-        root.join("runs")
-            .join(&preset.name)
-            .join("policies")
-            .join(format!("{}-seed{}", methods[0], args.seed))
-    });
-    let job = engine::train_job(
-        &preset,
-        &methods[0],
-        args.seed,
-        &strategy,
-        &rows,
-        &paths,
-        &vocab,
-        &out,
-    );
-    let pb = common::bar(1, "training");
-    let outs = engine::train_all(&pool, vec![job], |_, _| pb.inc(1))?;
+    let default_parent = root.join("runs").join(&preset.name).join("policies");
+    let jobs: Vec<_> = methods
+        .iter()
+        .map(|m| {
+            let folder = format!("{m}-seed{}", args.seed);
+            let out = match (&args.out, methods.len()) {
+                (Some(o), 1) => o.clone(),
+                (Some(o), _) => o.join(folder),
+                (None, _) => default_parent.join(folder),
+            };
+            engine::train_job(
+                &preset, m, args.seed, &strategy, &rows, &paths, &vocab, &out,
+            )
+        })
+        .collect();
+    let pb = common::bar(jobs.len() as u64, "training");
+    let outs = engine::train_all(&pool, jobs, |_, _| pb.inc(1))?;
     pb.finish_and_clear();
-    let o = &outs[0];
     if args.json {
-        println!("{}", serde_json::to_string_pretty(o)?);
+        let v = if outs.len() == 1 {
+            serde_json::to_value(&outs[0])?
+        } else {
+            serde_json::to_value(&outs)?
+        };
+        println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    println!(
-        "{} seed {}: {} steps (resumed from {}), {:.0} steps/s, {} online updates",
-        o.method, o.seed, o.steps, o.resumed_from, o.steps_per_s, o.updates
-    );
-    println!(
-        "beta-hat {beta:.3} ({beta_src}); alpha {:?}; mu {:?}",
-        o.alpha, o.mu
-    );
+    println!("beta-hat {beta:.3} ({beta_src}); seed {}", args.seed);
+    println!("{}", outcome_table(&outs));
+    for o in &outs {
+        println!(
+            "{}: policy {}, weights {}",
+            o.method, o.policy_path, o.weights_csv
+        );
+    }
+    Ok(())
+}
+
+/// One row per trained policy: what it ran and the held-out loss it reached.
+fn outcome_table(outs: &[TrainOutput]) -> String {
     let fmt = |w: &[f64]| {
         w.iter()
             .map(|x| format!("{x:.3}"))
             .collect::<Vec<_>>()
             .join(" ")
     };
-    println!(
-        "tier weights: start {} -> end {}",
-        fmt(&o.initial_tier_weights),
-        fmt(&o.final_tier_weights)
-    );
-    println!(
-        "final training loss {:.4}; held-out loss {}",
-        o.final_loss,
-        o.heldout_loss
-            .map(|h| format!("{h:.4}"))
-            .unwrap_or_else(|| "n/a (heldout_fraction = 0)".into())
-    );
-    println!("policy: {}\nweights: {}", o.policy_path, o.weights_csv);
-    Ok(())
+    let opt = |x: Option<f64>| x.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into());
+    let rows: Vec<Vec<String>> = outs
+        .iter()
+        .map(|o| {
+            vec![
+                o.method.clone(),
+                format!("{}", o.steps),
+                format!("{}", o.resumed_from),
+                format!("{:.0}", o.steps_per_s),
+                format!("{}", o.updates),
+                opt(o.alpha),
+                opt(o.mu),
+                fmt(&o.initial_tier_weights),
+                fmt(&o.final_tier_weights),
+                format!("{:.4}", o.final_loss),
+                o.heldout_loss
+                    .map(|h| format!("{h:.4}"))
+                    .unwrap_or_else(|| "n/a (heldout_fraction = 0)".into()),
+            ]
+        })
+        .collect();
+    common::markdown_table(
+        &[
+            "method",
+            "steps",
+            "resumed from",
+            "steps/s",
+            "online updates",
+            "alpha",
+            "mu",
+            "tier weights (start)",
+            "tier weights (end)",
+            "final train loss",
+            "held-out loss",
+        ],
+        &rows,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn out(method: &str, heldout: Option<f64>) -> TrainOutput {
+        TrainOutput {
+            method: method.into(),
+            seed: 0,
+            policy_path: String::new(),
+            weights_csv: String::new(),
+            steps: 10,
+            resumed_from: 0,
+            final_loss: 0.5,
+            heldout_loss: heldout,
+            steps_per_s: 100.0,
+            updates: 2,
+            alpha: Some(1.25),
+            mu: None,
+            initial_tier_weights: vec![0.5, 0.5],
+            final_tier_weights: vec![0.75, 0.25],
+            final_dataset_weights: vec![],
+        }
+    }
+
+    #[test]
+    fn the_table_has_one_row_per_policy_with_its_heldout_loss() {
+        let t = outcome_table(&[out("uniform", Some(0.71234)), out("pyramidmix", None)]);
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines.len(), 4, "{t}");
+        assert!(
+            lines[2].starts_with("| uniform") && lines[2].contains("0.7123"),
+            "{t}"
+        );
+        assert!(
+            lines[2].contains("0.500 0.500") && lines[2].contains("0.750 0.250"),
+            "{t}"
+        );
+        assert!(lines[3].contains("n/a (heldout_fraction = 0)") && lines[3].contains("1.250"));
+    }
 }

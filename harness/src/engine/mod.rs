@@ -6,6 +6,7 @@
 //! 3. training: one policy per (method, seed) under the method's mixture (checkpointed);
 //! 4. evaluation: trials on every task x (seen + unseen) embodiment, appended to `trials.jsonl`
 //!    as they finish; a rerun of the same command redoes only the missing trials.
+pub mod early_stop;
 mod eval;
 mod prepare;
 pub mod scaling;
@@ -32,6 +33,8 @@ pub struct RunRequest {
     pub robots: Option<Vec<String>>,
     pub out: PathBuf,
     pub record: u64,
+    /// `--stop-early`: (alpha, trial indices per round) of the sequential two-method comparison.
+    pub stop_early: Option<(f64, u64)>,
     pub command: String,
 }
 
