@@ -202,6 +202,12 @@ pub fn execute(
 
     let (beta, beta_src) = engine::beta_for(root, preset);
     eprintln!("beta-hat = {beta:.3} ({beta_src})");
+    // The fit behind a measured β̂ travels with the run, for the report's Fig. 2.
+    if preset.strategy.beta.is_none() {
+        if let Some(fit) = engine::measured_scaling(root, preset) {
+            results::write_json(&req.out.join(results::SCALING_FILE), &fit)?;
+        }
+    }
     let strategy = engine::strategy_config(preset, beta);
     let paths: Vec<String> = table.datasets.iter().map(|d| d.path.clone()).collect();
     let vocab: Vec<String> = plan.task_text.values().cloned().collect();

@@ -43,18 +43,24 @@ pub fn beta_for(root: &Path, preset: &Preset) -> (f64, String) {
     if let Some(b) = preset.strategy.beta {
         return (b, "preset".into());
     }
-    let p = scaling_path(root, preset);
-    if let Ok(bytes) = std::fs::read(&p) {
-        if let Ok(s) = serde_json::from_slice::<results::Scaling>(&bytes) {
-            if s.beta.is_finite() && s.beta > 0.0 && s.beta < 1.0 {
-                return (s.beta, format!("measured ({})", p.display()));
-            }
-        }
+    if let Some(s) = measured_scaling(root, preset) {
+        return (
+            s.beta,
+            format!("measured ({})", scaling_path(root, preset).display()),
+        );
     }
     (
         0.38,
         "paper default (run `bench theory scaling` to measure it)".into(),
     )
+}
+
+/// The scaling fit `bench theory scaling` measured on the preset's corpus, if there is a usable
+/// one (0 < β̂ < 1).
+pub fn measured_scaling(root: &Path, preset: &Preset) -> Option<results::Scaling> {
+    let bytes = std::fs::read(scaling_path(root, preset)).ok()?;
+    let s = serde_json::from_slice::<results::Scaling>(&bytes).ok()?;
+    (s.beta.is_finite() && s.beta > 0.0 && s.beta < 1.0).then_some(s)
 }
 
 /// Where `bench theory scaling` leaves the measured scaling law of the preset's corpus:
