@@ -285,7 +285,10 @@ pub fn execute(
     let pb = common::bar(total as u64, "trials");
     let mut ran = 0;
     match req.stop_early {
-        None => ran += run_trials(pool, req, units, &pb)?,
+        None => {
+            ran += run_trials(pool, req, units, &pb)?;
+            pb.finish_and_clear();
+        }
         Some((alpha, round)) => {
             let (a, b) = (&req.methods[0], &req.methods[1]);
             let max_pairs = req.trials * req.seeds * plan.pairs.len() as u64;
@@ -309,7 +312,6 @@ pub fn execute(
             eprintln!("{}", state.line());
         }
     }
-    pb.finish_and_clear();
     eprintln!(
         "evaluation: {ran} new trials of {total} planned ({:.0} s), {} already logged",
         t.elapsed().as_secs_f64(),
