@@ -7,10 +7,12 @@ from typing import Any
 
 import numpy as np
 
-from envs.experts import Waypoint, WaypointExpert, align_yaw, detour_point
+from envs.experts import Waypoint, WaypointExpert, align_yaw, detour_point, yaw_rot
 from envs.rs_base import TABLE_Z, top_down
 
 CARRY_Z = TABLE_Z + 0.17   # transport height of the grip site: clears trays, cubes, walls
+AVOID_RADIUS = 0.16          # neighbours closer than this steer the grasp yaw (grasp_rot)
+HOVER = 0.03               # settle this far above the release point before the slow descent
 
 
 def close_steps(task: Any) -> int:
@@ -21,27 +23,66 @@ def start_rot(task: Any) -> np.ndarray:
     return top_down(task.eef_rot())
 
 
+def grasp_rot(rot0: np.ndarray, col: int, obj_pos: np.ndarray, obj_yaw: float,
+              yaw_period: float, avoid: list[np.ndarray] | None) -> np.ndarray:
+    """The top-down grasp rotation: the closing axis (column ``col`` of ``rot0``) lined up with
+    a face of the object (modulo ``yaw_period``). Of the equivalent yaws (within 3/4 of a turn
+    of the smallest wrist turn) it takes the one whose closing axis points most across the
+    direction to the nearest object in ``avoid`` closer than ``AVOID_RADIUS``: the open fingers
+    then straddle the target along a line that misses the neighbour (wide grippers otherwise
+    knock it away on the way down)."""
+    face = np.array([np.cos(obj_yaw), np.sin(obj_yaw), 0.0])
+    R = align_yaw(rot0, rot0[:, col], face, yaw_period)
+    near = [o for o in (avoid or []) if np.linalg.norm(o[:2] - obj_pos[:2]) < AVOID_RADIUS]
+    if not near or yaw_period >= np.pi - 1e-9:
+        return R
+    o = min(near, key=lambda q: float(np.linalg.norm(q[:2] - obj_pos[:2])))
+    d = (o[:2] - obj_pos[:2]) / np.linalg.norm(o[:2] - obj_pos[:2])
+    base = R @ rot0.T  # the smallest wrist turn (a rotation about world z)
+    turn0 = float(np.arctan2(base[1, 0], base[0, 0]))
+    best, best_score = R, np.inf
+    for j in range(-3, 4):
+        turn = turn0 + j * yaw_period
+        if abs(turn) > 0.75 * np.pi + 1e-9:
+            continue
+        Rj = yaw_rot(turn) @ rot0
+        a = Rj[:2, col]
+        score = abs(float(a @ d)) / max(float(np.linalg.norm(a)), 1e-9) + 0.05 * abs(turn)
+        if score < best_score:
+            best, best_score = Rj, score
+    return best
+
+
 def pick_place_plan(ex: WaypointExpert, rot0: np.ndarray, obj_pos: np.ndarray, obj_yaw: float,
-                    release_center: np.ndarray, yaw_period: float = np.pi / 2,
-                    carry_z: float = CARRY_Z, start: np.ndarray | None = None,
-                    drop_height: float = 0.0, body: str | None = None
+                    release_center: np.ndarray | Callable[[], np.ndarray],
+                    yaw_period: float = np.pi / 2, carry_z: float = CARRY_Z,
+                    start: np.ndarray | None = None, drop_height: float = 0.0,
+                    body: str | None = None, avoid: list[np.ndarray] | None = None
                     ) -> tuple[list[Waypoint], np.ndarray]:
     """Waypoints that grasp an object whose centre is ``obj_pos`` (yaw ``obj_yaw``, square
     symmetry by default) top-down and release it with its centre at ``release_center``
-    (+ ``drop_height``). With ``body`` (the object's body name) the transport targets correct
-    for where the object actually sits in the hand (it slips or is pushed while the fingers
-    close). Returns (waypoints, the nominal final grip-site point)."""
+    (+ ``drop_height``). ``release_center`` may be a function (read while transporting: a target
+    that can be pushed, like Stack's cube B). With ``body`` (the object's body name) the transport
+    targets correct for where the object actually sits in the hand (it slips or is pushed while
+    the fingers close). ``avoid``: positions of other objects the open fingers should miss (see
+    :func:`grasp_rot`). Before releasing, the expert settles ``HOVER`` above the release point
+    and descends slowly (OSC lags on a fast descent and the object lands off target).
+    Returns (waypoints, the nominal final grip-site point)."""
     task, p = ex.task, ex.p
-    axis = rot0[:, 0 if task.emb.closing_axis == "x" else 1]
-    face = np.array([np.cos(obj_yaw), np.sin(obj_yaw), 0.0])
-    R = align_yaw(rot0, axis, face, yaw_period)
+    col = 0 if task.emb.closing_axis == "x" else 1
+    R = grasp_rot(rot0, col, obj_pos, obj_yaw, yaw_period, avoid)
     rel = p["grasp_offset"] + np.array([0.0, 0.0, -task.emb.pad_height])
     grasp = obj_pos + rel
     grasp[2] = max(grasp[2], TABLE_Z + 0.002 - min(task.emb.pad_height, 0.0))
     up = np.array([0.0, 0.0, p["approach_height"]])
-    release = release_center + rel + np.array([0.0, 0.0, drop_height])
+    drop = rel + np.array([0.0, 0.0, drop_height])
+
+    def release_now() -> np.ndarray:
+        c = release_center() if callable(release_center) else release_center
+        return np.asarray(c, dtype=np.float64) + drop
+
+    release = release_now()
     lift = np.array([grasp[0], grasp[1], carry_z])
-    over = np.array([release[0], release[1], carry_z])
     cs = close_steps(task)
     wps: list[Waypoint] = []
     if start is not None and start[2] < carry_z - 0.05:
@@ -54,39 +95,40 @@ def pick_place_plan(ex: WaypointExpert, rot0: np.ndarray, obj_pos: np.ndarray, o
         Waypoint(lift, 1.0, tol=0.02, max_steps=80),
     ]
     if p["detour"] > 0:
-        wps.append(Waypoint(detour_point(lift, over, p["detour"], ex.rng), 1.0, tol=0.03,
+        over0 = np.array([release[0], release[1], carry_z])
+        wps.append(Waypoint(detour_point(lift, over0, p["detour"], ex.rng), 1.0, tol=0.03,
                             max_steps=60))
-    over_t: Any = over
-    release_t: Any = release
-    if body is not None:
-        held = {"off": np.zeros(3)}
+    held = {"off": np.zeros(3)}
 
-        def in_hand() -> np.ndarray:
-            off = task.eef_pos() - task.body_pos(body) - rel
-            if np.linalg.norm(off) < 0.05:  # only while the object is really in the hand
-                held["off"] = off
+    def in_hand() -> np.ndarray:
+        if body is None:
             return held["off"]
+        off = task.eef_pos() - task.body_pos(body) - rel
+        if np.linalg.norm(off) < 0.05:  # only while the object is really in the hand
+            held["off"] = off
+        return held["off"]
 
-        def over_t() -> np.ndarray:
-            o = in_hand()
-            return over + np.array([o[0], o[1], 0.0])
+    def release_t() -> np.ndarray:
+        return release_now() + in_hand()
 
-        def release_t() -> np.ndarray:
-            return release + in_hand()
+    def over_t() -> np.ndarray:
+        r = release_t()
+        return np.array([r[0], r[1], carry_z])
+
+    def hover() -> np.ndarray:
+        return release_t() + np.array([0.0, 0.0, HOVER])
 
     memo = {"p": release}
 
-    def stay() -> np.ndarray:
-        return memo["p"]
-
     def lower() -> np.ndarray:
-        memo["p"] = release_t() if callable(release_t) else release_t
+        memo["p"] = release_t()
         return memo["p"]
 
     wps += [
         Waypoint(over_t, 1.0, tol=0.012, max_steps=100),
-        Waypoint(lower, 1.0, tol=0.01, max_steps=60, max_speed=0.5),
-        Waypoint(stay, -1.0, tol=0.03, hold=cs, max_steps=cs + 30),
+        Waypoint(hover, 1.0, tol=0.005, hold=3, max_steps=40, max_speed=0.5),
+        Waypoint(lower, 1.0, tol=0.008, max_steps=60, max_speed=0.25),
+        Waypoint(lambda: memo["p"], -1.0, tol=0.03, hold=cs, max_steps=cs + 30),
         Waypoint(lambda: memo["p"] + np.array([0.0, 0.0, 0.10]), -1.0, tol=0.02, max_steps=40),
     ]
     return wps, release + np.array([0.0, 0.0, 0.10])

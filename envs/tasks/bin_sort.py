@@ -95,8 +95,10 @@ class BinSort(RobosuiteTask):
                 R = self.body_rot(o.root_body)
                 yaw = float(np.arctan2(R[1, 0], R[0, 0]))
                 dst = self.tray_centers[i] + np.array([0.0, 0.0, 0.01 + HALF + 0.015])
+                # the first pick steers clear of the other object (by the second it is sorted)
+                avoid = [self.body_pos(self.objs[1 - i].root_body)] if i == order[0] else None
                 more, start = pick_place_plan(ex, rot0, self.body_pos(o.root_body), yaw, dst,
-                                              start=start, body=o.root_body)
+                                              start=start, body=o.root_body, avoid=avoid)
                 wps += more
             return wps
 

@@ -11,6 +11,10 @@
   axis (perpendicular to the finger-closing axis, so the pads' normal forces hold the torque) in
   24 steps to TILT = 110 degrees, mouth toward +y (toward the bowl), and holds (tilting further
   drove UR5e's wrist into a singularity in a trace: the arm flipped and threw the balls).
+  With the robot quirk ``pour_follow_cup`` (Jaco) the approach and descent follow the cup (its
+  open fingers nudge it) and the carry and pour targets correct for where the grip block sits in
+  the hand, measured while the cup is upright. On XArm7 the same following pushed the cup further
+  (pour 100% -> 70% over 20 episodes), so it is a quirk, not the default.
 - Success: at least 3 of the 5 balls (SUCCESS_FRACTION = 0.6) inside the bowl (horizontal distance
   from its centre < its inner radius, below its rim + 1 cm).
 - Step limit: 260 (x the robot's horizon_scale).
@@ -100,36 +104,65 @@ class Pour(RobosuiteTask):
             rot0 = start_rot(self)
             axis = rot0[:, 0 if self.emb.closing_axis == "x" else 1]
             R = align_yaw(rot0, axis, np.array([0.0, 1.0, 0.0]), np.pi)
-            c = self.body_pos(self.cup.root_body)
-            wall = np.array([c[0] - CUP_R - 0.005 - GRIP_OUT / 2, c[1], c[2] + CUP_H - 0.025])
-            g = wall + p["grasp_offset"] + np.array([0.0, 0.0, -self.emb.pad_height])
+            lip = np.array([-CUP_R - 0.005 - GRIP_OUT / 2, 0.0, CUP_H - 0.025])
+            down = p["grasp_offset"] + np.array([0.0, 0.0, -self.emb.pad_height])
+
+            def wall() -> np.ndarray:  # the grip block where the cup is now (it can be nudged)
+                return self.body_pos(self.cup.root_body) + lip
+
+            g0 = wall() + down
             up = np.array([0.0, 0.0, p["approach_height"]])
             cs = close_steps(self)
             carry_z = TABLE_Z + BOWL_H + 0.06 + (CUP_H - 0.025) + 0.01
-            pour_pt = np.array([self.bowl_center[0], self.bowl_center[1] - 0.055,
-                                TABLE_Z + BOWL_H + 0.075])
-            pour_pt += g - wall
+            # where the grip block should be when the tilt starts
+            pour_wall = np.array([self.bowl_center[0], self.bowl_center[1] - 0.055,
+                                  TABLE_Z + BOWL_H + 0.075])
+            follow = bool(self.emb.quirks.get("pour_follow_cup", False))
+            held = {"off": down.copy()}
+
+            def in_hand() -> np.ndarray:  # hand minus grip block, while the cup is upright
+                off = self.eef_pos() - wall()
+                if follow and np.linalg.norm(off - down) < 0.05 and \
+                        self.body_rot(self.cup.root_body)[2, 2] > np.cos(np.deg2rad(15)):
+                    held["off"] = off
+                return held["off"]
+
+            memo = {"g": g0, "pour": pour_wall + down}
+
+            def grasp_at() -> np.ndarray:
+                if follow:
+                    memo["g"] = wall() + down
+                return memo["g"]
+
+            def carry_over() -> np.ndarray:
+                t = pour_wall + in_hand()
+                return np.array([t[0], t[1], carry_z])
+
+            def pour_at() -> np.ndarray:
+                memo["pour"] = pour_wall + in_hand()
+                return memo["pour"]
+
             eef = self.eef_pos()
             wps = []
-            if eef[2] < g[2] + 0.05:
-                wps.append(Waypoint(np.array([eef[0], eef[1], g[2] + up[2]]), -1.0, rot=R,
+            if eef[2] < g0[2] + 0.05:
+                wps.append(Waypoint(np.array([eef[0], eef[1], g0[2] + up[2]]), -1.0, rot=R,
                                     tol=0.03, max_steps=40))
             wps += [
-                Waypoint(g + up, -1.0, rot=R, tol=0.01, max_steps=100),
-                Waypoint(g, -1.0, tol=0.005, max_steps=60, max_speed=0.4),
-                Waypoint(g, 1.0, tol=0.02, hold=cs, max_steps=cs + 30),
-                Waypoint(np.array([g[0], g[1], carry_z]), 1.0, tol=0.02, max_steps=60,
-                         max_speed=0.6),
-                Waypoint(np.array([pour_pt[0], pour_pt[1], carry_z]), 1.0, tol=0.015,
-                         max_steps=100, max_speed=0.6),
-                Waypoint(pour_pt, 1.0, tol=0.01, max_steps=40, max_speed=0.5),
+                Waypoint(lambda: grasp_at() + up, -1.0, rot=R, tol=0.01, max_steps=100),
+                Waypoint(grasp_at, -1.0, tol=0.005, max_steps=60, max_speed=0.4),
+                Waypoint(lambda: memo["g"], 1.0, tol=0.02, hold=cs, max_steps=cs + 30),
+                Waypoint(lambda: np.array([memo["g"][0], memo["g"][1], carry_z]), 1.0, tol=0.02,
+                         max_steps=60, max_speed=0.6),
+                Waypoint(carry_over, 1.0, tol=0.015, max_steps=100, max_speed=0.6),
+                Waypoint(pour_at, 1.0, tol=0.01, max_steps=40, max_speed=0.5),
             ]
             n = 24
             for k in range(1, n + 1):
                 Rt = Rotation.from_euler("x", -TILT * k / n).as_matrix() @ R
-                wps.append(Waypoint(pour_pt, 1.0, rot=Rt, tol=0.03, rot_tol=0.1, max_steps=4,
-                                    max_speed=0.3))
-            wps.append(Waypoint(pour_pt, 1.0, tol=0.05, rot_tol=0.2, hold=40, max_steps=60))
+                wps.append(Waypoint(lambda: memo["pour"], 1.0, rot=Rt, tol=0.03,
+                                    rot_tol=0.1, max_steps=4, max_speed=0.3))
+            wps.append(Waypoint(lambda: memo["pour"], 1.0, tol=0.05, rot_tol=0.2, hold=40,
+                                max_steps=60))
             return wps
 
         return WaypointExpert(self, plan, params)

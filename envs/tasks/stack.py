@@ -66,9 +66,13 @@ class Stack(RobosuiteTask):
             Ra = self.body_rot(self.a.root_body)
             yaw = float(np.arctan2(Ra[1, 0], Ra[0, 0]))
             b = self.body_pos(self.b.root_body)
-            dst = b + np.array([0.0, 0.0, HB + HA + 0.008])
+            up = np.array([0.0, 0.0, HB + HA + 0.008])
+
+            def dst() -> np.ndarray:  # B where it is now (the fingers may have nudged it)
+                return self.body_pos(self.b.root_body) + up
+
             wps, _ = pick_place_plan(ex, start_rot(self), a, yaw, dst, start=self.eef_pos(),
-                                    body=self.a.root_body)
+                                    body=self.a.root_body, avoid=[b])
             return wps
 
         return WaypointExpert(self, plan, params)
