@@ -2,8 +2,9 @@
 
 The dataset is written into ``<dest_root>/<name>.tmp-<pid>`` and renamed to
 ``<dest_root>/<name>`` only when whole, so a killed build never leaves a half dataset that
-counts as done. A finished folder whose recorded fingerprint (entry + profile) matches is
-skipped; one built from a different entry or profile is rebuilt. Leftover ``.tmp-<pid>`` folders
+counts as done. A finished folder whose recorded fingerprint (entry + profile + the code that
+makes demonstrations, see ``code_hash``) matches is skipped; one built from a different entry,
+profile or code is rebuilt. Leftover ``.tmp-<pid>`` folders
 of dead processes are removed.
 
 Worker entry point (importable, picklable arguments, JSON-able result)::
@@ -22,6 +23,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +36,9 @@ from envs.collect.profiles import Profile, corrupt_labels
 
 FPS = 20  # robosuite control frequency (Hz)
 FORMAT_VERSION = 1  # bump when the collection loop changes what it records
+REPO_ROOT = Path(__file__).resolve().parents[2]
+# the code a dataset's fingerprint covers (relative to the repository root; not tests or docs)
+CODE_GLOBS = ("envs/*.py", "envs/tasks/*.py", "envs/collect/*.py", "embodiments/*.toml")
 TASK_TEXT = {
     "pick_place": "pick up the object and place it in the target bin",
     "bin_sort": "sort the objects into their matching bins",
@@ -72,9 +77,28 @@ def episode_seed(entry_seed: int, robot: str, task: str, attempt: int) -> int:
     return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
 
 
+def code_hash(root: Path = REPO_ROOT) -> str:
+    """sha256 over the files that decide what a demonstration contains (tasks, experts, scene,
+    embodiments, the collection loop and writer: ``CODE_GLOBS`` under ``root``; tests and docs
+    excluded). Datasets built by other code are stale: an expert fix must not leave a cached
+    corpus of the old expert's demonstrations that still counts as built."""
+    h = hashlib.sha256()
+    files = sorted({p for g in CODE_GLOBS for p in root.glob(g) if p.is_file()})
+    for p in files:
+        h.update(p.relative_to(root).as_posix().encode() + b"\0")
+        h.update(p.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+@cache
+def _code_hash_now() -> str:
+    return code_hash()
+
+
 def fingerprint(entry: DatasetEntry, profile: Profile) -> str:
     blob = json.dumps(
-        {"format": FORMAT_VERSION, "entry": entry.fingerprint(), "profile": profile.fingerprint()},
+        {"format": FORMAT_VERSION, "entry": entry.fingerprint(), "profile": profile.fingerprint(),
+         "code": _code_hash_now()},
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()
@@ -143,6 +167,7 @@ def collect_dataset(
     successes = sum(bool(ep.success.any()) for ep in episodes)
     provenance = {
         "fingerprint": fingerprint(entry, profile),
+        "code": _code_hash_now(),
         "format_version": FORMAT_VERSION,
         "entry": entry.fingerprint(),
         "profile": profile.fingerprint(),

@@ -99,6 +99,38 @@ def test_changed_entry_is_stale_and_rebuilt(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d1"]
 
 
+def test_code_hash_covers_the_demonstration_code_only(tmp_path: Path) -> None:
+    for rel in ["envs/experts.py", "envs/tasks/stack.py", "envs/collect/collect.py",
+                "embodiments/jaco.toml", "envs/tests/test_x.py", "envs/README.md"]:
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(f"# {rel}\n")
+    h0 = collect_mod.code_hash(tmp_path)
+    assert collect_mod.code_hash(tmp_path) == h0  # a pure function of the files
+    (tmp_path / "envs/tests/test_x.py").write_text("changed\n")
+    (tmp_path / "envs/README.md").write_text("changed\n")
+    assert collect_mod.code_hash(tmp_path) == h0  # tests and docs do not count
+    for rel in ["envs/experts.py", "envs/tasks/stack.py", "embodiments/jaco.toml"]:
+        before = collect_mod.code_hash(tmp_path)
+        (tmp_path / rel).write_text((tmp_path / rel).read_text() + "x = 1\n")
+        assert collect_mod.code_hash(tmp_path) != before, rel
+    # the real tree: every covered glob matches something (a renamed folder would hash nothing)
+    for g in collect_mod.CODE_GLOBS:
+        assert list(collect_mod.REPO_ROOT.glob(g)), g
+
+
+def test_dataset_built_by_other_code_is_stale_and_rebuilt(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    collect_dataset(ENTRY, PROFILES["teleop"], tmp_path, make_env=MakeCounter())
+    assert dataset_status(tmp_path, ENTRY, PROFILES["teleop"]) == "built"
+    prov = json.loads((tmp_path / "d1/meta/pyramidbench.json").read_text())
+    assert prov["code"] == collect_mod.code_hash()
+    monkeypatch.setattr(collect_mod, "_code_hash_now", lambda: "0" * 64)  # the experts changed
+    assert dataset_status(tmp_path, ENTRY, PROFILES["teleop"]) == "stale"
+    res = collect_dataset(ENTRY, PROFILES["teleop"], tmp_path, make_env=MakeCounter())
+    assert not res.skipped
+    assert dataset_status(tmp_path, ENTRY, PROFILES["teleop"]) == "built"
+
+
 def test_same_entry_same_bytes(tmp_path: Path) -> None:
     for sub in ("a", "b"):
         collect_dataset(ENTRY, PROFILES["teleop"], tmp_path / sub, make_env=MakeCounter())
