@@ -182,3 +182,23 @@ def align_yaw(R: np.ndarray, axis_world: np.ndarray, want: np.ndarray, period: f
     tgt = np.arctan2(want[1], want[0])
     d = (tgt - cur + period / 2) % period - period / 2
     return yaw_rot(d) @ R
+
+
+class InHandOffset:
+    """Where an object sits in the hand: ``eef - object - rel``, updated only while its norm is
+    below ``max_off`` (really held) and ``gate()`` holds; otherwise the last value (``start``
+    before any). Plans add it to transport targets so the object, not the hand,
+    lands on target."""
+
+    def __init__(self, task: Any, obj_pos: Callable[[], np.ndarray], rel: np.ndarray,
+                 start: np.ndarray, max_off: float = 0.05,
+                 gate: Callable[[], bool] | None = None) -> None:
+        self.task, self.obj_pos, self.rel = task, obj_pos, rel
+        self.max_off, self.gate = max_off, gate
+        self.off = np.asarray(start, dtype=np.float64).copy()
+
+    def __call__(self) -> np.ndarray:
+        off = self.task.eef_pos() - self.obj_pos() - self.rel
+        if np.linalg.norm(off) < self.max_off and (self.gate is None or self.gate()):
+            self.off = off
+        return self.off

@@ -7,7 +7,14 @@ from typing import Any
 
 import numpy as np
 
-from envs.experts import Waypoint, WaypointExpert, align_yaw, detour_point, yaw_rot
+from envs.experts import (
+    InHandOffset,
+    Waypoint,
+    WaypointExpert,
+    align_yaw,
+    detour_point,
+    yaw_rot,
+)
 from envs.rs_base import TABLE_Z, top_down
 
 CARRY_Z = TABLE_Z + 0.17   # transport height of the grip site: clears trays, cubes, walls
@@ -98,15 +105,9 @@ def pick_place_plan(ex: WaypointExpert, rot0: np.ndarray, obj_pos: np.ndarray, o
         over0 = np.array([release[0], release[1], carry_z])
         wps.append(Waypoint(detour_point(lift, over0, p["detour"], ex.rng), 1.0, tol=0.03,
                             max_steps=60))
-    held = {"off": np.zeros(3)}
-
-    def in_hand() -> np.ndarray:
-        if body is None:
-            return held["off"]
-        off = task.eef_pos() - task.body_pos(body) - rel
-        if np.linalg.norm(off) < 0.05:  # only while the object is really in the hand
-            held["off"] = off
-        return held["off"]
+    zero = np.zeros(3)
+    in_hand: Callable[[], np.ndarray] = (lambda: zero) if body is None else \
+        InHandOffset(task, lambda: task.body_pos(body), rel, zero)
 
     def release_t() -> np.ndarray:
         return release_now() + in_hand()

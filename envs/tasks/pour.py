@@ -32,7 +32,7 @@ import numpy as np
 from robosuite.models.objects import BallObject
 from scipy.spatial.transform import Rotation
 
-from envs.experts import Waypoint, WaypointExpert, align_yaw
+from envs.experts import InHandOffset, Waypoint, WaypointExpert, align_yaw
 from envs.registry import register
 from envs.rs_base import TABLE_Z, RobosuiteTask
 from envs.rs_objects import BOWL_H, BOWL_R, CUP_H, CUP_R, GRIP_OUT, bowl, cup
@@ -118,16 +118,11 @@ class Pour(RobosuiteTask):
             pour_wall = np.array([self.bowl_center[0], self.bowl_center[1] - 0.055,
                                   TABLE_Z + BOWL_H + 0.075])
             follow = bool(self.emb.quirks.get("pour_follow_cup", False))
-            held = {"off": down.copy()}
+            # hand minus grip block (plus ``down``), tracked while the cup is upright
+            in_hand = InHandOffset(self, wall, down, np.zeros(3), gate=lambda: follow and bool(
+                self.body_rot(self.cup.root_body)[2, 2] > np.cos(np.deg2rad(15))))
 
-            def in_hand() -> np.ndarray:  # hand minus grip block, while the cup is upright
-                off = self.eef_pos() - wall()
-                if follow and np.linalg.norm(off - down) < 0.05 and \
-                        self.body_rot(self.cup.root_body)[2, 2] > np.cos(np.deg2rad(15)):
-                    held["off"] = off
-                return held["off"]
-
-            memo = {"g": g0, "pour": pour_wall + down}
+            memo = {"g": g0, "pour": pour_wall + down}  # targets read while moving
 
             def grasp_at() -> np.ndarray:
                 if follow:
@@ -135,11 +130,11 @@ class Pour(RobosuiteTask):
                 return memo["g"]
 
             def carry_over() -> np.ndarray:
-                t = pour_wall + in_hand()
+                t = pour_wall + down + in_hand()
                 return np.array([t[0], t[1], carry_z])
 
             def pour_at() -> np.ndarray:
-                memo["pour"] = pour_wall + in_hand()
+                memo["pour"] = pour_wall + down + in_hand()
                 return memo["pour"]
 
             eef = self.eef_pos()
