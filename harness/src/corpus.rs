@@ -1,11 +1,70 @@
 //! The demonstration corpus: manifests (`envs/collect/corpus/`), their build status, and building
 //! them in worker processes (each dataset one self-contained unit, written atomically).
 use crate::errors::{BenchError, Result};
+use crate::executor::{self, Executor};
 use crate::jobs::{pycall, PyCallJob};
-use crate::workers::Pool;
 use pyo3::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+
+/// Whether a manifest's dataset is on disk as the manifest and the collection code describe it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BuildStatus {
+    Built,
+    /// Built from another manifest entry, profile or version of the collection code.
+    Stale,
+    Missing,
+}
+
+impl BuildStatus {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BuildStatus::Built => "built",
+            BuildStatus::Stale => "stale",
+            BuildStatus::Missing => "missing",
+        }
+    }
+}
+
+impl std::fmt::Display for BuildStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// One dataset of the corpus, the record carried from the build (name, folder, profile) through
+/// quality scoring ([`Scores`] filled in by [`crate::quality::score`]) to training.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Dataset {
+    pub name: String,
+    pub path: String,
+    pub profile: String,
+    pub embodiments: Vec<String>,
+    /// Episodes (trajectories).
+    pub episodes: u64,
+    /// The proxy quality scores, once measured (serialised flat: `q`, `q_per_seed`, ...).
+    #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
+    pub scores: Option<Scores>,
+}
+
+/// What the quality stage measured of a dataset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scores {
+    /// Mean of q = 1 / held-out loss over proxy seeds.
+    pub q: f64,
+    pub q_per_seed: Vec<f64>,
+    pub heldout_loss: f64,
+    /// 1 = best.
+    pub tier: usize,
+}
+
+impl Dataset {
+    /// q, or `None` before the quality stage.
+    pub fn q(&self) -> Option<f64> {
+        self.scores.as_ref().map(|s| s.q)
+    }
+}
 
 /// One dataset of a manifest with its build status.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -19,8 +78,7 @@ pub struct DatasetStatus {
     pub suite: String,
     #[serde(default)]
     pub intended_tier: Option<u64>,
-    /// built | stale | missing
-    pub status: String,
+    pub status: BuildStatus,
     #[serde(default)]
     pub estimated_steps: Option<f64>,
 }
@@ -85,7 +143,7 @@ pub fn status(root: &Path, manifest: &str, dest: &Path) -> Result<Vec<DatasetSta
 /// Builds every dataset not yet built (all with `force`), in parallel over the pool.
 /// `on_done` sees each result as it lands (progress bars, logs).
 pub fn build(
-    pool: &Pool,
+    exec: &dyn Executor,
     root: &Path,
     manifest: &str,
     dest: &Path,
@@ -110,7 +168,7 @@ pub fn build(
         .collect();
     let mut results: Vec<Option<std::result::Result<CollectResult, String>>> =
         vec![None; names.len()];
-    pool.run(units, |i, r| {
+    executor::run(exec, &units, |i, r| {
         let r =
             r.and_then(|v| serde_json::from_value::<CollectResult>(v).map_err(|e| e.to_string()));
         on_done(&names[i], &r);

@@ -1,6 +1,10 @@
 //! PyramidBench harness library: one concern per module, under the thin `bench` binary.
 //!
-//! - [`cli`]: one file per subcommand (argument parsing and printing only).
+//! - [`cli`]: one file per subcommand (argument parsing and printing only; nothing else imports
+//!   it).
+//! - [`engine`]: the pipeline's stages (corpus, quality, training, evaluation) and `bench run`.
+//! - [`executor`]: the one interface units of work are submitted through.
+//! - [`progress`]: the events the stages emit and their reporters (terminal bars, a recorder).
 //! - [`errors`]: the typed errors every module returns.
 //! - [`paths`]: where the project, its Python environment and its caches live.
 //! - [`python`]: the embedded interpreter (initialised as the project's venv python).
@@ -13,10 +17,12 @@ pub mod cli;
 pub mod corpus;
 pub mod engine;
 pub mod errors;
+pub mod executor;
 pub mod jobs;
 pub mod mixture;
 pub mod paths;
 pub mod presets;
+pub mod progress;
 pub mod python;
 pub mod quality;
 pub mod recording;

@@ -68,7 +68,8 @@ pub struct StrategyPreset {
     pub eta: f64,
     #[serde(default)]
     pub min_coverage: Option<f64>,
-    /// Fixed β̂; absent = measured by `bench theory scaling` if cached, else the paper's 0.38.
+    /// Fixed β̂; absent = measured by `bench theory scaling` if cached, else the paper's
+    /// ([`crate::theory::check::PAPER_BETA`]).
     #[serde(default)]
     pub beta: Option<f64>,
 }

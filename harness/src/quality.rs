@@ -1,44 +1,22 @@
 //! Proxy quality scores (paper §4.1): per dataset, a small policy trained on it alone, scored by
 //! BC loss on one shared held-out split; q = 1 / loss. One unit per (dataset, seed), fanned out
 //! to workers; results cached by `policies.quality` under (content hash, proxy config, seed).
+use crate::corpus::{Dataset, Scores};
 use crate::errors::{BenchError, Result};
+use crate::executor::{self, Executor};
 use crate::jobs::PyCallJob;
 use crate::mixture::tiers;
 use crate::presets::QualityPreset;
-use crate::workers::Pool;
+use crate::results::QualityRow;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 use std::path::Path;
 
-/// A dataset to score.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ScoredDataset {
-    pub name: String,
-    pub path: String,
-    pub profile: String,
-    pub embodiments: Vec<String>,
-    pub episodes: u64,
-}
-
-/// One dataset's scores.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct QualityEntry {
-    pub name: String,
-    pub path: String,
-    pub profile: String,
-    pub embodiments: Vec<String>,
-    pub episodes: u64,
-    /// Mean of q over proxy seeds.
-    pub q: f64,
-    pub q_per_seed: Vec<f64>,
-    pub heldout_loss: f64,
-    pub tier: usize,
-}
-
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct QualityTable {
     pub k: usize,
-    pub datasets: Vec<QualityEntry>,
+    /// The corpus's datasets, each with its [`Scores`].
+    pub datasets: Vec<Dataset>,
     /// Mean pairwise Kendall τ-b of the per-seed rankings (None with one seed).
     pub kendall_tau: Option<f64>,
     /// Distinct embodiments per tier (index 0 = Tier 1).
@@ -68,9 +46,9 @@ pub fn proxy_overrides(q: &QualityPreset) -> serde_json::Value {
 
 /// Scores every dataset under every proxy seed and tiers them (K tiers by percentiles).
 pub fn score(
-    pool: &Pool,
+    exec: &dyn Executor,
     root: &Path,
-    datasets: &[ScoredDataset],
+    datasets: &[Dataset],
     heldout: &[String],
     q: &QualityPreset,
     k: usize,
@@ -102,7 +80,7 @@ pub fn score(
     }
     let mut outs: Vec<Option<std::result::Result<ScoreOut, String>>> =
         (0..units.len()).map(|_| None).collect();
-    pool.run(units, |i, r| {
+    executor::run(exec, &units, |i, r| {
         outs[i] = Some(r.and_then(|v| serde_json::from_value(v).map_err(|e| e.to_string())));
         on_done();
     })?;
@@ -150,16 +128,14 @@ pub fn score(
     let entries = datasets
         .iter()
         .enumerate()
-        .map(|(i, d)| QualityEntry {
-            name: d.name.clone(),
-            path: d.path.clone(),
-            profile: d.profile.clone(),
-            embodiments: d.embodiments.clone(),
-            episodes: d.episodes,
-            q: q_mean[i],
-            q_per_seed: per_seed.iter().map(|r| r[i]).collect(),
-            heldout_loss: losses[i],
-            tier: tier_of[i],
+        .map(|(i, d)| Dataset {
+            scores: Some(Scores {
+                q: q_mean[i],
+                q_per_seed: per_seed.iter().map(|r| r[i]).collect(),
+                heldout_loss: losses[i],
+                tier: tier_of[i],
+            }),
+            ..d.clone()
         })
         .collect();
     Ok(QualityTable {
@@ -170,4 +146,24 @@ pub fn score(
         proxy_seconds: seconds,
         cached_units: cached,
     })
+}
+
+impl QualityTable {
+    /// The rows of a run's `quality.json`.
+    pub fn rows(&self) -> Vec<QualityRow> {
+        self.datasets
+            .iter()
+            .map(|d| {
+                let (q, tier) = d.scores.as_ref().map_or((f64::NAN, 0), |s| (s.q, s.tier));
+                QualityRow {
+                    dataset: d.name.clone(),
+                    profile: d.profile.clone(),
+                    embodiments: d.embodiments.clone(),
+                    size: d.episodes,
+                    q,
+                    tier: tier as u64,
+                }
+            })
+            .collect()
+    }
 }

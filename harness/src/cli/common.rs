@@ -1,8 +1,7 @@
-//! Pieces several subcommands share: the project root, the interpreter, progress bars, tables.
+//! Pieces several subcommands share: the project root, the interpreter, value parsers, tables.
 use crate::errors::{BenchError, Result};
 use crate::python::{import, py_err};
 use crate::sim::PairInfo;
-use indicatif::{ProgressBar, ProgressStyle};
 use pyo3::prelude::*;
 use std::path::PathBuf;
 
@@ -13,27 +12,36 @@ pub fn root_with_python() -> Result<PathBuf> {
     Ok(root)
 }
 
-/// `--workers N`: N >= 1, default the number of cores.
-pub fn workers(arg: Option<usize>) -> Result<usize> {
-    match arg {
-        Some(0) => Err(BenchError::invalid("--workers", "must be at least 1")),
-        Some(n) => Ok(n),
-        None => Ok(crate::workers::default_workers()),
-    }
+/// `--workers N` (N >= 1, checked by its value parser), default the number of cores.
+pub fn workers(arg: Option<usize>) -> usize {
+    arg.unwrap_or_else(crate::workers::default_workers)
 }
 
-/// A progress bar with ETA, drawn on stderr (hidden when stderr is not a terminal).
-pub fn bar(len: u64, what: &str) -> ProgressBar {
-    let pb = ProgressBar::new(len);
-    pb.set_style(
-        ProgressStyle::with_template(
-            "{prefix:>12} [{bar:30}] {pos}/{len} ({percent}%) {elapsed_precise} eta {eta} {msg}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
-    pb.set_prefix(what.to_string());
-    pb
+/// clap value parser of a count that must be at least 1.
+pub fn at_least_one<T>(s: &str) -> std::result::Result<T, String>
+where
+    T: std::str::FromStr + PartialOrd + From<u8>,
+{
+    let v: T = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a whole number"))?;
+    if v < T::from(1) {
+        return Err("must be at least 1".into());
+    }
+    Ok(v)
+}
+
+/// clap value parser of a level strictly between 0 and 1.
+pub fn open_unit_interval(s: &str) -> std::result::Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a number"))?;
+    if !(v > 0.0 && v < 1.0) {
+        return Err(format!("{v} not in (0, 1)"));
+    }
+    Ok(v)
 }
 
 /// All (suite, task, robot) pairs the Python registry knows, optionally one split.
@@ -105,40 +113,7 @@ pub fn filter_pairs(
         .collect())
 }
 
-/// Renders a Markdown table.
-pub fn markdown_table(header: &[&str], rows: &[Vec<String>]) -> String {
-    let mut widths: Vec<usize> = header.iter().map(|h| h.len()).collect();
-    for r in rows {
-        for (i, c) in r.iter().enumerate() {
-            if i < widths.len() {
-                widths[i] = widths[i].max(c.chars().count());
-            }
-        }
-    }
-    let line = |cells: Vec<String>| -> String {
-        let parts: Vec<String> = cells
-            .iter()
-            .enumerate()
-            .map(|(i, c)| format!("{c:<w$}", w = widths[i]))
-            .collect();
-        format!("| {} |", parts.join(" | "))
-    };
-    let mut out = line(header.iter().map(|s| s.to_string()).collect());
-    out.push('\n');
-    out.push_str(&format!(
-        "|{}|",
-        widths
-            .iter()
-            .map(|w| "-".repeat(w + 2))
-            .collect::<Vec<_>>()
-            .join("|")
-    ));
-    for r in rows {
-        out.push('\n');
-        out.push_str(&line(r.clone()));
-    }
-    out
-}
+pub use crate::report::table::markdown_table;
 
 /// Median of a non-empty slice.
 pub fn median(xs: &[f64]) -> f64 {
@@ -152,15 +127,5 @@ pub fn median(xs: &[f64]) -> f64 {
         v[n / 2]
     } else {
         (v[n / 2 - 1] + v[n / 2]) / 2.0
-    }
-}
-
-/// Prints a line above a progress bar, or plainly on stderr when the bar is hidden (not a
-/// terminal: CI logs, pipes), so that no message is lost.
-pub fn say(pb: &ProgressBar, msg: impl AsRef<str>) {
-    if pb.is_hidden() {
-        eprintln!("{}", msg.as_ref());
-    } else {
-        pb.println(msg.as_ref());
     }
 }

@@ -1,7 +1,9 @@
 //! `bench data build|list|inspect|import`: the demonstration corpus.
 use super::common::{self, markdown_table};
 use crate::corpus;
+use crate::corpus::BuildStatus;
 use crate::errors::BenchError;
+use crate::progress::{Bars, Event, Reporter, Stage};
 use crate::workers::{Pool, PoolOptions};
 use anyhow::Context;
 use std::path::{Path, PathBuf};
@@ -24,7 +26,7 @@ pub enum DataCommand {
         /// Rebuild even if built.
         #[arg(long)]
         force: bool,
-        #[arg(long)]
+        #[arg(long, value_parser = common::at_least_one::<usize>)]
         workers: Option<usize>,
     },
     /// The datasets of the preset's manifest, with profile, embodiments, tasks, episodes, status.
@@ -58,7 +60,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             only,
             force,
             workers,
-        } => build(&preset, only.as_deref(), force, common::workers(workers)?),
+        } => build(&preset, only.as_deref(), force, common::workers(workers)),
         DataCommand::List { preset, json } => list(&preset, json),
         DataCommand::Inspect { name, preset, json } => inspect(&name, &preset, json),
         DataCommand::Import { path, name } => import(&path, name),
@@ -76,6 +78,7 @@ fn build(preset: &str, only: Option<&str>, force: bool, workers: usize) -> anyho
     let t = std::time::Instant::now();
     let only: Option<Vec<String>> =
         only.map(|s| s.split(',').map(|x| x.trim().to_string()).collect());
+    let bars = Bars::new();
     let mut rows = Vec::new();
     let mut matched = 0usize;
     for (manifest, heldout) in manifests(preset)? {
@@ -84,32 +87,40 @@ fn build(preset: &str, only: Option<&str>, force: bool, workers: usize) -> anyho
         let names: Vec<String> = status
             .iter()
             .filter(|s| only.as_ref().is_none_or(|o| o.contains(&s.name)))
-            .filter(|s| force || s.status != "built")
+            .filter(|s| force || s.status != BuildStatus::Built)
             .map(|s| s.name.clone())
             .collect();
         matched += status
             .iter()
             .filter(|s| only.as_ref().is_none_or(|o| o.contains(&s.name)))
             .count();
-        let pb = common::bar(
-            names.len() as u64,
-            if heldout { "held-out" } else { "datasets" },
-        );
+        let stage = if heldout {
+            Stage::Heldout
+        } else {
+            Stage::Corpus
+        };
+        bars.report(Event::StageStarted {
+            stage,
+            units: names.len() as u64,
+        });
         let built = corpus::build(&pool, &root, &manifest, &dest, &names, force, |n, r| {
-            pb.inc(1);
-            match r {
-                Ok(c) => common::say(
-                    &pb,
-                    format!(
-                        "built {n}: {} episodes, {} frames, {} control steps, {:.0} s",
-                        c.episodes, c.frames, c.control_steps, c.seconds
-                    ),
+            let note = match r {
+                Ok(c) => format!(
+                    "built {n}: {} episodes, {} frames, {} control steps, {:.0} s",
+                    c.episodes, c.frames, c.control_steps, c.seconds
                 ),
-                Err(e) => common::say(&pb, format!("FAILED {n}: {e}")),
-            }
+                Err(e) => format!("FAILED {n}: {e}"),
+            };
+            bars.report(Event::UnitFinished {
+                stage,
+                note: Some(note),
+            });
         })
         .with_context(|| format!("building {manifest}"))?;
-        pb.finish_and_clear();
+        bars.report(Event::StageFinished {
+            stage,
+            summary: String::new(),
+        });
         for c in built {
             rows.push(vec![
                 c.name,
@@ -189,7 +200,7 @@ fn list(preset: &str, json: bool) -> anyhow::Result<()> {
                 s.embodiments.join(","),
                 s.tasks.join(","),
                 s.episodes.to_string(),
-                s.status.clone(),
+                s.status.to_string(),
             ]
         })
         .chain(imports.iter().map(|(n, p)| {
@@ -217,7 +228,10 @@ fn list(preset: &str, json: bool) -> anyhow::Result<()> {
             &rows
         )
     );
-    let built = all.iter().filter(|(s, _)| s.status == "built").count();
+    let built = all
+        .iter()
+        .filter(|(s, _)| s.status == BuildStatus::Built)
+        .count();
     println!("{built}/{} built", all.len());
     Ok(())
 }

@@ -1,11 +1,9 @@
 //! `bench envs list|check`: the (suite, task, robot) pairs and their scripted experts.
 use super::common::{self, markdown_table};
-use crate::jobs::{ControllerSpec, EpisodeJob};
-use crate::seed;
-use crate::sim::{EnvSpec, EpisodeOutcome, PairInfo};
+use crate::engine::{expert_check, CheckRow, Context};
+use crate::progress::Bars;
 use crate::workers::{Pool, PoolOptions};
-use anyhow::Context;
-use serde::Serialize;
+use anyhow::Context as _;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -19,14 +17,14 @@ pub enum EnvsCommand {
     List {
         #[arg(long)]
         json: bool,
-        /// Only this split (seen | unseen).
-        #[arg(long)]
+        /// Only this split.
+        #[arg(long, value_parser = ["seen", "unseen"])]
         split: Option<String>,
     },
     /// Runs seeded episodes of every pair with its scripted expert, in worker processes.
     Check {
         /// Episodes per pair.
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, value_parser = common::at_least_one::<u64>)]
         episodes: u64,
         /// Comma list of suites (robosuite, metaworld).
         #[arg(long)]
@@ -37,7 +35,7 @@ pub enum EnvsCommand {
         /// Comma list of robots.
         #[arg(long)]
         robots: Option<String>,
-        #[arg(long)]
+        #[arg(long, value_parser = common::at_least_one::<usize>)]
         workers: Option<usize>,
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -58,13 +56,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             seed,
             json,
         } => {
-            let workers = common::workers(workers)?;
-            if episodes == 0 {
-                anyhow::bail!(crate::errors::BenchError::invalid(
-                    "--episodes",
-                    "must be at least 1"
-                ));
-            }
+            let workers = common::workers(workers);
             let root = common::root_with_python()?;
             let pairs = common::filter_pairs(
                 common::registry_pairs(None)?,
@@ -72,21 +64,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 tasks.as_deref(),
                 robots.as_deref(),
             )?;
-            let rows = check(root, &pairs, episodes, workers, seed)?;
+            let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
+            let bars = Bars::new();
+            let cx = Context::new(&root, &pool, &bars);
+            let rows = expert_check(&cx, &pairs, episodes, seed).context("envs check")?;
+            drop(bars);
             print_check(&rows, json)
         }
     }
 }
 
 fn list(json: bool, split: Option<&str>) -> anyhow::Result<()> {
-    if let Some(s) = split {
-        if s != "seen" && s != "unseen" {
-            anyhow::bail!(crate::errors::BenchError::invalid(
-                "--split",
-                format!("'{s}' is neither seen nor unseen")
-            ));
-        }
-    }
     common::root_with_python()?;
     let pairs = common::registry_pairs(split)?;
     if json {
@@ -100,7 +88,7 @@ fn list(json: bool, split: Option<&str>) -> anyhow::Result<()> {
                 p.suite.clone(),
                 p.task.clone(),
                 p.robot.clone(),
-                p.split.clone(),
+                p.split.to_string(),
             ]
         })
         .collect();
@@ -110,105 +98,6 @@ fn list(json: bool, split: Option<&str>) -> anyhow::Result<()> {
     );
     println!("{} pairs", pairs.len());
     Ok(())
-}
-
-/// Per-pair result of a check.
-#[derive(Debug, Clone, Serialize)]
-pub struct CheckRow {
-    pub suite: String,
-    pub task: String,
-    pub robot: String,
-    pub split: String,
-    pub episodes: u64,
-    pub successes: u64,
-    pub errors: u64,
-    pub mean_steps_success: Option<f64>,
-    pub steps_per_s: f64,
-    pub first_error: Option<String>,
-}
-
-/// Runs `episodes` expert episodes of every pair across worker processes.
-pub fn check(
-    root: std::path::PathBuf,
-    pairs: &[PairInfo],
-    episodes: u64,
-    workers: usize,
-    run_seed: u64,
-) -> anyhow::Result<Vec<CheckRow>> {
-    let mut units = Vec::new();
-    for p in pairs {
-        for e in 0..episodes {
-            units.push(EpisodeJob {
-                env: EnvSpec::new(&p.suite, &p.task, &p.robot),
-                seed: seed::derive(&[
-                    "envs-check".into(),
-                    run_seed.into(),
-                    p.suite.as_str().into(),
-                    p.task.as_str().into(),
-                    p.robot.as_str().into(),
-                    e.into(),
-                ]),
-                controller: ControllerSpec::Expert {
-                    params: serde_json::Value::Null,
-                },
-                max_steps: None,
-                record: None,
-            });
-        }
-    }
-    let n = units.len();
-    let pool = Pool::new(PoolOptions::new(root, workers)?)?;
-    let pb = common::bar(n as u64, "episodes");
-    let mut outcomes: Vec<Option<Result<EpisodeOutcome, String>>> = vec![None; n];
-    pool.run(units, |i, r| {
-        outcomes[i] = Some(r);
-        pb.inc(1);
-    })
-    .context("envs check")?;
-    pb.finish_and_clear();
-    let mut rows = Vec::new();
-    for (pi, p) in pairs.iter().enumerate() {
-        let mut row = CheckRow {
-            suite: p.suite.clone(),
-            task: p.task.clone(),
-            robot: p.robot.clone(),
-            split: p.split.clone(),
-            episodes,
-            successes: 0,
-            errors: 0,
-            mean_steps_success: None,
-            steps_per_s: 0.0,
-            first_error: None,
-        };
-        let (mut steps, mut wall, mut succ_steps) = (0u64, 0.0f64, Vec::new());
-        for e in 0..episodes as usize {
-            match &outcomes[pi * episodes as usize + e] {
-                Some(Ok(o)) => {
-                    steps += o.steps;
-                    wall += o.wall_s;
-                    if o.success {
-                        row.successes += 1;
-                        succ_steps.push(o.steps as f64);
-                    }
-                    if let Some(err) = &o.error {
-                        row.errors += 1;
-                        row.first_error.get_or_insert(err.clone());
-                    }
-                }
-                Some(Err(err)) => {
-                    row.errors += 1;
-                    row.first_error.get_or_insert(err.clone());
-                }
-                None => {}
-            }
-        }
-        if !succ_steps.is_empty() {
-            row.mean_steps_success = Some(succ_steps.iter().sum::<f64>() / succ_steps.len() as f64);
-        }
-        row.steps_per_s = if wall > 0.0 { steps as f64 / wall } else { 0.0 };
-        rows.push(row);
-    }
-    Ok(rows)
 }
 
 fn print_check(rows: &[CheckRow], json: bool) -> anyhow::Result<()> {
@@ -223,7 +112,7 @@ fn print_check(rows: &[CheckRow], json: bool) -> anyhow::Result<()> {
                 r.suite.clone(),
                 r.task.clone(),
                 r.robot.clone(),
-                r.split.clone(),
+                r.split.to_string(),
                 format!(
                     "{:.0}% ({}/{})",
                     100.0 * r.successes as f64 / r.episodes as f64,

@@ -70,14 +70,42 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
-/// Formats an error chain on one line: `outer: inner: root`.
-pub fn one_line(e: &anyhow::Error) -> String {
-    let mut parts: Vec<String> = Vec::new();
-    for c in e.chain() {
-        let s = c.to_string().replace('\n', " ");
-        if !parts.iter().any(|p| p.contains(&s)) {
-            parts.push(s);
-        }
+pub use crate::errors::one_line;
+
+/// A clap error on one line: its message and details, without the usage and help hints.
+pub fn clap_one_line(e: &clap::Error) -> String {
+    let text = e.render().to_string();
+    let lines: Vec<&str> = text
+        .lines()
+        .map(str::trim)
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+        .filter(|l| !l.is_empty())
+        .collect();
+    let joined = lines.join(" ");
+    joined
+        .strip_prefix("error: ")
+        .unwrap_or(&joined)
+        .to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clap_errors_fit_on_one_line_and_name_the_flag() {
+        let e = Cli::try_parse_from(["bench", "run", "--method", "uniform", "--workers", "0"])
+            .expect_err("0 workers");
+        let l = clap_one_line(&e);
+        assert!(
+            !l.contains('\n') && l.contains("--workers") && l.contains("at least 1"),
+            "{l}"
+        );
+        let e = Cli::try_parse_from(["bench", "run"]).expect_err("no method");
+        let l = clap_one_line(&e);
+        assert!(l.contains("--method"), "{l}");
+        let e = Cli::try_parse_from(["bench", "run", "--method", "a", "--stop-alpha", "1.5"])
+            .expect_err("alpha out of range");
+        assert!(clap_one_line(&e).contains("--stop-alpha"));
     }
-    parts.join(": ")
 }

@@ -32,16 +32,16 @@ pub enum PerfCommand {
         #[arg(long, default_value = "Sawyer")]
         robot: String,
         /// Episodes per repetition.
-        #[arg(long, default_value_t = 4)]
+        #[arg(long, default_value_t = 4, value_parser = common::at_least_one::<u64>)]
         episodes: u64,
         /// Repetitions of each loop (medians are reported).
-        #[arg(long, default_value_t = 5)]
+        #[arg(long, default_value_t = 5, value_parser = common::at_least_one::<usize>)]
         repeats: usize,
         /// Workers for the scaling measurement (default: cores).
-        #[arg(long)]
+        #[arg(long, value_parser = common::at_least_one::<usize>)]
         workers: Option<usize>,
         /// Episodes per worker in the scaling measurement.
-        #[arg(long, default_value_t = 8)]
+        #[arg(long, default_value_t = 8, value_parser = common::at_least_one::<u64>)]
         scaling_episodes: u64,
         #[arg(long)]
         json: bool,
@@ -65,11 +65,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             scaling_episodes,
             json,
         } => {
-            let workers = common::workers(workers)?;
-            at_least_one(
-                "--episodes/--repeats/--scaling-episodes",
-                &[episodes, repeats as u64, scaling_episodes],
-            )?;
+            let workers = common::workers(workers);
             let root = common::root_with_python()?;
             let pairs = common::filter_pairs(
                 common::registry_pairs(None)?,
@@ -134,17 +130,6 @@ pub(crate) fn rotate<T>(
 pub(crate) fn paired_ratio(pairs: &[(f64, f64)]) -> f64 {
     let r: Vec<f64> = pairs.iter().map(|(a, b)| a / b).collect();
     median(&r)
-}
-
-/// `--repeats`-style counts must be at least 1.
-pub(crate) fn at_least_one(flags: &str, values: &[u64]) -> anyhow::Result<()> {
-    if values.contains(&0) {
-        anyhow::bail!(crate::errors::BenchError::invalid(
-            flags,
-            "must be at least 1"
-        ));
-    }
-    Ok(())
 }
 
 struct LoopTimes {
@@ -493,6 +478,5 @@ mod tests {
         assert_eq!(paired_ratio(&[(1.0, 2.0), (4.0, 2.0), (3.0, 3.0)]), 1.0);
         let p = [(90.0, 100.0), (190.0, 200.0), (60.0, 50.0)];
         assert!((paired_ratio(&p) - 0.95).abs() < 1e-12);
-        assert!(at_least_one("--x", &[1, 0]).is_err() && at_least_one("--x", &[1]).is_ok());
     }
 }

@@ -1,5 +1,7 @@
 //! `bench quality`: proxy quality scores, tiers and per-tier embodiment diversity.
 use super::common::{self, markdown_table};
+use crate::engine::{self, Context};
+use crate::progress::Bars;
 use crate::workers::{Pool, PoolOptions};
 
 #[derive(Debug, clap::Args)]
@@ -7,12 +9,12 @@ pub struct Args {
     #[arg(long, default_value = "default")]
     pub preset: String,
     /// Proxy seeds (overrides the preset); Kendall's τ is reported across them.
-    #[arg(long)]
+    #[arg(long, value_parser = common::at_least_one::<u64>)]
     pub seeds: Option<u64>,
     /// Number of tiers K (2, 3, 5, ...).
-    #[arg(long)]
+    #[arg(long, value_parser = common::at_least_one::<usize>)]
     pub k: Option<usize>,
-    #[arg(long)]
+    #[arg(long, value_parser = common::at_least_one::<usize>)]
     pub workers: Option<usize>,
     #[arg(long)]
     pub json: bool,
@@ -21,51 +23,47 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let mut preset = crate::presets::load(&args.preset)?;
     if let Some(s) = args.seeds {
-        if s == 0 {
-            anyhow::bail!(crate::errors::BenchError::invalid(
-                "--seeds",
-                "must be at least 1"
-            ));
-        }
         preset.quality.seeds = s;
     }
     if let Some(k) = args.k {
-        if k == 0 {
-            anyhow::bail!(crate::errors::BenchError::invalid(
-                "--k",
-                "must be at least 1"
-            ));
-        }
         preset.strategy.k = k;
     }
-    let workers = common::workers(args.workers)?;
+    let workers = common::workers(args.workers);
     let root = common::root_with_python()?;
     let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
     let t = std::time::Instant::now();
-    let prepared = crate::engine::prepare_corpus(&pool, &root, &preset)?;
-    let (table, _) = crate::engine::quality_table(&pool, &root, &preset, &prepared)?;
+    let bars = Bars::new();
+    let cx = Context::new(&root, &pool, &bars);
+    let prepared = engine::prepare_corpus(&cx, &preset)?;
+    let table = engine::quality_table(&cx, &preset, &prepared)?;
+    drop(bars);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&table)?);
         return Ok(());
     }
-    let mut order: Vec<usize> = (0..table.datasets.len()).collect();
-    order.sort_by(|&a, &b| table.datasets[b].q.total_cmp(&table.datasets[a].q));
+    let scored: Vec<(&crate::corpus::Dataset, &crate::corpus::Scores)> = table
+        .datasets
+        .iter()
+        .filter_map(|d| Some((d, d.scores.as_ref()?)))
+        .collect();
+    let mut order: Vec<usize> = (0..scored.len()).collect();
+    order.sort_by(|&a, &b| scored[b].1.q.total_cmp(&scored[a].1.q));
     let rows: Vec<Vec<String>> = order
         .iter()
         .map(|&i| {
-            let d = &table.datasets[i];
+            let (d, sc) = scored[i];
             vec![
                 d.name.clone(),
                 d.profile.clone(),
                 d.embodiments.join(","),
                 d.episodes.to_string(),
-                format!("{:.3}", d.q),
-                d.q_per_seed
+                format!("{:.3}", sc.q),
+                sc.q_per_seed
                     .iter()
                     .map(|q| format!("{q:.3}"))
                     .collect::<Vec<_>>()
                     .join(" "),
-                d.tier.to_string(),
+                sc.tier.to_string(),
             ]
         })
         .collect();

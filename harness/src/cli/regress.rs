@@ -6,7 +6,7 @@ use crate::results::baseline::{group_counts, Baseline, BaselineSource, BASELINE_
 use crate::results::RunFolder;
 use crate::stats::regression::check;
 use anyhow::{bail, Context};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -40,7 +40,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let b = Baseline {
             format: BASELINE_FORMAT,
             command: std::env::args().collect::<Vec<_>>().join(" "),
-            git_rev: git_rev(&crate::paths::project_root()),
+            git_rev: crate::paths::git_rev(&crate::paths::project_root()),
             created_unix: std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map(|d| d.as_secs())
@@ -82,7 +82,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         base.git_rev,
         args.alpha
     );
-    println!("{}", report.markdown());
+    println!("{}", crate::report::table::regression_markdown(&report));
     if report.failed() {
         let bad = report
             .gate
@@ -98,31 +98,4 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     println!("no significant drop");
     Ok(())
-}
-
-/// `git rev-parse HEAD` of the project, with `-dirty` when the tree has changes; "unknown"
-/// outside a git checkout.
-pub fn git_rev(root: &Path) -> String {
-    let out = |args: &[&str]| {
-        std::process::Command::new("git")
-            .arg("-C")
-            .arg(root)
-            .args(args)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
-    match out(&["rev-parse", "HEAD"]) {
-        Some(rev) if !rev.is_empty() => {
-            let dirty = out(&["status", "--porcelain", "--untracked-files=no"])
-                .is_some_and(|s| !s.is_empty());
-            if dirty {
-                format!("{rev}-dirty")
-            } else {
-                rev
-            }
-        }
-        _ => "unknown".into(),
-    }
 }

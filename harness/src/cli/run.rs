@@ -1,11 +1,11 @@
 //! `bench run`: the main job — corpus, quality, mixtures, training, evaluation, results.
 use super::common;
-use crate::engine::{self, early_stop, EvalPlan, RunRequest};
+use crate::engine::{self, Context, EvalPlan, RunRequest, StopEarly};
 use crate::errors::BenchError;
 use crate::mixture::registry;
-use crate::results::{self, RunMeta, TrialRecord};
+use crate::progress::Bars;
+use crate::results::TrialRecord;
 use crate::workers::{Pool, PoolOptions};
-use anyhow::Context;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -18,10 +18,10 @@ pub struct Args {
     #[arg(long, default_value = "default")]
     pub preset: String,
     /// Training seeds (overrides the preset).
-    #[arg(long)]
+    #[arg(long, value_parser = common::at_least_one::<u64>)]
     pub seeds: Option<u64>,
     /// Trials per task x embodiment (overrides the preset).
-    #[arg(long)]
+    #[arg(long, value_parser = common::at_least_one::<u64>)]
     pub trials: Option<u64>,
     /// Comma list of tasks (default: the preset's, else all).
     #[arg(long)]
@@ -29,7 +29,7 @@ pub struct Args {
     /// Comma list of robots to evaluate on (default: the split's, per the preset).
     #[arg(long)]
     pub embodiments: Option<String>,
-    #[arg(long)]
+    #[arg(long, value_parser = common::at_least_one::<usize>)]
     pub workers: Option<usize>,
     /// Run folder (default runs/<preset>).
     #[arg(long)]
@@ -41,11 +41,11 @@ pub struct Args {
     /// anytime-valid sequential test (level --stop-alpha) says which has the higher success rate.
     #[arg(long)]
     pub stop_early: bool,
-    /// Level of the --stop-early test.
-    #[arg(long, default_value_t = 0.05)]
+    /// Level of the --stop-early test, in (0, 1).
+    #[arg(long, default_value_t = 0.05, value_parser = common::open_unit_interval)]
     pub stop_alpha: f64,
     /// Trial indices per cell in each --stop-early round.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = common::at_least_one::<u64>)]
     pub stop_round: u64,
 }
 
@@ -72,13 +72,13 @@ pub fn parse_methods(arg: &str) -> anyhow::Result<Vec<String>> {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let t_all = Instant::now();
     let methods = parse_methods(&args.method)?;
-    let workers = common::workers(args.workers)?;
+    let workers = common::workers(args.workers);
     let preset = crate::presets::load(&args.preset)?;
     let seeds = args.seeds.unwrap_or(preset.seeds);
     let trials = args.trials.unwrap_or(preset.trials);
     if seeds == 0 || trials == 0 {
         anyhow::bail!(BenchError::invalid(
-            "--seeds/--trials",
+            "preset seeds/trials",
             "must be at least 1"
         ));
     }
@@ -96,16 +96,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 format!("compares exactly two methods, got {}", methods.len())
             ));
         }
-        if !(args.stop_alpha > 0.0 && args.stop_alpha < 1.0) {
-            anyhow::bail!(BenchError::invalid(
-                "--stop-alpha",
-                format!("{} not in (0, 1)", args.stop_alpha)
-            ));
-        }
-        if args.stop_round == 0 {
-            anyhow::bail!(BenchError::invalid("--stop-round", "must be at least 1"));
-        }
-        Some((args.stop_alpha, args.stop_round))
+        Some(StopEarly {
+            alpha: args.stop_alpha,
+            round: args.stop_round,
+        })
     } else {
         None
     };
@@ -138,15 +132,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         methods,
         seeds,
         trials,
-        tasks: None,
-        robots: None,
         out,
         record,
         stop_early,
         command: std::env::args().collect::<Vec<_>>().join(" "),
     };
     let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
-    execute(&pool, &root, &req, &plan)?;
+    let bars = Bars::new();
+    let outcome = engine::run(&Context::new(&root, &pool, &bars), &req, &plan)?;
+    drop(bars);
+    print_table(&outcome.trials, &req.methods, &plan.tasks);
+    println!("results in {}", req.out.display());
     eprintln!(
         "run finished in {:.0} s ({workers} workers)",
         t_all.elapsed().as_secs_f64()
@@ -154,245 +150,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The stages; every one resumable.
-pub fn execute(
-    pool: &Pool,
-    root: &std::path::Path,
-    req: &RunRequest,
-    plan: &EvalPlan,
-) -> anyhow::Result<()> {
-    let preset = &req.preset;
-    std::fs::create_dir_all(&req.out).map_err(|e| BenchError::io(&req.out, e))?;
-    let meta = RunMeta {
-        preset: preset.name.clone(),
-        methods: req.methods.clone(),
-        seeds: (0..req.seeds).collect(),
-        trials: req.trials,
-        tasks: plan.tasks.clone(),
-        embodiments: engine::embodiments_of(plan),
-        suite: plan.suite.clone(),
-        started: engine::now_rfc3339(),
-        command: req.command.clone(),
-        git_rev: engine::git_rev(root),
-        n_datasets: None,
-    };
-    engine::write_meta(&req.out, &meta)?;
-
-    let t = Instant::now();
-    let prepared = engine::prepare_corpus(pool, root, preset).context("corpus")?;
-    eprintln!(
-        "corpus: {} datasets + {} held-out ready ({:.0} s)",
-        prepared.datasets.len(),
-        prepared.heldout.len(),
-        t.elapsed().as_secs_f64()
-    );
-    let t = Instant::now();
-    let (table, rows) = engine::quality_table(pool, root, preset, &prepared).context("quality")?;
-    results::write_json(&req.out.join(results::QUALITY_FILE), &rows)?;
-    eprintln!(
-        "quality: {} datasets x {} seeds, Kendall tau {} ({:.0} s)",
-        rows.len(),
-        preset.quality.seeds,
-        table
-            .kendall_tau
-            .map(|t| format!("{t:.3}"))
-            .unwrap_or_else(|| "n/a".into()),
-        t.elapsed().as_secs_f64()
-    );
-
-    let (beta, beta_src) = engine::beta_for(root, preset);
-    eprintln!("beta-hat = {beta:.3} ({beta_src})");
-    // The fit behind a measured β̂ travels with the run, for the report's Fig. 2.
-    if preset.strategy.beta.is_none() {
-        if let Some(fit) = engine::measured_scaling(root, preset) {
-            results::write_json(&req.out.join(results::SCALING_FILE), &fit)?;
-        }
-    }
-    let strategy = engine::strategy_config(preset, beta);
-    let paths: Vec<String> = table.datasets.iter().map(|d| d.path.clone()).collect();
-    let vocab: Vec<String> = plan.task_text.values().cloned().collect();
-    let mut jobs = Vec::new();
-    for m in &req.methods {
-        for s in 0..req.seeds {
-            let dir = req.out.join("policies").join(format!("{m}-seed{s}"));
-            jobs.push(engine::train_job(
-                preset, m, s, &strategy, &rows, &paths, &vocab, &dir,
-            ));
-        }
-    }
-    let t = Instant::now();
-    let pb = common::bar(jobs.len() as u64, "training");
-    let outs = engine::train_all(pool, jobs.clone(), |j, r| {
-        pb.inc(1);
-        match r {
-            Ok(o) => common::say(
-                &pb,
-                format!(
-                    "trained {} seed {}: loss {:.4}{}, {:.0} steps/s",
-                    j.method,
-                    j.seed,
-                    o.final_loss,
-                    o.heldout_loss
-                        .map(|h| format!(", held-out {h:.4}"))
-                        .unwrap_or_default(),
-                    o.steps_per_s
-                ),
-            ),
-            Err(e) => common::say(
-                &pb,
-                format!("training {} seed {} failed: {e}", j.method, j.seed),
-            ),
-        }
-    })
-    .context("training")?;
-    pb.finish_and_clear();
-    eprintln!(
-        "training: {} policies ({:.0} s)",
-        outs.len(),
-        t.elapsed().as_secs_f64()
-    );
-    for o in &outs {
-        let dst = results::weights_path(&req.out, &o.method, o.seed);
-        let rows = results::read_weights(std::path::Path::new(&o.weights_csv))?;
-        results::write_weights(&dst, &rows)?;
-        if req.record > 0 {
-            let rrd = req
-                .out
-                .join("recordings")
-                .join(format!("train-{}-seed{}.rrd", o.method, o.seed));
-            engine::record_training(&rows, &o.method, o.seed, &preset.name, &rrd)?;
-        }
-    }
-
-    let done = results::done_keys(&results::read_trials(&req.out)?);
-    let max_steps = (preset.max_steps > 0).then_some(preset.max_steps);
-    let mut units = Vec::new();
-    for o in &outs {
-        units.extend(engine::eval_units(
-            plan,
-            &o.method,
-            o.seed,
-            &o.policy_path,
-            req.trials,
-            max_steps,
-            &done,
-            req.record,
-            &req.out.join("recordings"),
-        ));
-    }
-    let t = Instant::now();
-    let total = units.len();
-    let pb = common::bar(total as u64, "trials");
-    let mut ran = 0;
-    match req.stop_early {
-        None => {
-            ran += run_trials(pool, req, units, &pb)?;
-            pb.finish_and_clear();
-        }
-        Some((alpha, round)) => {
-            let (a, b) = (&req.methods[0], &req.methods[1]);
-            let max_pairs = req.trials * req.seeds * plan.pairs.len() as u64;
-            let mut rest = units;
-            let state = loop {
-                let state =
-                    early_stop::replay(&results::read_trials(&req.out)?, a, b, alpha, max_pairs)?;
-                if state.stopped() || rest.is_empty() {
-                    break state;
-                }
-                let next = rest.iter().map(|u| u.key.trial).min().unwrap_or(0);
-                let end = (next / round + 1) * round;
-                let (now, later): (Vec<_>, Vec<_>) =
-                    rest.into_iter().partition(|u| u.key.trial < end);
-                rest = later;
-                ran += run_trials(pool, req, now, &pb)?;
-                common::say(&pb, format!("round up to trial {end}: {ran} trials run"));
-            };
-            results::write_json(&req.out.join(early_stop::FILE), &state)?;
-            pb.finish_and_clear();
-            eprintln!("{}", state.line());
-        }
-    }
-    eprintln!(
-        "evaluation: {ran} new trials of {total} planned ({:.0} s), {} already logged",
-        t.elapsed().as_secs_f64(),
-        done.len()
-    );
-    let all = results::read_trials(&req.out)?;
-    let errored: Vec<&TrialRecord> = all.iter().filter(|t| t.error.is_some()).collect();
-    if let Some(first) = errored.first() {
-        eprintln!(
-            "warning: {} of {} trials ended with an error (counted as failures); first: {}",
-            errored.len(),
-            all.len(),
-            first.error.as_deref().unwrap_or("")
-        );
-    }
-    results::write_summary(&req.out)?;
-    print_table(&req.out, &req.methods, &plan.tasks)?;
-    println!("results in {}", req.out.display());
-    Ok(())
-}
-
-/// Runs `units` on the pool, appending one trial record per finished unit; returns how many ran.
-fn run_trials(
-    pool: &Pool,
-    req: &RunRequest,
-    units: Vec<engine::EvalUnit>,
-    pb: &indicatif::ProgressBar,
-) -> anyhow::Result<usize> {
-    let n = units.len();
-    let keys: Vec<_> = units
-        .iter()
-        .map(|u| (u.key.clone(), u.split, u.job.seed))
-        .collect();
-    let jobs: Vec<_> = units.into_iter().map(|u| u.job).collect();
-    let mut write_err = None;
-    pool.run(jobs, |i, r| {
-        let (key, split, trial_seed) = &keys[i];
-        // A unit whose worker failed twice is logged as a failed trial with the reason.
-        let o = r.unwrap_or_else(|e| crate::sim::EpisodeOutcome {
-            success: false,
-            steps: 0,
-            ret: 0.0,
-            progress: 0.0,
-            wall_s: 0.0,
-            error: Some(format!("worker: {e}")),
-        });
-        let rec = TrialRecord {
-            method: key.method.clone(),
-            seed: key.seed,
-            task: key.task.clone(),
-            embodiment: key.embodiment.clone(),
-            split: *split,
-            trial: key.trial,
-            trial_seed: *trial_seed,
-            success: o.success,
-            steps: o.steps,
-            ret: o.ret,
-            wall_s: o.wall_s,
-            error: o.error,
-        };
-        if let Err(e) = results::append_trial(&req.out, &rec) {
-            write_err.get_or_insert(e);
-        }
-        pb.inc(1);
-    })
-    .context("evaluation")?;
-    if let Some(e) = write_err {
-        return Err(e.into());
-    }
-    Ok(n)
-}
-
 /// Table 1 (seen / unseen) for what ran.
-pub fn print_table(
-    out: &std::path::Path,
-    methods: &[String],
-    tasks: &[String],
-) -> anyhow::Result<()> {
-    let trials = results::read_trials(out)?;
-    let a = crate::stats::aggregate::Analysis::new(&trials, methods, tasks, "uniform");
+pub fn print_table(trials: &[TrialRecord], methods: &[String], tasks: &[String]) {
+    let a = crate::stats::aggregate::Analysis::new(trials, methods, tasks, "uniform");
     let (seen, unseen, note) = crate::report::sections::table1(&a);
     println!("{}\n{}\n{}", seen.md, unseen.md, note.md);
-    Ok(())
 }

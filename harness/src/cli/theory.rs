@@ -33,18 +33,18 @@ pub struct ScalingArgs {
     #[arg(long)]
     pub sizes: Option<String>,
     /// Training steps at every size (default: the preset's).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::common::at_least_one::<u64>)]
     pub steps: Option<u64>,
     /// First training seed (also the bootstrap seed).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Training seeds per size, each with its own episode subset; every (N, seed) is a point of
     /// the fit.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = crate::cli::common::at_least_one::<u64>)]
     pub seeds: u64,
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = crate::cli::common::at_least_one::<usize>)]
     pub bootstrap: usize,
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::common::at_least_one::<usize>)]
     pub workers: Option<usize>,
     #[arg(long)]
     pub json: bool,
@@ -72,7 +72,7 @@ pub struct CheckArgs {
     /// geometric middle tier, since the paper gives only rho).
     #[arg(long)]
     pub quality: Option<String>,
-    #[arg(long, default_value_t = 0.38)]
+    #[arg(long, default_value_t = crate::theory::check::PAPER_BETA)]
     pub beta: f64,
     /// K (must equal the number of qualities).
     #[arg(long)]
@@ -266,16 +266,7 @@ fn run_scaling(a: ScalingArgs) -> Result<()> {
         .as_deref()
         .map(|s| parse_list::<u64>("--sizes", s).and_then(|v| check_sizes(&v)))
         .transpose()?;
-    if a.steps == Some(0) {
-        return Err(BenchError::invalid("--steps", "must be at least 1").into());
-    }
-    if a.seeds == 0 {
-        return Err(BenchError::invalid("--seeds", "must be at least 1").into());
-    }
-    if a.bootstrap == 0 {
-        return Err(BenchError::invalid("--bootstrap", "must be at least 1").into());
-    }
-    let workers = crate::cli::common::workers(a.workers)?;
+    let workers = crate::cli::common::workers(a.workers);
     let preset = crate::presets::load(&a.preset)?;
     let spec = ScalingSpec {
         sizes,
@@ -288,16 +279,10 @@ fn run_scaling(a: ScalingArgs) -> Result<()> {
     let vocab: Vec<String> = crate::engine::task_texts()?.into_values().collect();
     let pool = crate::workers::Pool::new(crate::workers::PoolOptions::new(root.clone(), workers)?)?;
     let t = std::time::Instant::now();
-    let pb = crate::cli::common::bar(0, "sizes");
-    let r = run_scaling(&pool, &root, &preset, &spec, &vocab, |j, r| {
-        pb.inc(1);
-        if let Err(e) = r {
-            let n: u64 = j.datasets.iter().map(|d| d.size).sum();
-            crate::cli::common::say(&pb, format!("size N = {n} failed: {e}"));
-        }
-    })
-    .context("theory scaling")?;
-    pb.finish_and_clear();
+    let bars = crate::progress::Bars::new();
+    let cx = crate::engine::Context::new(&root, &pool, &bars);
+    let r = run_scaling(&cx, &preset, &spec, &vocab).context("theory scaling")?;
+    drop(bars);
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
         return Ok(());
@@ -377,8 +362,9 @@ fn run_scaling(a: ScalingArgs) -> Result<()> {
         }
         Some(p) => println!(
             "wrote {p}, but beta-hat = {:.4} is outside (0, 1): `bench run` ignores it and keeps \
-             the paper's 0.38",
-            r.scaling.beta
+             the paper's {}",
+            r.scaling.beta,
+            crate::theory::check::PAPER_BETA
         ),
         None => println!(
             "not written as the strategies' beta (the fit is degenerate); the report is in {}",

@@ -1,8 +1,8 @@
 //! `bench train`: policies under one or more mixture strategies, on the preset's corpus, one
 //! worker unit per (method, seed); prints each policy's held-out loss.
 use super::common;
-use crate::engine;
-use crate::errors::BenchError;
+use crate::engine::{self, Context};
+use crate::progress::Bars;
 use crate::training::TrainOutput;
 use crate::workers::{Pool, PoolOptions};
 use std::path::PathBuf;
@@ -17,13 +17,13 @@ pub struct Args {
     #[arg(long, default_value = "default")]
     pub preset: String,
     /// Training steps (overrides the preset).
-    #[arg(long)]
+    #[arg(long, value_parser = common::at_least_one::<u64>)]
     pub steps: Option<u64>,
     /// Output folder for one method (default runs/<preset>/policies/<method>-seed<S>); with
     /// several methods, the folder that holds one `<method>-seed<S>` folder per method.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    #[arg(long)]
+    #[arg(long, value_parser = common::at_least_one::<usize>)]
     pub workers: Option<usize>,
     #[arg(long)]
     pub json: bool,
@@ -33,38 +33,37 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let methods = super::run::parse_methods(&args.method)?;
     let mut preset = crate::presets::load(&args.preset)?;
     if let Some(s) = args.steps {
-        if s == 0 {
-            anyhow::bail!(BenchError::invalid("--steps", "must be at least 1"));
-        }
         preset.train.steps = s;
     }
-    let workers = common::workers(args.workers)?;
+    let workers = common::workers(args.workers);
     let root = common::root_with_python()?;
     let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
-    let prepared = engine::prepare_corpus(&pool, &root, &preset)?;
-    let (table, rows) = engine::quality_table(&pool, &root, &preset, &prepared)?;
+    let bars = Bars::new();
+    let cx = Context::new(&root, &pool, &bars);
+    let prepared = engine::prepare_corpus(&cx, &preset)?;
+    let table = engine::quality_table(&cx, &preset, &prepared)?;
     let (beta, beta_src) = engine::beta_for(&root, &preset);
     let strategy = engine::strategy_config(&preset, beta);
     let vocab: Vec<String> = engine::task_texts()?.into_values().collect();
-    let paths: Vec<String> = table.datasets.iter().map(|d| d.path.clone()).collect();
     let default_parent = root.join("runs").join(&preset.name).join("policies");
-    let jobs: Vec<_> = methods
-        .iter()
-        .map(|m| {
-            let folder = format!("{m}-seed{}", args.seed);
-            let out = match (&args.out, methods.len()) {
+    let jobs = engine::train_jobs(
+        &preset,
+        &methods,
+        std::iter::once(args.seed),
+        &strategy,
+        &table.datasets,
+        &vocab,
+        |m, s| {
+            let folder = format!("{m}-seed{s}");
+            match (&args.out, methods.len()) {
                 (Some(o), 1) => o.clone(),
                 (Some(o), _) => o.join(folder),
                 (None, _) => default_parent.join(folder),
-            };
-            engine::train_job(
-                &preset, m, args.seed, &strategy, &rows, &paths, &vocab, &out,
-            )
-        })
-        .collect();
-    let pb = common::bar(jobs.len() as u64, "training");
-    let outs = engine::train_all(&pool, jobs, |_, _| pb.inc(1))?;
-    pb.finish_and_clear();
+            }
+        },
+    );
+    let outs = engine::train_all(&cx, &jobs)?;
+    drop(bars);
     if args.json {
         let v = if outs.len() == 1 {
             serde_json::to_value(&outs[0])?

@@ -38,7 +38,7 @@ pub struct Args {
     pub names: Option<String>,
     #[arg(long, value_enum, default_value = "auto")]
     pub level: Level,
-    #[arg(long, default_value_t = 0.38)]
+    #[arg(long, default_value_t = crate::theory::check::PAPER_BETA)]
     pub beta: f64,
     #[arg(long, default_value_t = 2.0)]
     pub temperature: f64,

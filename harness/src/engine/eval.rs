@@ -1,8 +1,12 @@
 //! Stage 4: evaluation trials as worker units, seeded from
 //! (run seed, method, task, embodiment, trial index).
+use super::Context;
+use crate::errors::Result;
+use crate::executor;
 use crate::jobs::{ControllerSpec, EpisodeJob, RecordSpec};
-use crate::results::{Split, TrialKey};
-use crate::sim::{EnvSpec, PairInfo};
+use crate::progress::{self, Stage};
+use crate::results::{Split, TrialKey, TrialLog, TrialRecord};
+use crate::sim::{EnvSpec, EpisodeOutcome, PairInfo};
 use std::collections::{BTreeMap, HashSet};
 
 /// Which (task, robot) pairs a run evaluates, by split.
@@ -26,7 +30,7 @@ impl EvalPlan {
             if !tasks.contains(&p.task) {
                 tasks.push(p.task.clone());
             }
-            let list = if p.split == "unseen" {
+            let list = if p.split == Split::Unseen {
                 &mut unseen
             } else {
                 &mut seen
@@ -90,11 +94,7 @@ pub fn eval_units(
             }
             out.push(EvalUnit {
                 key,
-                split: if p.split == "unseen" {
-                    Split::Unseen
-                } else {
-                    Split::Seen
-                },
+                split: p.split,
                 job: EpisodeJob {
                     env: EnvSpec::new(&p.suite, &p.task, &p.robot),
                     seed: crate::seed::trial_seed(seed, method, &p.task, &p.robot, t),
@@ -122,6 +122,50 @@ pub fn eval_units(
     out
 }
 
+/// The log line of one finished unit; a unit whose worker failed twice is a failed trial with
+/// the reason.
+pub fn trial_record(unit: &EvalUnit, outcome: executor::UnitResult<EpisodeOutcome>) -> TrialRecord {
+    let o = outcome.unwrap_or_else(|e| EpisodeOutcome {
+        success: false,
+        steps: 0,
+        ret: 0.0,
+        progress: 0.0,
+        wall_s: 0.0,
+        error: Some(format!("worker: {e}")),
+    });
+    TrialRecord {
+        method: unit.key.method.clone(),
+        seed: unit.key.seed,
+        task: unit.key.task.clone(),
+        embodiment: unit.key.embodiment.clone(),
+        split: unit.split,
+        trial: unit.key.trial,
+        trial_seed: unit.job.seed,
+        success: o.success,
+        steps: o.steps,
+        ret: o.ret,
+        wall_s: o.wall_s,
+        error: o.error,
+    }
+}
+
+/// Runs `units`, appending one trial record per finished unit to `log` (and its file) as it
+/// lands; returns how many ran. The caller brackets it with the [`Stage::Trials`] events.
+pub fn run_trials(cx: &Context, units: &[EvalUnit], log: &mut TrialLog) -> Result<usize> {
+    let jobs: Vec<EpisodeJob> = units.iter().map(|u| u.job.clone()).collect();
+    let mut write_err = None;
+    executor::run(cx.exec, &jobs, |i, r| {
+        if let Err(e) = log.append(trial_record(&units[i], r)) {
+            write_err.get_or_insert(e);
+        }
+        progress::unit(cx.reporter, Stage::Trials, None);
+    })?;
+    match write_err {
+        Some(e) => Err(e),
+        None => Ok(units.len()),
+    }
+}
+
 /// The task strings of the collection side (`envs.collect.collect.TASK_TEXT`).
 pub fn task_texts() -> crate::errors::Result<BTreeMap<String, String>> {
     use pyo3::prelude::*;
@@ -137,24 +181,24 @@ pub fn task_texts() -> crate::errors::Result<BTreeMap<String, String>> {
 mod tests {
     use super::*;
 
-    fn pair(task: &str, robot: &str, split: &str) -> PairInfo {
+    fn pair(task: &str, robot: &str, split: Split) -> PairInfo {
         PairInfo {
             suite: "robosuite".into(),
             task: task.into(),
             robot: robot.into(),
-            split: split.into(),
+            split,
         }
     }
 
     fn plan() -> EvalPlan {
         EvalPlan::new(
             vec![
-                pair("stack", "Panda", "seen"),
-                pair("stack", "Sawyer", "seen"),
-                pair("stack", "UR5e", "unseen"),
-                pair("drawer", "Panda", "seen"),
-                pair("drawer", "Sawyer", "seen"),
-                pair("drawer", "UR5e", "unseen"),
+                pair("stack", "Panda", Split::Seen),
+                pair("stack", "Sawyer", Split::Seen),
+                pair("stack", "UR5e", Split::Unseen),
+                pair("drawer", "Panda", Split::Seen),
+                pair("drawer", "Sawyer", Split::Seen),
+                pair("drawer", "UR5e", Split::Unseen),
             ],
             1,
         )

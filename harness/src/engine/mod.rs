@@ -1,26 +1,93 @@
-//! `bench run`: from data to success rates. Stages, each resumable and each a set of
-//! self-contained units for the worker pool:
+//! The pipeline as a library: `bench run` from data to success rates, as stages that every
+//! command reuses. Each stage is resumable and a set of self-contained units submitted to an
+//! [`Executor`]; each reports what it does to a [`Reporter`]:
 //!
-//! 1. corpus: build the datasets (and the held-out split) the preset names, if missing;
-//! 2. quality: proxy quality scores, tiers (cached by content hash);
-//! 3. training: one policy per (method, seed) under the method's mixture (checkpointed);
-//! 4. evaluation: trials on every task x (seen + unseen) embodiment, appended to `trials.jsonl`
-//!    as they finish; a rerun of the same command redoes only the missing trials.
+//! 1. corpus ([`prepare_corpus`]): build the datasets (and the held-out split) the preset names,
+//!    if missing;
+//! 2. quality ([`quality_table`]): proxy quality scores, tiers (cached by content hash);
+//! 3. training ([`train_all`] of [`train_job`]s): one policy per (method, seed) under the
+//!    method's mixture (checkpointed);
+//! 4. evaluation ([`run_trials`] of [`eval_units`]): trials on every task x (seen + unseen)
+//!    embodiment, appended to `trials.jsonl` as they finish; a rerun of the same command redoes
+//!    only the missing trials.
+//!
+//! [`run`] sequences them for `bench run`; `bench train`, `bench quality`, `bench theory
+//! scaling` and `bench perf` call the stages they need.
 pub mod early_stop;
 mod eval;
+mod expert;
+mod pipeline;
 mod prepare;
 pub mod scaling;
+#[cfg(test)]
+mod tests;
+mod train;
 
-pub use eval::{eval_units, task_texts, EvalPlan, EvalUnit};
+pub use eval::{eval_units, run_trials, task_texts, trial_record, EvalPlan, EvalUnit};
+pub use expert::{expert_check, CheckRow};
+pub use pipeline::{run, RunOutcome};
 pub use prepare::{prepare_corpus, quality_table, Prepared};
+pub use train::{train_all, train_dataset, train_job, train_jobs};
 
+use crate::corpus::DatasetStatus;
 use crate::errors::{BenchError, Result};
+use crate::executor::Executor;
 use crate::mixture::StrategyConfig;
 use crate::presets::Preset;
-use crate::results::{self, Embodiments, QualityRow, RunMeta};
-use crate::training::{TrainDataset, TrainJob, TrainOutput};
-use crate::workers::Pool;
+use crate::progress::Reporter;
+use crate::results::{self, Embodiments, RunMeta};
 use std::path::{Path, PathBuf};
+
+/// Where the stages run and whom they tell.
+#[derive(Clone, Copy)]
+pub struct Context<'a> {
+    pub root: &'a Path,
+    pub exec: &'a dyn Executor,
+    pub reporter: &'a dyn Reporter,
+    /// Where the corpus's manifests and build status come from.
+    pub catalog: &'a dyn Catalog,
+}
+
+impl<'a> Context<'a> {
+    /// Stages on `exec`, reporting to `reporter`, with the manifests read by the collection code.
+    pub fn new(root: &'a Path, exec: &'a dyn Executor, reporter: &'a dyn Reporter) -> Self {
+        Context {
+            root,
+            exec,
+            reporter,
+            catalog: &PythonCatalog,
+        }
+    }
+}
+
+/// What the corpus stage asks about datasets in this process (no unit of work).
+pub trait Catalog {
+    /// The datasets of a manifest and whether each is built under `dest`.
+    fn status(&self, root: &Path, manifest: &str, dest: &Path) -> Result<Vec<DatasetStatus>>;
+    /// Summary of an (imported) dataset folder.
+    fn inspect(&self, path: &Path) -> Result<serde_json::Value>;
+}
+
+/// The collection code's answers (`envs.collect.collect`, through the embedded interpreter).
+pub struct PythonCatalog;
+
+impl Catalog for PythonCatalog {
+    fn status(&self, root: &Path, manifest: &str, dest: &Path) -> Result<Vec<DatasetStatus>> {
+        crate::corpus::status(root, manifest, dest)
+    }
+    fn inspect(&self, path: &Path) -> Result<serde_json::Value> {
+        crate::corpus::inspect(path, false)
+    }
+}
+
+/// `--stop-early`: the sequential two-method comparison.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StopEarly {
+    /// Level of the test.
+    pub alpha: f64,
+    /// Trial indices per cell in each round.
+    pub round: u64,
+}
 
 /// Everything `bench run` was asked for, resolved.
 #[derive(Debug, Clone)]
@@ -29,16 +96,14 @@ pub struct RunRequest {
     pub methods: Vec<String>,
     pub seeds: u64,
     pub trials: u64,
-    pub tasks: Option<Vec<String>>,
-    pub robots: Option<Vec<String>>,
     pub out: PathBuf,
     pub record: u64,
-    /// `--stop-early`: (alpha, trial indices per round) of the sequential two-method comparison.
-    pub stop_early: Option<(f64, u64)>,
+    pub stop_early: Option<StopEarly>,
     pub command: String,
 }
 
-/// The β̂ the strategies use: the preset's, else a measured one, else the paper's 0.38.
+/// The β̂ the strategies use: the preset's, else a measured one, else the paper's
+/// ([`crate::theory::check::PAPER_BETA`]).
 pub fn beta_for(root: &Path, preset: &Preset) -> (f64, String) {
     if let Some(b) = preset.strategy.beta {
         return (b, "preset".into());
@@ -50,7 +115,7 @@ pub fn beta_for(root: &Path, preset: &Preset) -> (f64, String) {
         );
     }
     (
-        0.38,
+        crate::theory::check::PAPER_BETA,
         "paper default (run `bench theory scaling` to measure it)".into(),
     )
 }
@@ -90,44 +155,6 @@ pub fn strategy_config(preset: &Preset, beta: f64) -> StrategyConfig {
     }
 }
 
-/// The training unit of (method, seed).
-#[allow(clippy::too_many_arguments)]
-pub fn train_job(
-    preset: &Preset,
-    method: &str,
-    seed: u64,
-    strategy: &StrategyConfig,
-    table: &[QualityRow],
-    paths: &[String],
-    task_vocab: &[String],
-    out_dir: &Path,
-) -> TrainJob {
-    TrainJob {
-        method: method.into(),
-        seed,
-        strategy: strategy.clone(),
-        datasets: table
-            .iter()
-            .zip(paths)
-            .map(|(r, p)| TrainDataset {
-                name: r.dataset.clone(),
-                path: p.clone(),
-                quality: r.q,
-                size: r.size,
-                embodiments: r.embodiments.clone(),
-            })
-            .collect(),
-        steps: preset.train.steps,
-        batch: preset.train.batch,
-        alignment_batch: preset.train.alignment_batch,
-        trainer: trainer_config(preset, task_vocab),
-        out_dir: out_dir.to_string_lossy().into_owned(),
-        checkpoint_every: preset.train.checkpoint_every,
-        log_every: preset.train.log_every,
-        heldout_paths: Vec::new(),
-    }
-}
-
 /// The trainer config: the preset's, with the fixed task vocabulary so every method's policy has
 /// the same task conditioning whatever tasks its data covers.
 pub fn trainer_config(preset: &Preset, task_vocab: &[String]) -> serde_json::Value {
@@ -136,47 +163,6 @@ pub fn trainer_config(preset: &Preset, task_vocab: &[String]) -> serde_json::Val
         cfg["tasks"] = serde_json::json!(task_vocab);
     }
     cfg
-}
-
-/// Trains every (method, seed) not yet trained; returns outputs in job order.
-pub fn train_all(
-    pool: &Pool,
-    jobs: Vec<TrainJob>,
-    mut on_done: impl FnMut(&TrainJob, &std::result::Result<TrainOutput, String>),
-) -> Result<Vec<TrainOutput>> {
-    let mut outs: Vec<Option<TrainOutput>> = vec![None; jobs.len()];
-    let mut todo = Vec::new();
-    let mut todo_idx = Vec::new();
-    for (i, j) in jobs.iter().enumerate() {
-        match j.finished() {
-            Some(o) => outs[i] = Some(o),
-            None => {
-                todo.push(j.clone());
-                todo_idx.push(i);
-            }
-        }
-    }
-    let mut first_err = None;
-    pool.run(todo, |ti, r| {
-        let i = todo_idx[ti];
-        on_done(&jobs[i], &r);
-        match r {
-            Ok(o) => outs[i] = Some(o),
-            Err(e) => {
-                first_err.get_or_insert(format!(
-                    "training {} seed {}: {e}",
-                    jobs[i].method, jobs[i].seed
-                ));
-            }
-        }
-    })?;
-    if let Some(e) = first_err {
-        return Err(BenchError::Worker {
-            worker: 0,
-            reason: e,
-        });
-    }
-    Ok(outs.into_iter().flatten().collect())
 }
 
 /// run.json of a run; an existing one must describe the same run (else a clear error).
@@ -201,18 +187,6 @@ pub fn write_meta(out: &Path, meta: &RunMeta) -> Result<()> {
         return Ok(());
     }
     results::write_json(&path, meta)
-}
-
-pub fn git_rev(root: &Path) -> String {
-    std::process::Command::new("git")
-        .arg("-C")
-        .arg(root)
-        .args(["rev-parse", "--short", "HEAD"])
-        .output()
-        .ok()
-        .filter(|o| o.status.success())
-        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-        .unwrap_or_else(|| "unknown".into())
 }
 
 pub fn now_rfc3339() -> String {

@@ -1,60 +1,71 @@
 //! Stages 1-2: the corpus and its quality table.
-use crate::corpus;
+use super::Context;
+use crate::corpus::{self, BuildStatus, Dataset};
 use crate::errors::{BenchError, Result};
 use crate::presets::Preset;
-use crate::quality::{self, QualityTable, ScoredDataset};
-use crate::results::QualityRow;
-use crate::workers::Pool;
+use crate::progress::{self, Stage};
+use crate::quality::{self, QualityTable};
 use std::path::Path;
 
-/// The built corpus: datasets to train on and the held-out split.
+/// The built corpus: datasets to train on (not yet scored) and the held-out split.
 #[derive(Debug, Clone)]
 pub struct Prepared {
-    pub datasets: Vec<ScoredDataset>,
+    pub datasets: Vec<Dataset>,
     pub heldout: Vec<String>,
 }
 
-/// Builds whatever of the preset's corpus and held-out split is missing.
-pub fn prepare_corpus(pool: &Pool, root: &Path, preset: &Preset) -> Result<Prepared> {
+/// Builds whatever of the preset's corpus and held-out split is missing or stale.
+pub fn prepare_corpus(cx: &Context, preset: &Preset) -> Result<Prepared> {
     let mut datasets = Vec::new();
     let mut heldout = Vec::new();
     for (manifest, is_heldout) in [(&preset.corpus, false), (&preset.heldout, true)] {
-        let dest = corpus::dest_for(root, manifest);
-        let status = corpus::status(root, manifest, &dest)?;
+        let dest = corpus::dest_for(cx.root, manifest);
+        let status = cx.catalog.status(cx.root, manifest, &dest)?;
         let missing: Vec<String> = status
             .iter()
-            .filter(|s| s.status != "built")
+            .filter(|s| s.status != BuildStatus::Built)
             .map(|s| s.name.clone())
             .collect();
         if !missing.is_empty() {
-            let what = if is_heldout { "held-out" } else { "corpus" };
-            let pb = crate::cli::common::bar(missing.len() as u64, what);
-            corpus::build(pool, root, manifest, &dest, &missing, false, |n, r| {
-                pb.inc(1);
-                if let Err(e) = r {
-                    crate::cli::common::say(&pb, format!("dataset {n} failed: {e}"));
-                }
-            })?;
-            pb.finish_and_clear();
+            let stage = if is_heldout {
+                Stage::Heldout
+            } else {
+                Stage::Corpus
+            };
+            progress::started(cx.reporter, stage, missing.len());
+            corpus::build(
+                cx.exec,
+                cx.root,
+                manifest,
+                &dest,
+                &missing,
+                false,
+                |n, r| {
+                    let note = r.as_ref().err().map(|e| format!("dataset {n} failed: {e}"));
+                    progress::unit(cx.reporter, stage, note);
+                },
+            )?;
+            progress::finished(cx.reporter, stage, "");
         }
         for s in status {
             let path = dest.join(&s.name).to_string_lossy().into_owned();
             if is_heldout {
                 heldout.push(path);
             } else {
-                datasets.push(ScoredDataset {
+                datasets.push(Dataset {
                     name: s.name,
                     path,
                     profile: s.profile,
                     embodiments: s.embodiments,
                     episodes: s.episodes,
+                    scores: None,
                 });
             }
         }
     }
-    for (name, path) in corpus::read_imports(root)? {
-        let info = corpus::inspect(Path::new(&path), false)?;
-        datasets.push(ScoredDataset {
+    for (name, path) in corpus::read_imports(cx.root)? {
+        let info = cx.catalog.inspect(Path::new(&path))?;
+        datasets.push(Dataset {
             name,
             path,
             profile: "imported".into(),
@@ -63,6 +74,7 @@ pub fn prepare_corpus(pool: &Pool, root: &Path, preset: &Preset) -> Result<Prepa
                 .and_then(|v| serde_json::from_value(v.clone()).ok())
                 .unwrap_or_default(),
             episodes: info.get("episodes").and_then(|v| v.as_u64()).unwrap_or(0),
+            scores: None,
         });
     }
     if datasets.is_empty() {
@@ -74,36 +86,20 @@ pub fn prepare_corpus(pool: &Pool, root: &Path, preset: &Preset) -> Result<Prepa
     Ok(Prepared { datasets, heldout })
 }
 
-/// Quality scores of the prepared corpus (cached per dataset content and proxy config).
-pub fn quality_table(
-    pool: &Pool,
-    root: &Path,
-    preset: &Preset,
-    prepared: &Prepared,
-) -> Result<(QualityTable, Vec<QualityRow>)> {
-    let n = prepared.datasets.len() as u64 * preset.quality.seeds;
-    let pb = crate::cli::common::bar(n, "quality");
+/// Quality scores of the prepared corpus (cached per dataset content and proxy config): the
+/// same datasets, each with its scores.
+pub fn quality_table(cx: &Context, preset: &Preset, prepared: &Prepared) -> Result<QualityTable> {
+    let n = prepared.datasets.len() * preset.quality.seeds as usize;
+    progress::started(cx.reporter, Stage::Quality, n);
     let table = quality::score(
-        pool,
-        root,
+        cx.exec,
+        cx.root,
         &prepared.datasets,
         &prepared.heldout,
         &preset.quality,
         preset.strategy.k,
-        || pb.inc(1),
+        || progress::unit(cx.reporter, Stage::Quality, None),
     )?;
-    pb.finish_and_clear();
-    let rows = table
-        .datasets
-        .iter()
-        .map(|d| QualityRow {
-            dataset: d.name.clone(),
-            profile: d.profile.clone(),
-            embodiments: d.embodiments.clone(),
-            size: d.episodes,
-            q: d.q,
-            tier: d.tier as u64,
-        })
-        .collect();
-    Ok((table, rows))
+    progress::finished(cx.reporter, Stage::Quality, "");
+    Ok(table)
 }

@@ -11,14 +11,16 @@
 //! A usable fit (β̂ inside the fit's bounds, A > 0) is written to [`super::scaling_path`] in the
 //! [`results::Scaling`] format (plus intervals and provenance), where [`super::beta_for`] reads
 //! it; the full report always goes to `cache/scaling/<corpus>/report.json`.
-use super::{prepare_corpus, scaling_path, strategy_config, train_all, trainer_config, Prepared};
+use super::{
+    prepare_corpus, scaling_path, strategy_config, train_all, train_dataset, trainer_config,
+    Context, Prepared,
+};
 use crate::errors::{BenchError, Result};
 use crate::mixture::StrategyConfig;
 use crate::presets::Preset;
 use crate::results::{self, ScalingPoint};
 use crate::theory::fit::{fit_with_bootstrap, BETA_MAX, BETA_MIN};
-use crate::training::{TrainDataset, TrainJob, TrainOutput};
-use crate::workers::Pool;
+use crate::training::{TrainDataset, TrainJob};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -202,13 +204,7 @@ pub fn unscored_datasets(prepared: &Prepared) -> Vec<TrainDataset> {
     prepared
         .datasets
         .iter()
-        .map(|d| TrainDataset {
-            name: d.name.clone(),
-            path: d.path.clone(),
-            quality: 1.0,
-            size: d.episodes,
-            embodiments: d.embodiments.clone(),
-        })
+        .map(|d| train_dataset(d, 1.0))
         .collect()
 }
 
@@ -280,17 +276,16 @@ fn run_dir(root: &Path, preset: &Preset) -> PathBuf {
 
 /// Builds the corpus if needed, trains one policy per size, fits, writes the result.
 pub fn run_scaling(
-    pool: &Pool,
-    root: &Path,
+    cx: &Context,
     preset: &Preset,
     spec: &ScalingSpec,
     vocab: &[String],
-    on_done: impl FnMut(&TrainJob, &std::result::Result<TrainOutput, String>),
 ) -> Result<ScalingReport> {
+    let root = cx.root;
     if spec.steps == 0 {
         return Err(BenchError::invalid("--steps", "must be at least 1"));
     }
-    let prepared = prepare_corpus(pool, root, preset)?;
+    let prepared = prepare_corpus(cx, preset)?;
     if prepared.heldout.is_empty() {
         return Err(BenchError::invalid(
             "preset",
@@ -331,7 +326,7 @@ pub fn run_scaling(
             keys.push((*n, caps, seed));
         }
     }
-    let outs = train_all(pool, jobs, on_done)?;
+    let outs = train_all(cx, &jobs)?;
     let mut results_ = Vec::new();
     for ((n, caps, seed), o) in keys.into_iter().zip(&outs) {
         let loss = o.heldout_loss.ok_or_else(|| BenchError::Worker {

@@ -164,7 +164,7 @@ impl std::str::FromStr for SplitRule {
 /// Shared strategy settings; each strategy reads what it needs (ablations override one).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StrategyConfig {
-    /// Scaling exponent β̂ (0.38 is the paper's value until the trainer measures one).
+    /// Scaling exponent β̂ ([`crate::theory::check::PAPER_BETA`] is the paper's value until the trainer measures one).
     pub beta: f64,
     /// Temperature T of `temperature` (w ∝ N^{1/T}).
     pub temperature: f64,
@@ -189,7 +189,7 @@ pub struct StrategyConfig {
 impl Default for StrategyConfig {
     fn default() -> Self {
         StrategyConfig {
-            beta: 0.38,
+            beta: crate::theory::check::PAPER_BETA,
             temperature: 2.0,
             k: 3,
             eta: 0.1,

@@ -276,6 +276,6 @@ mod tests {
         // ρ = e, β = 0.5, K = 3: 1 / (0.5 + 0.5) = 1.
         assert!((alpha_star(std::f64::consts::E, 0.5, 3) - 1.0).abs() < 1e-12);
         // ρ = 1: no spread, α* = 0.
-        assert_eq!(alpha_star(1.0, 0.38, 3), 0.0);
+        assert_eq!(alpha_star(1.0, crate::theory::check::PAPER_BETA, 3), 0.0);
     }
 }

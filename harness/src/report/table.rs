@@ -98,9 +98,92 @@ impl Table {
     }
 }
 
+/// A plain Markdown table of header and rows (no caption, no trailing newline): the one renderer
+/// every command prints its tables with.
+pub fn markdown_table(header: &[&str], rows: &[Vec<String>]) -> String {
+    let mut t = Table::new("", header);
+    for r in rows {
+        t.push(r.iter().cloned().map(Cell::new).collect());
+    }
+    let mut s = t.markdown();
+    s.truncate(s.trim_end().len());
+    s
+}
+
+/// `bench regress`'s verdict: the gate rows, then the task rows that dropped.
+pub fn regression_markdown(r: &crate::stats::regression::RegressionReport) -> String {
+    use crate::stats::regression::{RegressionRow, RowStatus};
+    let pct = |c: (u64, u64)| format!("{}/{} ({:.1}%)", c.0, c.1, 100.0 * c.0 as f64 / c.1 as f64);
+    let p = |x: Option<f64>| x.map_or("—".to_string(), |p| format!("{p:.4}"));
+    let row = |r: &RegressionRow, with_task: bool| -> Vec<Cell> {
+        let mut cells = vec![Cell::new(&*r.method), Cell::new(r.split.to_string())];
+        if with_task {
+            cells.push(Cell::new(r.task.clone().unwrap_or_default()));
+        }
+        let status = match r.status {
+            RowStatus::Pass => Cell::new("pass"),
+            RowStatus::Drop => Cell {
+                text: "DROP".into(),
+                bold: true,
+            },
+            RowStatus::Missing => Cell {
+                text: "MISSING".into(),
+                bold: true,
+            },
+        };
+        cells.extend([
+            Cell::new(pct(r.base)),
+            Cell::new(r.new.map_or("—".into(), pct)),
+            Cell::new(p(r.p)),
+            Cell::new(p(r.p_adj)),
+            status,
+        ]);
+        cells
+    };
+    let cols = [
+        "baseline",
+        "run",
+        "p (one-sided Fisher)",
+        "p (Holm)",
+        "result",
+    ];
+    let mut gate = Table::new("", &[&["method", "split"][..], &cols[..]].concat());
+    for g in &r.gate {
+        gate.push(row(g, false));
+    }
+    let mut s = gate.markdown();
+    let dropped: Vec<&RegressionRow> = r
+        .tasks
+        .iter()
+        .filter(|t| t.status == RowStatus::Drop)
+        .collect();
+    if !dropped.is_empty() {
+        let mut t = Table::new(
+            "\nPer-task drops (diagnostic, not gating):",
+            &[&["method", "split", "task"][..], &cols[..]].concat(),
+        );
+        for d in dropped {
+            t.push(row(d, true));
+        }
+        s.push_str(&t.markdown());
+    }
+    for (m, sp) in &r.unbaselined {
+        s.push_str(&format!(
+            "\nnot in the baseline (not checked): {m} / {sp}\n"
+        ));
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_plain_table_has_a_header_a_rule_and_one_line_a_row() {
+        let t = markdown_table(&["a", "b"], &[vec!["1".into(), "x|y".into()]]);
+        assert_eq!(t, "| a | b |\n|---|---|\n| 1 | x\\|y |");
+    }
 
     #[test]
     fn both_renderings() {

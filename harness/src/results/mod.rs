@@ -338,9 +338,57 @@ pub fn build_summary(trials: &[TrialRecord]) -> Summary {
 
 /// Rebuilds `summary.json` from `trials.jsonl`, atomically.
 pub fn write_summary(run_dir: &Path) -> Result<Summary> {
-    let s = build_summary(&read_trials(run_dir)?);
+    write_summary_of(run_dir, &read_trials(run_dir)?)
+}
+
+/// Writes `summary.json` of these trial records, atomically.
+pub fn write_summary_of(run_dir: &Path, trials: &[TrialRecord]) -> Result<Summary> {
+    let s = build_summary(trials);
     write_json(&run_dir.join(SUMMARY_FILE), &s)?;
     Ok(s)
+}
+
+/// A run's trial log in memory: read from `trials.jsonl` once, then every finished trial is
+/// appended to the file (synced) and to the records here, so a run never re-reads its log.
+#[derive(Debug, Clone)]
+pub struct TrialLog {
+    dir: PathBuf,
+    records: Vec<TrialRecord>,
+    done: HashSet<TrialKey>,
+}
+
+impl TrialLog {
+    /// The log of `run_dir` (empty when there is none yet).
+    pub fn open(run_dir: &Path) -> Result<TrialLog> {
+        let records = read_trials(run_dir)?;
+        Ok(TrialLog {
+            dir: run_dir.to_path_buf(),
+            done: done_keys(&records),
+            records,
+        })
+    }
+
+    /// Every record, in the order logged (duplicates included, as in the file).
+    pub fn records(&self) -> &[TrialRecord] {
+        &self.records
+    }
+
+    /// The keys already logged (what a resumed run skips).
+    pub fn done(&self) -> &HashSet<TrialKey> {
+        &self.done
+    }
+
+    pub fn into_records(self) -> Vec<TrialRecord> {
+        self.records
+    }
+
+    /// Appends one finished trial to the file and to the log.
+    pub fn append(&mut self, rec: TrialRecord) -> Result<()> {
+        append_trial(&self.dir, &rec)?;
+        self.done.insert(rec.key());
+        self.records.push(rec);
+        Ok(())
+    }
 }
 
 /// Writes any serialisable value as pretty JSON, atomically.

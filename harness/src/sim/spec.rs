@@ -37,5 +37,5 @@ pub struct PairInfo {
     pub suite: String,
     pub task: String,
     pub robot: String,
-    pub split: String,
+    pub split: crate::results::Split,
 }

@@ -51,61 +51,6 @@ impl RegressionReport {
     pub fn failed(&self) -> bool {
         self.gate.iter().any(|r| r.status != RowStatus::Pass)
     }
-
-    /// A Markdown table of the gate, then the task rows that dropped.
-    pub fn markdown(&self) -> String {
-        let mut s = String::from(
-            "| method | split | baseline | run | p (one-sided Fisher) | p (Holm) | result |\n\
-             |---|---|---|---|---|---|---|\n",
-        );
-        for r in &self.gate {
-            s.push_str(&row_md(r, None));
-        }
-        let dropped: Vec<&RegressionRow> = self
-            .tasks
-            .iter()
-            .filter(|r| r.status == RowStatus::Drop)
-            .collect();
-        if !dropped.is_empty() {
-            s.push_str("\nPer-task drops (diagnostic, not gating):\n\n");
-            s.push_str(
-                "| method | split | task | baseline | run | p (one-sided Fisher) | p (Holm) | result |\n\
-                 |---|---|---|---|---|---|---|---|\n",
-            );
-            for r in dropped {
-                s.push_str(&row_md(r, r.task.as_deref()));
-            }
-        }
-        for (m, sp) in &self.unbaselined {
-            s.push_str(&format!(
-                "\nnot in the baseline (not checked): {m} / {sp}\n"
-            ));
-        }
-        s
-    }
-}
-
-fn pct(c: (u64, u64)) -> String {
-    format!("{}/{} ({:.1}%)", c.0, c.1, 100.0 * c.0 as f64 / c.1 as f64)
-}
-
-fn row_md(r: &RegressionRow, task: Option<&str>) -> String {
-    let p = |x: Option<f64>| x.map_or("—".to_string(), |p| format!("{p:.4}"));
-    let status = match r.status {
-        RowStatus::Pass => "pass",
-        RowStatus::Drop => "**DROP**",
-        RowStatus::Missing => "**MISSING**",
-    };
-    let task = task.map_or(String::new(), |t| format!(" {t} |"));
-    format!(
-        "| {} | {} |{task} {} | {} | {} | {} | {status} |\n",
-        r.method,
-        r.split,
-        pct(r.base),
-        r.new.map_or("—".into(), pct),
-        p(r.p),
-        p(r.p_adj),
-    )
 }
 
 /// Holm step-down adjusted p-values, in input order.

@@ -74,8 +74,4 @@ impl WorkerContext {
         self.scenes.insert(key.to_string(), s.clone());
         Ok(s)
     }
-
-    pub fn forget(&mut self, key: &str) {
-        self.objects.remove(key);
-    }
 }

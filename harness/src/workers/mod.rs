@@ -11,8 +11,9 @@ mod protocol;
 pub mod registry;
 mod worker;
 
+pub use crate::executor::UnitResult;
 pub use context::WorkerContext;
-pub use pool::{default_workers, Pool, PoolOptions, UnitResult};
+pub use pool::{default_workers, Pool, PoolOptions};
 pub use protocol::{Reply, Request};
 pub use worker::worker_main;
 

@@ -1,16 +1,15 @@
-//! The pool: N worker processes fed from one queue, with replacement and one retry.
+//! The pool: N worker processes fed from one queue, with replacement and one retry; the local
+//! [`Executor`].
 use super::protocol::{Reply, Request};
 use super::Job;
 use crate::errors::{BenchError, Result};
+use crate::executor::{Executor, Unit, UnitResult};
 use std::collections::VecDeque;
 use std::io::{BufRead, BufReader, Write};
 use std::path::PathBuf;
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
-
-/// The outcome of one unit: its output, or the reason it failed.
-pub type UnitResult<T> = std::result::Result<T, String>;
 
 /// Worker count default: the number of cores.
 pub fn default_workers() -> usize {
@@ -33,9 +32,6 @@ pub struct PoolOptions {
 
 impl PoolOptions {
     pub fn new(root: PathBuf, workers: usize) -> Result<Self> {
-        if workers == 0 {
-            return Err(BenchError::invalid("--workers", "must be at least 1"));
-        }
         let log_dir = crate::paths::cache_dir(&root).join("logs");
         Ok(PoolOptions {
             workers,
@@ -89,25 +85,32 @@ impl Pool {
         self.pids.clone()
     }
 
-    /// Runs every unit; `on_result(index, outcome)` is called on this thread as each finishes
-    /// (in completion order), so callers can append to logs and advance progress bars.
+    /// Runs typed units (see [`crate::executor::run`]); `on_result(index, outcome)` is called on
+    /// this thread as each finishes (in completion order).
     pub fn run<J: Job>(
         &self,
         units: Vec<J>,
-        mut on_result: impl FnMut(usize, UnitResult<J::Output>),
+        on_result: impl FnMut(usize, UnitResult<J::Output>),
+    ) -> Result<()> {
+        crate::executor::run(self, &units, on_result)
+    }
+}
+
+impl Executor for Pool {
+    fn parallelism(&self) -> usize {
+        self.opts.workers
+    }
+
+    fn execute(
+        &self,
+        units: Vec<Unit>,
+        on_result: &mut dyn FnMut(usize, UnitResult<serde_json::Value>),
     ) -> Result<()> {
         let total = units.len();
         if total == 0 {
             return Ok(());
         }
-        let mut payloads = Vec::with_capacity(total);
-        for u in &units {
-            payloads.push(serde_json::to_value(u).map_err(|e| BenchError::Worker {
-                worker: 0,
-                reason: format!("cannot encode {} unit: {e}", J::KIND),
-            })?);
-        }
-        let payloads = Arc::new(payloads);
+        let payloads = Arc::new(units);
         let queue: Arc<Mutex<VecDeque<(usize, u32)>>> =
             Arc::new(Mutex::new((0..total).map(|i| (i, 0)).collect()));
         let (tx, rx) = mpsc::channel::<Event>();
@@ -127,31 +130,14 @@ impl Pool {
                     Ok(g) => g,
                     Err(p) => p.into_inner(),
                 };
-                drive(
-                    slot,
-                    J::KIND,
-                    &opts,
-                    &queue,
-                    &payloads,
-                    &tx,
-                    &pids,
-                    &mut guard,
-                )
+                drive(slot, &opts, &queue, &payloads, &tx, &pids, &mut guard)
             }));
         }
         drop(tx);
-        let mut done = 0usize;
         let mut fatal: Option<String> = None;
         for ev in rx {
             match ev {
-                Event::Result(i, r) => {
-                    done += 1;
-                    let r = r.and_then(|v| {
-                        serde_json::from_value::<J::Output>(v)
-                            .map_err(|e| format!("bad {} output: {e}", J::KIND))
-                    });
-                    on_result(i, r);
-                }
+                Event::Result(i, r) => on_result(i, r),
                 Event::Fatal(m) => {
                     fatal.get_or_insert(m);
                     // Stop handing out work; running units finish.
@@ -168,12 +154,6 @@ impl Pool {
             return Err(BenchError::Worker {
                 worker: 0,
                 reason: m,
-            });
-        }
-        if done < total {
-            return Err(BenchError::Worker {
-                worker: 0,
-                reason: format!("{} of {total} units did not finish", total - done),
             });
         }
         Ok(())
@@ -247,13 +227,11 @@ fn log_tail(path: &std::path::Path) -> String {
         .collect()
 }
 
-#[allow(clippy::too_many_arguments)]
 fn drive(
     slot: usize,
-    kind: &str,
     opts: &PoolOptions,
     queue: &Mutex<VecDeque<(usize, u32)>>,
-    payloads: &[serde_json::Value],
+    payloads: &[Unit],
     tx: &mpsc::Sender<Event>,
     pids: &Mutex<Vec<Option<u32>>>,
     proc: &mut Option<Proc>,
@@ -287,8 +265,8 @@ fn drive(
         let Some(p) = proc.as_mut() else { continue };
         let req = Request::Run {
             id: idx as u64,
-            kind: kind.to_string(),
-            payload: payloads[idx].clone(),
+            kind: payloads[idx].kind.clone(),
+            payload: payloads[idx].payload.clone(),
         };
         let sent = serde_json::to_string(&req)
             .map_err(|e| e.to_string())

@@ -9,7 +9,7 @@ fn handle<J: Job>(
 ) -> Result<serde_json::Value, String> {
     let job: J =
         serde_json::from_value(payload).map_err(|e| format!("bad {} unit: {e}", J::KIND))?;
-    let out = job.run(ctx).map_err(|e| crate::cli::one_line(&e))?;
+    let out = job.run(ctx).map_err(|e| crate::errors::one_line(&e))?;
     serde_json::to_value(out).map_err(|e| format!("{} output: {e}", J::KIND))
 }
 

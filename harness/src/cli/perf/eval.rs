@@ -7,7 +7,7 @@
 //! same episodes (same environment, seeds, horizon and policy file) in this process with
 //! `envs.loop.run_episode` and the loaded policy behind `policies.perf.PolicyController`.
 use super::super::common::{self, markdown_table, median};
-use super::{alternate, at_least_one, paired_ratio, run_episodes, worker_scaling, Rate};
+use super::{alternate, paired_ratio, run_episodes, worker_scaling, Rate};
 use crate::engine::scaling::{uniform_job, unscored_datasets};
 use crate::engine::{eval_units, EvalPlan};
 use crate::errors::BenchError;
@@ -32,19 +32,19 @@ pub struct EvalArgs {
     #[arg(long)]
     pub robot: Option<String>,
     /// Trials per repetition.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = common::at_least_one::<u64>)]
     pub episodes: u64,
     /// Repetitions of each loop (medians are reported).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = common::at_least_one::<usize>)]
     pub repeats: usize,
     /// Training steps of the policy (default: the preset's).
-    #[arg(long)]
+    #[arg(long, value_parser = common::at_least_one::<u64>)]
     pub train_steps: Option<u64>,
     /// Workers for the scaling measurement (default: cores).
-    #[arg(long)]
+    #[arg(long, value_parser = common::at_least_one::<usize>)]
     pub workers: Option<usize>,
     /// Trials per worker in the scaling measurement.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = common::at_least_one::<u64>)]
     pub scaling_episodes: u64,
     #[arg(long)]
     pub json: bool,
@@ -125,16 +125,7 @@ impl Bare {
 }
 
 pub fn run(a: EvalArgs) -> anyhow::Result<()> {
-    at_least_one(
-        "--episodes/--repeats/--scaling-episodes/--train-steps",
-        &[
-            a.episodes,
-            a.repeats as u64,
-            a.scaling_episodes,
-            a.train_steps.unwrap_or(1),
-        ],
-    )?;
-    let workers = common::workers(a.workers)?;
+    let workers = common::workers(a.workers);
     let preset = crate::presets::load(&a.preset)?;
     let root = common::root_with_python()?;
     let preset_tasks = (!preset.tasks.is_empty()).then(|| preset.tasks.join(","));
@@ -155,7 +146,9 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     let vocab: Vec<String> = plan.task_text.values().cloned().collect();
 
     let pool = Pool::new(PoolOptions::new(root.clone(), 1)?)?;
-    let prepared = crate::engine::prepare_corpus(&pool, &root, &preset).context("corpus")?;
+    let bars = crate::progress::Bars::new();
+    let cx = crate::engine::Context::new(&root, &pool, &bars);
+    let prepared = crate::engine::prepare_corpus(&cx, &preset).context("corpus")?;
     let steps = a.train_steps.unwrap_or(preset.train.steps);
     let mut job = uniform_job(
         &preset,
@@ -172,7 +165,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         .join(format!("policy-{hash:016x}"))
         .to_string_lossy()
         .into_owned();
-    let trained = crate::engine::train_all(&pool, vec![job], |_, _| {}).context("policy")?;
+    let trained = crate::engine::train_all(&cx, &[job]).context("policy")?;
     let policy = &trained
         .first()
         .context("the policy's training gave no output")?

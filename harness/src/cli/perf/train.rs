@@ -14,7 +14,7 @@
 //! both before the timed repetitions). The job checkpoints only at its end, which is outside the
 //! timed loop, as the bare loop has no checkpoints.
 use super::super::common::{self, markdown_table, median};
-use super::{at_least_one, paired_ratio, rotate};
+use super::{paired_ratio, rotate};
 use crate::engine::scaling::{uniform_job, unscored_datasets};
 use crate::python::{import, py_err};
 use crate::training::TrainJob;
@@ -29,10 +29,10 @@ pub struct TrainArgs {
     #[arg(long, default_value = "smoke")]
     pub preset: String,
     /// Timed steps per repetition.
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 200, value_parser = common::at_least_one::<u64>)]
     pub steps: u64,
     /// Repetitions of each loop (medians are reported).
-    #[arg(long, default_value_t = 9)]
+    #[arg(long, default_value_t = 9, value_parser = common::at_least_one::<usize>)]
     pub repeats: usize,
     #[arg(long)]
     pub json: bool,
@@ -108,12 +108,13 @@ fn scheduled_loop(
 }
 
 pub fn run(a: TrainArgs) -> anyhow::Result<()> {
-    at_least_one("--steps/--repeats", &[a.steps, a.repeats as u64])?;
     let preset = crate::presets::load(&a.preset)?;
     let root = common::root_with_python()?;
     let prepared = {
         let pool = Pool::new(PoolOptions::new(root.clone(), 1)?)?;
-        crate::engine::prepare_corpus(&pool, &root, &preset).context("corpus")?
+        let bars = crate::progress::Bars::new();
+        let cx = crate::engine::Context::new(&root, &pool, &bars);
+        crate::engine::prepare_corpus(&cx, &preset).context("corpus")?
     };
     let vocab: Vec<String> = crate::engine::task_texts()?.into_values().collect();
     let dir = crate::paths::cache_dir(&root).join("perf").join("train");

@@ -1,0 +1,198 @@
+//! `bench run` as one library call: the stages in order, each resumable.
+use super::early_stop::{self, EarlyStopState};
+use super::{
+    beta_for, embodiments_of, eval_units, measured_scaling, now_rfc3339, prepare_corpus,
+    quality_table, record_training, run_trials, strategy_config, train_all, train_jobs, write_meta,
+    Context, EvalPlan, EvalUnit, RunRequest,
+};
+use crate::errors::BenchError;
+use crate::progress::{self, Event, Stage};
+use crate::results::{self, RunMeta, TrialLog, TrialRecord};
+use anyhow::Context as _;
+use std::time::Instant;
+
+/// What a run did.
+#[derive(Debug, Clone)]
+pub struct RunOutcome {
+    /// Every trial in the run folder's log, this run's and earlier ones'.
+    pub trials: Vec<TrialRecord>,
+    /// Trials run now, of `planned`.
+    pub ran: usize,
+    pub planned: usize,
+    /// Trials that were already logged when the run started.
+    pub logged_before: usize,
+    /// The sequential test's state, with `--stop-early`.
+    pub early_stop: Option<EarlyStopState>,
+}
+
+/// Runs every stage of `req` on `plan`: corpus, quality, training, evaluation, summary.
+pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<RunOutcome> {
+    let preset = &req.preset;
+    let info = |line: String| cx.reporter.report(Event::Info(line));
+    std::fs::create_dir_all(&req.out).map_err(|e| BenchError::io(&req.out, e))?;
+    let meta = RunMeta {
+        preset: preset.name.clone(),
+        methods: req.methods.clone(),
+        seeds: (0..req.seeds).collect(),
+        trials: req.trials,
+        tasks: plan.tasks.clone(),
+        embodiments: embodiments_of(plan),
+        suite: plan.suite.clone(),
+        started: now_rfc3339(),
+        command: req.command.clone(),
+        git_rev: crate::paths::git_rev(cx.root),
+        n_datasets: None,
+    };
+    write_meta(&req.out, &meta)?;
+
+    let t = Instant::now();
+    let prepared = prepare_corpus(cx, preset).context("corpus")?;
+    info(format!(
+        "corpus: {} datasets + {} held-out ready ({:.0} s)",
+        prepared.datasets.len(),
+        prepared.heldout.len(),
+        t.elapsed().as_secs_f64()
+    ));
+    let t = Instant::now();
+    let table = quality_table(cx, preset, &prepared).context("quality")?;
+    results::write_json(&req.out.join(results::QUALITY_FILE), &table.rows())?;
+    info(format!(
+        "quality: {} datasets x {} seeds, Kendall tau {} ({:.0} s)",
+        table.datasets.len(),
+        preset.quality.seeds,
+        table
+            .kendall_tau
+            .map(|t| format!("{t:.3}"))
+            .unwrap_or_else(|| "n/a".into()),
+        t.elapsed().as_secs_f64()
+    ));
+
+    let (beta, beta_src) = beta_for(cx.root, preset);
+    info(format!("beta-hat = {beta:.3} ({beta_src})"));
+    // The fit behind a measured β̂ travels with the run, for the report's Fig. 2.
+    if preset.strategy.beta.is_none() {
+        if let Some(fit) = measured_scaling(cx.root, preset) {
+            results::write_json(&req.out.join(results::SCALING_FILE), &fit)?;
+        }
+    }
+    let strategy = strategy_config(preset, beta);
+    let vocab: Vec<String> = plan.task_text.values().cloned().collect();
+    let jobs = train_jobs(
+        preset,
+        &req.methods,
+        0..req.seeds,
+        &strategy,
+        &table.datasets,
+        &vocab,
+        |m, s| req.out.join("policies").join(format!("{m}-seed{s}")),
+    );
+    let t = Instant::now();
+    let outs = train_all(cx, &jobs).context("training")?;
+    info(format!(
+        "training: {} policies ({:.0} s)",
+        outs.len(),
+        t.elapsed().as_secs_f64()
+    ));
+    for o in &outs {
+        let dst = results::weights_path(&req.out, &o.method, o.seed);
+        let rows = results::read_weights(std::path::Path::new(&o.weights_csv))?;
+        results::write_weights(&dst, &rows)?;
+        if req.record > 0 {
+            let rrd = req
+                .out
+                .join("recordings")
+                .join(format!("train-{}-seed{}.rrd", o.method, o.seed));
+            record_training(&rows, &o.method, o.seed, &preset.name, &rrd)?;
+        }
+    }
+
+    let mut log = TrialLog::open(&req.out)?;
+    let logged_before = log.done().len();
+    let max_steps = (preset.max_steps > 0).then_some(preset.max_steps);
+    let mut units = Vec::new();
+    for o in &outs {
+        units.extend(eval_units(
+            plan,
+            &o.method,
+            o.seed,
+            &o.policy_path,
+            req.trials,
+            max_steps,
+            log.done(),
+            req.record,
+            &req.out.join("recordings"),
+        ));
+    }
+    let t = Instant::now();
+    let planned = units.len();
+    progress::started(cx.reporter, Stage::Trials, planned);
+    let (ran, early) = match req.stop_early {
+        None => (
+            run_trials(cx, &units, &mut log).context("evaluation")?,
+            None,
+        ),
+        Some(stop) => {
+            let (ran, state) = stop_early_rounds(cx, req, plan, stop, units, &mut log)?;
+            (ran, Some(state))
+        }
+    };
+    progress::finished(cx.reporter, Stage::Trials, "");
+    if let Some(state) = &early {
+        info(state.line());
+    }
+    info(format!(
+        "evaluation: {ran} new trials of {planned} planned ({:.0} s), {logged_before} already logged",
+        t.elapsed().as_secs_f64(),
+    ));
+    let all = log.into_records();
+    let errored: Vec<&TrialRecord> = all.iter().filter(|t| t.error.is_some()).collect();
+    if let Some(first) = errored.first() {
+        cx.reporter.report(Event::Warning(format!(
+            "{} of {} trials ended with an error (counted as failures); first: {}",
+            errored.len(),
+            all.len(),
+            first.error.as_deref().unwrap_or("")
+        )));
+    }
+    results::write_summary_of(&req.out, &all)?;
+    Ok(RunOutcome {
+        trials: all,
+        ran,
+        planned,
+        logged_before,
+        early_stop: early,
+    })
+}
+
+/// `--stop-early`: rounds of paired trial indices until the sequential test decides (or the
+/// design is exhausted); writes `early_stop.json`.
+fn stop_early_rounds(
+    cx: &Context,
+    req: &RunRequest,
+    plan: &EvalPlan,
+    stop: super::StopEarly,
+    units: Vec<EvalUnit>,
+    log: &mut TrialLog,
+) -> anyhow::Result<(usize, EarlyStopState)> {
+    let (a, b) = (&req.methods[0], &req.methods[1]);
+    let max_pairs = req.trials * req.seeds * plan.pairs.len() as u64;
+    let mut rest = units;
+    let mut ran = 0;
+    let state = loop {
+        let state = early_stop::replay(log.records(), a, b, stop.alpha, max_pairs)?;
+        if state.stopped() || rest.is_empty() {
+            break state;
+        }
+        let next = rest.iter().map(|u| u.key.trial).min().unwrap_or(0);
+        let end = (next / stop.round + 1) * stop.round;
+        let (now, later): (Vec<_>, Vec<_>) = rest.into_iter().partition(|u| u.key.trial < end);
+        rest = later;
+        ran += run_trials(cx, &now, log).context("evaluation")?;
+        cx.reporter.report(Event::Progress {
+            stage: Stage::Trials,
+            note: format!("round up to trial {end}: {ran} trials run"),
+        });
+    };
+    results::write_json(&req.out.join(early_stop::FILE), &state)?;
+    Ok((ran, state))
+}

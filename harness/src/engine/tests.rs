@@ -1,0 +1,380 @@
+//! The pipeline against a fake executor and a fake catalog: no worker process, no interpreter,
+//! so these run in milliseconds. The fake executes each unit the way the real job would leave
+//! its traces (a dataset folder, a trained policy's files, an episode's outcome) and hands the
+//! outcomes back in reverse order, so nothing may depend on completion order.
+use super::*;
+use crate::corpus::{BuildStatus, DatasetStatus};
+use crate::executor::{Unit, UnitResult};
+use crate::jobs::{EpisodeJob, PyCallJob};
+use crate::progress::{Event, Recorder, Stage};
+use crate::results::{Split, TrialRecord};
+use crate::sim::PairInfo;
+use crate::training::{TrainJob, TrainOutput};
+use std::sync::Mutex;
+
+/// Which units fail, and why.
+type FailRule = Box<dyn Fn(&Unit) -> Option<String>>;
+
+/// Runs units in-process; `fail(unit)` makes a unit fail with a reason.
+struct FakeExecutor {
+    submitted: Mutex<Vec<String>>,
+    fail: FailRule,
+}
+
+impl FakeExecutor {
+    fn new() -> Self {
+        Self::failing(|_| None)
+    }
+
+    fn failing(fail: impl Fn(&Unit) -> Option<String> + 'static) -> Self {
+        FakeExecutor {
+            submitted: Mutex::new(Vec::new()),
+            fail: Box::new(fail),
+        }
+    }
+
+    /// What was submitted, as `kind` or `pycall:function`, in submission order.
+    fn submitted(&self) -> Vec<String> {
+        self.submitted.lock().unwrap().clone()
+    }
+
+    fn count(&self, what: &str) -> usize {
+        self.submitted().iter().filter(|s| *s == what).count()
+    }
+
+    fn one(&self, u: &Unit) -> UnitResult<serde_json::Value> {
+        if let Some(reason) = (self.fail)(u) {
+            return Err(reason);
+        }
+        match u.kind.as_str() {
+            "pycall" => {
+                let c: PyCallJob = serde_json::from_value(u.payload.clone()).unwrap();
+                let k = &c.kwargs;
+                match c.function.as_str() {
+                    "collect_by_name" => {
+                        let name = k["name"].as_str().unwrap();
+                        let dir = Path::new(k["dest_root"].as_str().unwrap()).join(name);
+                        std::fs::create_dir_all(&dir).unwrap();
+                        Ok(serde_json::json!({
+                            "name": name, "path": dir.to_string_lossy(), "skipped": false,
+                            "episodes": 4, "frames": 40, "successes": 4, "attempts": 4,
+                            "control_steps": 40, "seconds": 0.0,
+                        }))
+                    }
+                    "quality_score" => {
+                        // A distinct, known q per dataset: 1 + the length of its folder name.
+                        let path = k["dataset"].as_str().unwrap();
+                        let q = 1.0 + Path::new(path).file_name().unwrap().len() as f64;
+                        Ok(serde_json::json!({
+                            "q": q, "heldout_loss": 1.0 / q, "seconds": 0.0, "cached": false,
+                        }))
+                    }
+                    f => Err(format!("fake executor: no pycall {f}")),
+                }
+            }
+            "train" => {
+                let j: TrainJob = serde_json::from_value(u.payload.clone()).unwrap();
+                let dir = Path::new(&j.out_dir);
+                std::fs::create_dir_all(dir).unwrap();
+                std::fs::write(j.policy_path(), b"policy").unwrap();
+                let rows = vec![results::WeightRow {
+                    step: 0,
+                    kind: results::WeightKind::Loss,
+                    index: 0,
+                    name: "loss".into(),
+                    value: 1.0,
+                }];
+                results::write_weights(&j.weights_path(), &rows).unwrap();
+                let out = TrainOutput {
+                    method: j.method.clone(),
+                    seed: j.seed,
+                    policy_path: j.policy_path().to_string_lossy().into_owned(),
+                    weights_csv: j.weights_path().to_string_lossy().into_owned(),
+                    steps: j.steps,
+                    resumed_from: 0,
+                    final_loss: 0.5,
+                    heldout_loss: None,
+                    steps_per_s: 1.0,
+                    updates: 0,
+                    alpha: None,
+                    mu: None,
+                    initial_tier_weights: vec![],
+                    final_tier_weights: vec![],
+                    final_dataset_weights: j.datasets.iter().map(|d| d.quality).collect(),
+                };
+                std::fs::write(dir.join("train.json"), serde_json::to_vec(&out).unwrap()).unwrap();
+                Ok(serde_json::to_value(out).unwrap())
+            }
+            "episode" => {
+                let e: EpisodeJob = serde_json::from_value(u.payload.clone()).unwrap();
+                Ok(serde_json::json!({
+                    "success": e.seed % 2 == 0, "steps": e.seed % 97, "return": 0.0,
+                    "progress": 0.0, "wall_s": 0.0, "error": null,
+                }))
+            }
+            k => Err(format!("fake executor: no kind {k}")),
+        }
+    }
+}
+
+impl Executor for FakeExecutor {
+    fn parallelism(&self) -> usize {
+        2
+    }
+
+    fn execute(
+        &self,
+        units: Vec<Unit>,
+        on_outcome: &mut dyn FnMut(usize, UnitResult<serde_json::Value>),
+    ) -> Result<()> {
+        for u in &units {
+            let what = match u.kind.as_str() {
+                "pycall" => format!("pycall:{}", u.payload["function"].as_str().unwrap_or("")),
+                k => k.to_string(),
+            };
+            self.submitted.lock().unwrap().push(what);
+        }
+        for (i, u) in units.iter().enumerate().rev() {
+            on_outcome(i, self.one(u));
+        }
+        Ok(())
+    }
+}
+
+/// Three training datasets and one held-out one; built = its folder exists.
+struct FakeCatalog {
+    heldout_manifest: String,
+}
+
+impl Catalog for FakeCatalog {
+    fn status(&self, _: &Path, manifest: &str, dest: &Path) -> Result<Vec<DatasetStatus>> {
+        let names: &[&str] = if manifest == self.heldout_manifest {
+            &["held"]
+        } else {
+            &["a", "bb", "ccc"]
+        };
+        Ok(names
+            .iter()
+            .map(|n| DatasetStatus {
+                name: n.to_string(),
+                profile: "teleop".into(),
+                embodiments: vec!["Panda".into()],
+                tasks: vec!["stack".into()],
+                episodes: 4,
+                seed: 0,
+                suite: "robosuite".into(),
+                intended_tier: None,
+                status: if dest.join(n).is_dir() {
+                    BuildStatus::Built
+                } else {
+                    BuildStatus::Missing
+                },
+                estimated_steps: None,
+            })
+            .collect())
+    }
+
+    fn inspect(&self, path: &Path) -> Result<serde_json::Value> {
+        Err(BenchError::invalid(
+            "path",
+            format!("{} not imported", path.display()),
+        ))
+    }
+}
+
+struct Fixture {
+    _tmp: tempfile::TempDir,
+    root: PathBuf,
+    req: RunRequest,
+    plan: EvalPlan,
+    catalog: FakeCatalog,
+}
+
+fn fixture(methods: &[&str], trials: u64) -> Fixture {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().to_path_buf();
+    let mut preset = crate::presets::load("smoke").unwrap();
+    preset.quality.seeds = 2;
+    preset.strategy.beta = Some(0.5);
+    let pair = |task: &str, robot: &str, split| PairInfo {
+        suite: "robosuite".into(),
+        task: task.into(),
+        robot: robot.into(),
+        split,
+    };
+    let mut plan = EvalPlan::new(
+        vec![
+            pair("stack", "Panda", Split::Seen),
+            pair("stack", "UR5e", Split::Unseen),
+        ],
+        0,
+    );
+    plan.task_text = [("stack".to_string(), "stack the cube".to_string())].into();
+    let catalog = FakeCatalog {
+        heldout_manifest: preset.heldout.clone(),
+    };
+    let req = RunRequest {
+        preset,
+        methods: methods.iter().map(|m| m.to_string()).collect(),
+        seeds: 1,
+        trials,
+        out: root.join("run"),
+        record: 0,
+        stop_early: None,
+        command: "test".into(),
+    };
+    Fixture {
+        _tmp: tmp,
+        root,
+        req,
+        plan,
+        catalog,
+    }
+}
+
+fn run_with(f: &Fixture, exec: &FakeExecutor, rec: &Recorder) -> anyhow::Result<RunOutcome> {
+    let cx = Context {
+        root: &f.root,
+        exec,
+        reporter: rec,
+        catalog: &f.catalog,
+    };
+    run(&cx, &f.req, &f.plan)
+}
+
+#[test]
+fn the_stages_run_in_order_and_every_trial_is_logged_once() {
+    let f = fixture(&["uniform", "pyramidmix"], 3);
+    let (exec, rec) = (FakeExecutor::new(), Recorder::default());
+    let out = run_with(&f, &exec, &rec).unwrap();
+    assert_eq!(
+        rec.stages(),
+        vec![
+            Stage::Corpus,
+            Stage::Heldout,
+            Stage::Quality,
+            Stage::Training,
+            Stage::Trials
+        ]
+    );
+    // 3 + 1 datasets built, 3 x 2 proxy units, 2 policies, 2 methods x 2 pairs x 3 trials.
+    assert_eq!(exec.count("pycall:collect_by_name"), 4);
+    assert_eq!(exec.count("pycall:quality_score"), 6);
+    assert_eq!(exec.count("train"), 2);
+    assert_eq!(exec.count("episode"), 12);
+    assert_eq!((out.ran, out.planned, out.logged_before), (12, 12, 0));
+    let on_disk = results::read_trials(&f.req.out).unwrap();
+    assert_eq!(on_disk, out.trials, "the in-memory log is the file");
+    // Each trial's outcome is the one its own seed gave, whatever order units came back in.
+    for t in &out.trials {
+        let seed = crate::seed::trial_seed(t.seed, &t.method, &t.task, &t.embodiment, t.trial);
+        assert_eq!(t.trial_seed, seed);
+        assert_eq!((t.success, t.steps), (seed % 2 == 0, seed % 97));
+        assert_eq!(t.split == Split::Unseen, t.embodiment == "UR5e");
+    }
+    // q = 1 + len(name): "ccc" is the best dataset, and quality.json says so.
+    let rows: Vec<results::QualityRow> =
+        results::read_json(&f.req.out.join(results::QUALITY_FILE)).unwrap();
+    let q: Vec<(String, f64)> = rows.iter().map(|r| (r.dataset.clone(), r.q)).collect();
+    assert_eq!(
+        q,
+        vec![("a".into(), 2.0), ("bb".into(), 3.0), ("ccc".into(), 4.0)]
+    );
+    let summary: results::Summary =
+        results::read_json(&f.req.out.join(results::SUMMARY_FILE)).unwrap();
+    assert_eq!(summary.cells.iter().map(|c| c.trials).sum::<u64>(), 12);
+    assert!(rec.warnings().is_empty());
+}
+
+#[test]
+fn a_rerun_resumes_without_redoing_anything() {
+    let f = fixture(&["uniform"], 2);
+    run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    let (exec, rec) = (FakeExecutor::new(), Recorder::default());
+    let out = run_with(&f, &exec, &rec).unwrap();
+    // Quality units are always submitted (their cache lives in the Python side); nothing else.
+    assert_eq!(exec.count("pycall:collect_by_name"), 0);
+    assert_eq!(exec.count("train"), 0);
+    assert_eq!(exec.count("episode"), 0);
+    assert_eq!((out.ran, out.logged_before, out.trials.len()), (0, 4, 4));
+    // With one more trial per cell, only the new trial indices run.
+    let mut more = f;
+    more.req.trials = 3;
+    std::fs::remove_file(more.req.out.join(results::RUN_FILE)).unwrap();
+    let exec = FakeExecutor::new();
+    let out = run_with(&more, &exec, &Recorder::default()).unwrap();
+    assert_eq!(exec.count("episode"), 2);
+    assert!(out.trials[4..].iter().all(|t| t.trial == 2));
+}
+
+#[test]
+fn a_failing_trial_is_logged_as_a_failure_with_its_reason() {
+    let f = fixture(&["uniform"], 2);
+    let exec = FakeExecutor::failing(|u| {
+        (u.kind == "episode" && u.payload["env"]["robot"] == "UR5e").then(|| "boom".to_string())
+    });
+    let rec = Recorder::default();
+    let out = run_with(&f, &exec, &rec).unwrap();
+    let bad: Vec<&TrialRecord> = out.trials.iter().filter(|t| t.error.is_some()).collect();
+    assert_eq!(bad.len(), 2);
+    assert!(bad.iter().all(|t| !t.success && t.embodiment == "UR5e"));
+    assert_eq!(bad[0].error.as_deref(), Some("worker: boom"));
+    let w = rec.warnings();
+    assert_eq!(w.len(), 1);
+    assert!(
+        w[0].starts_with("2 of 4 trials ended with an error"),
+        "{w:?}"
+    );
+}
+
+#[test]
+fn a_failing_training_unit_stops_the_run_before_evaluation() {
+    let f = fixture(&["uniform", "pyramidmix"], 2);
+    let exec = FakeExecutor::failing(|u| {
+        (u.kind == "train" && u.payload["method"] == "pyramidmix").then(|| "nan loss".to_string())
+    });
+    let rec = Recorder::default();
+    let err = run_with(&f, &exec, &rec).unwrap_err();
+    let line = crate::errors::one_line(&err);
+    assert!(
+        line.contains("training") && line.contains("pyramidmix seed 0: nan loss"),
+        "{line}"
+    );
+    assert_eq!(exec.count("episode"), 0);
+    assert!(!rec.stages().contains(&Stage::Trials));
+    let notes: Vec<String> = rec
+        .events()
+        .into_iter()
+        .filter_map(|e| match e {
+            Event::UnitFinished {
+                stage: Stage::Training,
+                note,
+            } => note,
+            _ => None,
+        })
+        .collect();
+    assert_eq!(notes.len(), 2);
+    assert!(notes.iter().any(|n| n.contains("failed: nan loss")));
+}
+
+#[test]
+fn stop_early_runs_rounds_and_records_the_test() {
+    let mut f = fixture(&["uniform", "pyramidmix"], 4);
+    f.req.stop_early = Some(StopEarly {
+        alpha: 0.05,
+        round: 2,
+    });
+    let (exec, rec) = (FakeExecutor::new(), Recorder::default());
+    let out = run_with(&f, &exec, &rec).unwrap();
+    let state = out.early_stop.expect("a test state");
+    // Too few pairs to decide at 5%: both rounds run, all 16 trials.
+    assert_eq!(out.ran, 16);
+    assert_eq!(state.pairs_used, 8);
+    assert!(f.req.out.join(early_stop::FILE).is_file());
+    let rounds = rec
+        .events()
+        .into_iter()
+        .filter(|e| matches!(e, Event::Progress { .. }))
+        .count();
+    assert_eq!(rounds, 2);
+}

@@ -1,0 +1,129 @@
+//! Stage 3: one training unit per (method, seed).
+use super::{trainer_config, Context};
+use crate::corpus::Dataset;
+use crate::errors::{BenchError, Result};
+use crate::executor;
+use crate::mixture::StrategyConfig;
+use crate::presets::Preset;
+use crate::progress::{self, Stage};
+use crate::training::{TrainDataset, TrainJob, TrainOutput};
+use std::path::{Path, PathBuf};
+
+/// A dataset as a training unit carries it, with the quality the mixture weighs it by.
+pub fn train_dataset(d: &Dataset, quality: f64) -> TrainDataset {
+    TrainDataset {
+        name: d.name.clone(),
+        path: d.path.clone(),
+        quality,
+        size: d.episodes,
+        embodiments: d.embodiments.clone(),
+    }
+}
+
+/// The training unit of (method, seed) on scored datasets (an unscored one gets q = NaN, which
+/// every strategy refuses with the dataset's name).
+pub fn train_job(
+    preset: &Preset,
+    method: &str,
+    seed: u64,
+    strategy: &StrategyConfig,
+    datasets: &[Dataset],
+    task_vocab: &[String],
+    out_dir: &Path,
+) -> TrainJob {
+    TrainJob {
+        method: method.into(),
+        seed,
+        strategy: strategy.clone(),
+        datasets: datasets
+            .iter()
+            .map(|d| train_dataset(d, d.q().unwrap_or(f64::NAN)))
+            .collect(),
+        steps: preset.train.steps,
+        batch: preset.train.batch,
+        alignment_batch: preset.train.alignment_batch,
+        trainer: trainer_config(preset, task_vocab),
+        out_dir: out_dir.to_string_lossy().into_owned(),
+        checkpoint_every: preset.train.checkpoint_every,
+        log_every: preset.train.log_every,
+        heldout_paths: Vec::new(),
+    }
+}
+
+/// One job per (method, seed), method-major, each in the folder `out_dir(method, seed)`.
+pub fn train_jobs(
+    preset: &Preset,
+    methods: &[String],
+    seeds: impl Iterator<Item = u64> + Clone,
+    strategy: &StrategyConfig,
+    datasets: &[Dataset],
+    task_vocab: &[String],
+    out_dir: impl Fn(&str, u64) -> PathBuf,
+) -> Vec<TrainJob> {
+    let mut jobs = Vec::new();
+    for m in methods {
+        for s in seeds.clone() {
+            jobs.push(train_job(
+                preset,
+                m,
+                s,
+                strategy,
+                datasets,
+                task_vocab,
+                &out_dir(m, s),
+            ));
+        }
+    }
+    jobs
+}
+
+/// Trains every job not yet trained; returns outputs in job order. Each finished unit is
+/// reported with its losses (or its failure); a failed one fails the stage.
+pub fn train_all(cx: &Context, jobs: &[TrainJob]) -> Result<Vec<TrainOutput>> {
+    let mut outs: Vec<Option<TrainOutput>> = vec![None; jobs.len()];
+    let mut todo = Vec::new();
+    let mut todo_idx = Vec::new();
+    for (i, j) in jobs.iter().enumerate() {
+        match j.finished() {
+            Some(o) => outs[i] = Some(o),
+            None => {
+                todo.push(j.clone());
+                todo_idx.push(i);
+            }
+        }
+    }
+    progress::started(cx.reporter, Stage::Training, todo.len());
+    let mut first_err = None;
+    executor::run(cx.exec, &todo, |ti, r| {
+        let i = todo_idx[ti];
+        let j = &jobs[i];
+        let note = match &r {
+            Ok(o) => format!(
+                "trained {} seed {}: loss {:.4}{}, {:.0} steps/s",
+                j.method,
+                j.seed,
+                o.final_loss,
+                o.heldout_loss
+                    .map(|h| format!(", held-out {h:.4}"))
+                    .unwrap_or_default(),
+                o.steps_per_s
+            ),
+            Err(e) => format!("training {} seed {} failed: {e}", j.method, j.seed),
+        };
+        progress::unit(cx.reporter, Stage::Training, Some(note));
+        match r {
+            Ok(o) => outs[i] = Some(o),
+            Err(e) => {
+                first_err.get_or_insert(format!("training {} seed {}: {e}", j.method, j.seed));
+            }
+        }
+    })?;
+    progress::finished(cx.reporter, Stage::Training, "");
+    if let Some(e) = first_err {
+        return Err(BenchError::Worker {
+            worker: 0,
+            reason: e,
+        });
+    }
+    Ok(outs.into_iter().flatten().collect())
+}
