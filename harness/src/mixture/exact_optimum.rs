@@ -5,7 +5,7 @@
 //! size-proportional w_k ≤ E·Σ_{i∈k} N_i / N_draw. N_draw = `MixtureInput::draws`, default the
 //! corpus size. Solver: vertex enumeration ([`crate::theory::exact::exact_optimum`]), exact
 //! because the objective is concave.
-use super::registry::Entry;
+use super::registry::{Build, Entry};
 use super::{
     expand, tiers, within_tier_shares, Mixture, MixtureInput, SplitRule, Strategy, TrainingSignal,
 };
@@ -14,8 +14,11 @@ use crate::theory::exact::{exact_optimum, Constraints};
 
 pub(crate) const ENTRY: Entry = Entry {
     name: "exact-optimum",
+    label: "exact-optimum",
+    table1: true,
+    table2: false,
     about: "minimise sum_k w_k^(1-beta)/q_k over the simplex with coverage and epoch caps",
-    build: |cfg| {
+    build: Build::Own(|cfg| {
         Ok(Box::new(ExactOptimum {
             k: cfg.k,
             beta: cfg.beta,
@@ -23,7 +26,7 @@ pub(crate) const ENTRY: Entry = Entry {
             max_epochs: cfg.max_epochs,
             split: cfg.split,
         }))
-    },
+    }),
 };
 
 struct ExactOptimum {

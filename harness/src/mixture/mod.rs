@@ -1,7 +1,8 @@
 //! Mixture strategies: every method the benchmark compares, behind one object-safe trait.
 //!
 //! Adding a strategy = one file here with a `pub(crate) const ENTRY: registry::Entry` and one
-//! line in [`ENTRIES`]. The trainer calls, per run:
+//! line in [`ENTRIES`]; a variant of `pyramidmix` (an ablation) = one row of [`ENTRIES`] naming
+//! the [`Override`]s. The trainer calls, per run:
 //! `registry::build(name, &cfg)?` → `initial_weights(&input)?` → every
 //! `update_interval(total_steps)` steps `update(&current, &signal)?`.
 use crate::errors::{BenchError, Result};
@@ -11,46 +12,115 @@ use std::collections::{BTreeMap, BTreeSet};
 pub mod registry;
 pub mod tiers;
 
-mod alpha_0;
-mod alpha_1;
-mod beta_025;
-mod delta_long;
-mod delta_short;
 mod exact_optimum;
-mod gradient_only;
-mod k_2;
-mod k_5;
-mod no_coverage;
 mod octo_size_weighted;
 mod pyramidmix;
-mod pyramidmix_coverage;
-mod pyramidmix_static;
 mod quality_filter;
 mod remix_dro;
 mod temperature;
 mod uniform;
 
-pub use registry::Entry;
+pub use registry::{Build, Entry, Override};
 pub use tiers::Tiering;
 
-/// One registry line per strategy (the order `names()` lists them in).
+/// The registry: one line per strategy, in the order `names()` lists them. A strategy with its
+/// own type is one file here; a variant of the full method is one row (the parameters it
+/// overrides), and the report reads its label and tables from the row.
 pub(crate) const ENTRIES: &[Entry] = &[
     uniform::ENTRY,
     quality_filter::ENTRY,
     temperature::ENTRY,
     octo_size_weighted::ENTRY,
-    pyramidmix_static::ENTRY,
-    pyramidmix_coverage::ENTRY,
+    Entry {
+        name: "pyramidmix-static",
+        label: "PyramidMix (static)",
+        about: "Eq. (6): w ∝ q^alpha* over tiers (mu = 0), no online update",
+        table1: true,
+        table2: true,
+        build: Build::PyramidMix(&[Override::NoCoverage, Override::Static]),
+    },
+    Entry {
+        name: "pyramidmix-coverage",
+        label: "pyramidmix-coverage",
+        about: "Eq. (2): w ∝ (q + mu D)^alpha*, smallest mu >= 0 meeting D_min, no online update",
+        table1: true,
+        table2: false,
+        build: Build::PyramidMix(&[Override::Static]),
+    },
     pyramidmix::ENTRY,
-    alpha_1::ENTRY,
-    alpha_0::ENTRY,
-    no_coverage::ENTRY,
-    gradient_only::ENTRY,
-    beta_025::ENTRY,
-    delta_short::ENTRY,
-    delta_long::ENTRY,
-    k_2::ENTRY,
-    k_5::ENTRY,
+    Entry {
+        name: "alpha-1",
+        label: "alpha-1",
+        about: "Table 2: pyramidmix with alpha = 1 instead of alpha*",
+        table1: false,
+        table2: true,
+        build: Build::PyramidMix(&[Override::Alpha(1.0)]),
+    },
+    Entry {
+        name: "alpha-0",
+        label: "alpha-0",
+        about:
+            "Table 2: pyramidmix with alpha = 0 (uniform tier weights; mu has no effect) + Eq. (7)",
+        table1: false,
+        table2: true,
+        build: Build::PyramidMix(&[Override::Alpha(0.0)]),
+    },
+    Entry {
+        name: "no-coverage",
+        label: "no-coverage",
+        about: "Table 2: pyramidmix without the coverage constraint (Eq. 6 init, mu = 0) + Eq. (7)",
+        table1: false,
+        table2: true,
+        build: Build::PyramidMix(&[Override::NoCoverage]),
+    },
+    Entry {
+        name: "gradient-only",
+        label: "gradient-only",
+        about: "Table 2: uniform-over-datasets init + Eq. (7) (no static init)",
+        table1: false,
+        table2: true,
+        build: Build::PyramidMix(&[Override::UniformInit]),
+    },
+    Entry {
+        name: "beta-0.25",
+        label: "beta-0.25",
+        about: "Table 2: pyramidmix with beta-hat = 0.25 in Eq. (3)",
+        table1: false,
+        table2: true,
+        build: Build::PyramidMix(&[Override::Beta(0.25)]),
+    },
+    Entry {
+        name: "delta-short",
+        label: "delta-short",
+        about: "Table 2: pyramidmix with Delta = 0.2% of training (1k of 500k)",
+        table1: false,
+        table2: true,
+        build: Build::PyramidMix(&[Override::Delta(DELTA_SHORT)]),
+    },
+    Entry {
+        name: "delta-long",
+        label: "delta-long",
+        about: "Table 2: pyramidmix with Delta = 10% of training (50k of 500k)",
+        table1: false,
+        table2: true,
+        build: Build::PyramidMix(&[Override::Delta(DELTA_LONG)]),
+    },
+    Entry {
+        name: "k-2",
+        label: "k-2",
+        about: "§5.5: pyramidmix with K = 2 tiers (median split)",
+        table1: false,
+        table2: true,
+        build: Build::PyramidMix(&[Override::K(2)]),
+    },
+    Entry {
+        name: "k-5",
+        label: "k-5",
+        about: "§5.5: pyramidmix with K = 5 tiers (quintile bands)",
+        table1: false,
+        table2: true,
+        build: Build::PyramidMix(&[Override::K(5)]),
+    },
     exact_optimum::ENTRY,
     remix_dro::ENTRY,
 ];

@@ -1,7 +1,7 @@
 //! `pyramidmix`: the full method (Algorithm 1): Eq. (2) coverage initialisation with α* from
 //! Eq. (3), then the Eq. (7) update every Δ = 1% of training. The Table 2 ablations are this
-//! type with one parameter changed (see their files).
-use super::registry::Entry;
+//! type with the [`Override`]s of their row in [`super::ENTRIES`].
+use super::registry::{Build, Entry};
 use super::{
     expand, interval_from_fraction, tiers, within_tier_shares, Mixture, MixtureInput, SplitRule,
     Strategy, StrategyConfig, TrainingSignal, DELTA_DEFAULT,
@@ -11,9 +11,54 @@ use crate::theory::closed_form::{alpha_star, coverage_weights, eq7_step, power_w
 
 pub(crate) const ENTRY: Entry = Entry {
     name: "pyramidmix",
+    label: "PyramidMix (full)",
+    table1: true,
+    table2: false,
     about: "Eq. (2) coverage init with alpha* (Eq. 3) + Eq. (7) update every 1% of training",
-    build: |cfg| Ok(Box::new(PyramidMix::new("pyramidmix", cfg))),
+    build: Build::PyramidMix(&[]),
 };
+
+/// One parameter of the full method that a variant changes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Override {
+    /// A fixed α instead of α* (Eq. 3).
+    Alpha(f64),
+    /// β̂ in Eq. (3) instead of the measured one.
+    Beta(f64),
+    /// K tiers.
+    K(usize),
+    /// No coverage constraint (μ = 0).
+    NoCoverage,
+    /// Uniform-over-datasets initialisation instead of Eq. (2)/(6).
+    UniformInit,
+    /// Δ as a fraction of training.
+    Delta(f64),
+    /// No online update.
+    Static,
+}
+
+impl PyramidMix {
+    /// The full method with `overrides` applied.
+    pub(crate) fn variant(
+        name: &'static str,
+        cfg: &StrategyConfig,
+        overrides: &[Override],
+    ) -> PyramidMix {
+        let mut s = PyramidMix::new(name, cfg);
+        for o in overrides {
+            match *o {
+                Override::Alpha(a) => s.alpha = AlphaRule::Fixed(a),
+                Override::Beta(b) => s.beta = b,
+                Override::K(k) => s.k = k,
+                Override::NoCoverage => s.coverage = false,
+                Override::UniformInit => s.init = Init::UniformDatasets,
+                Override::Delta(d) => s.delta = Some(d),
+                Override::Static => s.delta = None,
+            }
+        }
+        s
+    }
+}
 
 /// Which exponent the initialisation uses.
 #[derive(Debug, Clone, Copy, PartialEq)]

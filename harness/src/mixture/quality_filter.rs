@@ -1,12 +1,15 @@
 //! `quality-filter`: Tier-1 datasets only, equal weights (§5.1).
-use super::registry::Entry;
+use super::registry::{Build, Entry};
 use super::{tiers, Mixture, MixtureInput, Strategy, TrainingSignal};
 use crate::errors::Result;
 
 pub(crate) const ENTRY: Entry = Entry {
     name: "quality-filter",
+    label: "Quality-filter",
+    table1: true,
+    table2: false,
     about: "Tier-1 datasets only, equal weights",
-    build: |cfg| Ok(Box::new(QualityFilter { k: cfg.k })),
+    build: Build::Own(|cfg| Ok(Box::new(QualityFilter { k: cfg.k }))),
 };
 
 struct QualityFilter {

@@ -1,13 +1,51 @@
 //! Strategies by name. The table itself is [`super::ENTRIES`] (one line per strategy file).
+use super::pyramidmix::PyramidMix;
 use super::{Strategy, StrategyConfig, ENTRIES};
 use crate::errors::{BenchError, Result};
 
-/// One registry line: a name, a one-line description and a constructor.
+pub use super::pyramidmix::Override;
+
+/// One registry line: a name, the report's label for it, a one-line description, which of the
+/// report's tables it is a row of, and how it is built.
 #[derive(Clone, Copy)]
 pub struct Entry {
     pub name: &'static str,
+    /// The row name in the report's tables.
+    pub label: &'static str,
     pub about: &'static str,
-    pub build: fn(&StrategyConfig) -> Result<Box<dyn Strategy>>,
+    /// A row of Table 1 (methods against `uniform`).
+    pub table1: bool,
+    /// A row of Table 2 (ablations against `pyramidmix`).
+    pub table2: bool,
+    pub build: Build,
+}
+
+/// How a strategy is constructed.
+#[derive(Clone, Copy)]
+pub enum Build {
+    /// Its own type.
+    Own(fn(&StrategyConfig) -> Result<Box<dyn Strategy>>),
+    /// The full method (`pyramidmix`) with these parameters changed.
+    PyramidMix(&'static [Override]),
+}
+
+/// The registry line of `name`, if registered.
+pub fn entry(name: &str) -> Option<&'static Entry> {
+    ENTRIES.iter().find(|e| e.name == name)
+}
+
+/// The report's label of a method: its registry label, else the name itself.
+pub fn label(name: &str) -> &str {
+    entry(name).map_or(name, |e| e.label)
+}
+
+/// Table 2's rows (the ablations), in registry order.
+pub fn ablations() -> Vec<&'static str> {
+    ENTRIES
+        .iter()
+        .filter(|e| e.table2)
+        .map(|e| e.name)
+        .collect()
 }
 
 /// All strategy names, in registry order.
@@ -23,8 +61,52 @@ pub fn entries() -> &'static [Entry] {
 /// Builds a strategy by name after validating the config; unknown names list the known ones.
 pub fn build(name: &str, cfg: &StrategyConfig) -> Result<Box<dyn Strategy>> {
     cfg.validate()?;
-    match ENTRIES.iter().find(|e| e.name == name) {
-        Some(e) => (e.build)(cfg),
+    match entry(name) {
+        Some(e) => match e.build {
+            Build::Own(f) => f(cfg),
+            Build::PyramidMix(o) => Ok(Box::new(PyramidMix::variant(e.name, cfg, o))),
+        },
         None => Err(BenchError::unknown("mixture strategy", name, &names())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_2_rows_and_labels_come_from_the_registry() {
+        // The paper's Table 2 variants (plus §5.5's K sweep), in its order.
+        assert_eq!(
+            ablations(),
+            vec![
+                "pyramidmix-static",
+                "alpha-1",
+                "alpha-0",
+                "no-coverage",
+                "gradient-only",
+                "beta-0.25",
+                "delta-short",
+                "delta-long",
+                "k-2",
+                "k-5"
+            ]
+        );
+        assert_eq!(label("pyramidmix"), "PyramidMix (full)");
+        assert_eq!(label("temperature"), "Temp-T (T = 2)");
+        assert_eq!(label("not-registered"), "not-registered");
+    }
+
+    #[test]
+    fn a_variant_is_the_full_method_with_its_overrides() {
+        let cfg = StrategyConfig::default();
+        let full = PyramidMix::variant("pyramidmix", &cfg, &[]);
+        let v = PyramidMix::variant("k-5", &cfg, &[Override::K(5), Override::Static]);
+        assert_eq!((v.k, v.delta, v.beta), (5, None, full.beta));
+        assert_eq!(full.delta, Some(super::super::DELTA_DEFAULT));
+        for e in ENTRIES {
+            let s = build(e.name, &cfg).expect("every entry builds");
+            assert_eq!(s.name(), e.name);
+        }
     }
 }

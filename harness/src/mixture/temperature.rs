@@ -1,17 +1,20 @@
 //! `temperature`: dataset-level temperature sampling w_i ∝ N_i^{1/T} (§5.1, default T = 2).
-use super::registry::Entry;
+use super::registry::{Build, Entry};
 use super::{tiers, Mixture, MixtureInput, Strategy, TrainingSignal};
 use crate::errors::Result;
 
 pub(crate) const ENTRY: Entry = Entry {
     name: "temperature",
+    label: "Temp-T (T = 2)",
+    table1: true,
+    table2: false,
     about: "w_i ∝ N_i^(1/T) over datasets (T = 2 by default)",
-    build: |cfg| {
+    build: Build::Own(|cfg| {
         Ok(Box::new(Temperature {
             k: cfg.k,
             t: cfg.temperature,
         }))
-    },
+    }),
 };
 
 struct Temperature {

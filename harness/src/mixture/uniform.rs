@@ -1,12 +1,15 @@
 //! `uniform`: equal probability per dataset.
-use super::registry::Entry;
+use super::registry::{Build, Entry};
 use super::{tiers, Mixture, MixtureInput, Strategy, TrainingSignal};
 use crate::errors::Result;
 
 pub(crate) const ENTRY: Entry = Entry {
     name: "uniform",
+    label: "Uniform",
+    table1: true,
+    table2: false,
     about: "equal probability per dataset",
-    build: |cfg| Ok(Box::new(Uniform { k: cfg.k })),
+    build: Build::Own(|cfg| Ok(Box::new(Uniform { k: cfg.k }))),
 };
 
 struct Uniform {

@@ -10,7 +10,6 @@
 //! entity, atomically (temp file, then rename). Open with `.venv/bin/rerun file.rrd`; what each
 //! entity holds is in `docs/recordings.md`.
 mod episode;
-pub mod perf;
 mod scene;
 mod training;
 

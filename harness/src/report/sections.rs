@@ -2,6 +2,7 @@
 use super::paper::PaperReference;
 use super::svg::esc;
 use super::table::{Cell, Table};
+use crate::mixture::registry;
 use crate::results::{QualityRow, RunFolder, Split, WeightKind, WeightRow};
 use crate::stats::aggregate::{Analysis, SeedStats};
 use crate::stats::describe::mean;
@@ -11,19 +12,6 @@ use std::collections::BTreeMap;
 
 /// The paper's five tasks, in its column order.
 pub const TASKS: [&str; 5] = ["pick_place", "bin_sort", "drawer", "pour", "stack"];
-/// Table 2's ablations (reported against `pyramidmix`).
-pub const ABLATIONS: [&str; 10] = [
-    "pyramidmix-static",
-    "alpha-1",
-    "alpha-0",
-    "no-coverage",
-    "gradient-only",
-    "beta-0.25",
-    "delta-short",
-    "delta-long",
-    "k-2",
-    "k-5",
-];
 pub const BASELINE: &str = "uniform";
 pub const FULL: &str = "pyramidmix";
 
@@ -63,16 +51,9 @@ impl Section {
     }
 }
 
-/// The paper's row name for a method, else the method's own name.
+/// The paper's row name for a method (its registry label), else the method's own name.
 pub fn label(method: &str) -> String {
-    match method {
-        "uniform" => "Uniform".into(),
-        "quality-filter" => "Quality-filter".into(),
-        "temperature" => "Temp-T (T = 2)".into(),
-        "pyramidmix-static" => "PyramidMix (static)".into(),
-        "pyramidmix" => "PyramidMix (full)".into(),
-        m => m.into(),
-    }
+    registry::label(method).to_string()
 }
 
 fn task_label(task: &str) -> String {
@@ -126,11 +107,11 @@ pub fn table_tasks(a: &Analysis) -> Vec<String> {
     t
 }
 
-/// Methods of Table 1: every method that is not an ablation, plus `pyramidmix-static`.
+/// Methods of Table 1: every method whose registry row says so, and any unregistered one.
 pub fn table1_methods(a: &Analysis) -> Vec<String> {
     a.methods
         .iter()
-        .filter(|m| !ABLATIONS.contains(&m.as_str()) || m.as_str() == "pyramidmix-static")
+        .filter(|m| registry::entry(m).is_none_or(|e| e.table1))
         .cloned()
         .collect()
 }
@@ -263,9 +244,8 @@ fn detail_row(m: &str, task: &str, s: &SeedStats) -> Vec<Cell> {
 
 /// Table 2: the ablations that ran, against `pyramidmix`.
 pub fn table2(a: &Analysis) -> Section {
-    let ran: Vec<&str> = ABLATIONS
-        .iter()
-        .copied()
+    let ran: Vec<&str> = registry::ablations()
+        .into_iter()
         .filter(|m| a.methods.iter().any(|x| x == m))
         .collect();
     if ran.is_empty() {
@@ -658,7 +638,7 @@ pub fn paper_vs_ours(a: &Analysis, paper: &PaperReference) -> Section {
         .copied();
     let full_ours = a.average(&paper.table2.reference, Split::Unseen);
     let (mut agree2, mut total2) = (0, 0);
-    for m in std::iter::once(FULL).chain(ABLATIONS) {
+    for m in std::iter::once(FULL).chain(registry::ablations()) {
         let (Some(&pv), Some(avg)) = (paper.table2.unseen_avg.get(m), a.average(m, Split::Unseen))
         else {
             continue;

@@ -1,10 +1,9 @@
 //! The regression baseline (`reports/baselines/*.json`): successes/trials per method × split and
 //! per method × split × task of one real run, with the command and git revision that made it.
 //! Written only by `bench regress --update RUN_DIR`, never by hand.
-use super::{dedup_trials, read_json, write_json, Split, TrialRecord};
+use super::{pool_trials, read_json, write_json, Split, TrialRecord};
 use crate::errors::{BenchError, Result};
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
 use std::path::Path;
 
 pub const BASELINE_FORMAT: u32 = 1;
@@ -76,22 +75,20 @@ impl Baseline {
 
 /// Pools trials into groups: every method × split, then every method × split × task.
 pub fn group_counts(trials: &[TrialRecord]) -> Vec<BaselineGroup> {
-    let mut m: BTreeMap<(String, Split, Option<String>), (u64, u64)> = BTreeMap::new();
-    for t in dedup_trials(trials) {
-        for task in [None, Some(t.task.clone())] {
-            let e = m.entry((t.method.clone(), t.split, task)).or_insert((0, 0));
-            e.0 += u64::from(t.success);
-            e.1 += 1;
-        }
-    }
+    let m = pool_trials(trials, |t| {
+        vec![
+            (t.method.clone(), t.split, None),
+            (t.method.clone(), t.split, Some(t.task.clone())),
+        ]
+    });
     let mut groups: Vec<BaselineGroup> = m
         .into_iter()
-        .map(|((method, split, task), (s, n))| BaselineGroup {
+        .map(|((method, split, task), c)| BaselineGroup {
             method,
             split,
             task,
-            successes: s,
-            trials: n,
+            successes: c.successes,
+            trials: c.trials,
         })
         .collect();
     groups.sort_by(|a, b| {

@@ -299,38 +299,58 @@ pub fn dedup_trials(trials: &[TrialRecord]) -> Vec<TrialRecord> {
         .collect()
 }
 
+/// Successes, trials and errored trials of a group of trials.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counts {
+    pub successes: u64,
+    pub trials: u64,
+    /// Trials whose record carried an error (counted in `trials` as failures).
+    pub errors: u64,
+}
+
+/// The one pass that pools trial outcomes: every trial key counted once (its first record), into
+/// each of the groups `groups(record)` names.
+pub fn pool_trials<K: Ord>(
+    trials: &[TrialRecord],
+    mut groups: impl FnMut(&TrialRecord) -> Vec<K>,
+) -> BTreeMap<K, Counts> {
+    let mut out: BTreeMap<K, Counts> = BTreeMap::new();
+    let mut seen = HashSet::new();
+    for t in trials.iter().filter(|t| seen.insert(t.key())) {
+        for k in groups(t) {
+            let c = out.entry(k).or_default();
+            c.successes += u64::from(t.success);
+            c.trials += 1;
+            c.errors += u64::from(t.error.is_some());
+        }
+    }
+    out
+}
+
 /// Builds `summary.json` from trial records, counting each (method, seed, task, embodiment,
 /// trial) once. Cells are sorted by method, seed, task, embodiment.
 pub fn build_summary(trials: &[TrialRecord]) -> Summary {
-    type CellKey = (String, u64, String, String);
-    let mut cells: BTreeMap<CellKey, SummaryCell> = BTreeMap::new();
-    for t in dedup_trials(trials) {
-        let k = (
+    let pooled = pool_trials(trials, |t| {
+        vec![(
             t.method.clone(),
             t.seed,
             t.task.clone(),
             t.embodiment.clone(),
-        );
-        let c = cells.entry(k).or_insert_with(|| SummaryCell {
-            method: t.method.clone(),
-            seed: t.seed,
-            task: t.task.clone(),
-            embodiment: t.embodiment.clone(),
-            split: t.split,
-            trials: 0,
-            successes: 0,
-            rate: 0.0,
-            errors: 0,
-        });
-        c.trials += 1;
-        c.successes += u64::from(t.success);
-        c.errors += u64::from(t.error.is_some());
-    }
-    let cells = cells
-        .into_values()
-        .map(|mut c| {
-            c.rate = c.successes as f64 / c.trials as f64;
-            c
+            t.split,
+        )]
+    });
+    let cells = pooled
+        .into_iter()
+        .map(|((method, seed, task, embodiment, split), c)| SummaryCell {
+            method,
+            seed,
+            task,
+            embodiment,
+            split,
+            trials: c.trials,
+            successes: c.successes,
+            rate: c.successes as f64 / c.trials as f64,
+            errors: c.errors,
         })
         .collect();
     Summary { cells }

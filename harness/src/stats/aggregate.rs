@@ -4,7 +4,7 @@
 use super::describe::{mean, sample_std};
 use super::welch::{welch, WelchOutcome};
 use super::wilson::{wilson, Interval};
-use crate::results::{dedup_trials, Split, TrialRecord};
+use crate::results::{pool_trials, Split, TrialRecord};
 use std::collections::{BTreeMap, BTreeSet};
 
 /// Trials of one seed in a cell, pooled over the split's embodiments.
@@ -97,21 +97,20 @@ impl Analysis {
         task_order: &[String],
         baseline: &str,
     ) -> Analysis {
-        let trials = dedup_trials(trials);
         type Key = (String, String, Split);
         let mut counts: BTreeMap<Key, BTreeMap<u64, (u64, u64)>> = BTreeMap::new();
         let mut present_m = BTreeSet::new();
         let mut present_t = BTreeSet::new();
-        for t in &trials {
-            present_m.insert(t.method.clone());
-            present_t.insert(t.task.clone());
-            let e = counts
-                .entry((t.method.clone(), t.task.clone(), t.split))
+        let pooled = pool_trials(trials, |t| {
+            vec![(t.method.clone(), t.task.clone(), t.split, t.seed)]
+        });
+        for ((method, task, split, seed), c) in pooled {
+            present_m.insert(method.clone());
+            present_t.insert(task.clone());
+            counts
+                .entry((method, task, split))
                 .or_default()
-                .entry(t.seed)
-                .or_insert((0, 0));
-            e.0 += u64::from(t.success);
-            e.1 += 1;
+                .insert(seed, (c.successes, c.trials));
         }
         let methods = order(method_order, &present_m);
         let tasks = order(task_order, &present_t);

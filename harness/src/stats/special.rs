@@ -164,11 +164,6 @@ pub fn normal_cdf(x: f64) -> f64 {
     0.5 * erfc(-x / std::f64::consts::SQRT_2)
 }
 
-/// Standard normal survival function 1 − Φ(x), accurate in the upper tail.
-pub fn normal_sf(x: f64) -> f64 {
-    0.5 * erfc(x / std::f64::consts::SQRT_2)
-}
-
 /// The standard normal quantile Φ⁻¹(p) for 0 < p < 1 (Acklam's rational approximation refined by
 /// one Halley step on the exact CDF). Returns ±∞ at 0 and 1, NaN outside [0, 1].
 pub fn normal_ppf(p: f64) -> f64 {
