@@ -1,4 +1,8 @@
-"""Reading (and, for tests and tools, writing) datasets in the LeRobot v3.0 layout.
+"""The training side's view of LeRobot v3.0 datasets: frames as numpy arrays (and, for tests
+and tools, a small fixture writer).
+
+The format itself (constants, the collection writer, the validator, the content hash) lives in
+one module, ``envs.collect.lerobot_v3``; this module takes its constants and hash from there.
 
 One folder per dataset::
 
@@ -17,7 +21,6 @@ normaliser (see ``policies.normalize``).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -30,11 +33,28 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from envs.collect.lerobot_v3 import (
+    ACTION,
+    CHUNKS_SIZE,
+    CODEBASE_VERSION,
+    DATA_FILES_SIZE_IN_MB,
+    DATA_PATH,
+    STATE,
+    VIDEO_FILES_SIZE_IN_MB,
+    content_hash,
+)
 from policies.errors import PolicyError
 
-STATE = "observation.state"
-ACTION = "action"
-CODEBASE_VERSION = "v3.0"
+__all__ = [
+    "ACTION",
+    "STATE",
+    "Episode",
+    "RawDataset",
+    "content_hash",
+    "read_dataset",
+    "write_dataset",
+]
+
 REQUIRED_COLUMNS = (
     "timestamp",
     "frame_index",
@@ -178,24 +198,6 @@ def read_dataset(root: str | os.PathLike[str]) -> RawDataset:
     )
 
 
-def content_hash(root: str | os.PathLike[str]) -> str:
-    """SHA-256 over every parquet file of the dataset (relative path and bytes, sorted)."""
-    root = Path(root)
-    h = hashlib.sha256()
-    files = sorted(p for p in root.rglob("*.parquet") if p.is_file())
-    if not files:
-        raise PolicyError(f"{root}: no parquet files to hash")
-    for p in files:
-        rel = p.relative_to(root).as_posix().encode()
-        h.update(len(rel).to_bytes(8, "little"))
-        h.update(rel)
-        h.update(p.stat().st_size.to_bytes(8, "little"))
-        with p.open("rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                h.update(block)
-    return h.hexdigest()
-
-
 # ----------------------------------------------------------------------------------------------
 # Writing (tests, synthetic fixtures; the data helper may reuse it)
 
@@ -302,12 +304,12 @@ def write_dataset(
         "total_episodes": len(episodes),
         "total_frames": start,
         "total_tasks": len(tasks),
-        "chunks_size": 1000,
-        "data_files_size_in_mb": 100,
-        "video_files_size_in_mb": 500,
+        "chunks_size": CHUNKS_SIZE,
+        "data_files_size_in_mb": DATA_FILES_SIZE_IN_MB,
+        "video_files_size_in_mb": VIDEO_FILES_SIZE_IN_MB,
         "fps": fps,
         "splits": {"train": f"0:{len(episodes)}"},
-        "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
+        "data_path": DATA_PATH,
         "video_path": None,
         "features": {
             "timestamp": {"dtype": "float32", "shape": [1], "names": None},

@@ -28,6 +28,8 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 CODEBASE_VERSION = "v3.0"
+STATE = "observation.state"
+ACTION = "action"
 CHUNKS_SIZE = 1000
 DATA_FILES_SIZE_IN_MB = 100
 VIDEO_FILES_SIZE_IN_MB = 200
@@ -593,15 +595,22 @@ def _check_column(fail: Any, key: str, ft: dict[str, Any], col: pa.ChunkedArray)
 
 
 def content_hash(root: Path | str) -> str:
-    """sha256 over the dataset's files (relative path and bytes, in sorted path order)."""
+    """The dataset's identity: SHA-256 over every parquet file (length-prefixed relative path,
+    size and bytes, in sorted path order). The one hash of the project: `bench data inspect`
+    shows it and the quality cache (`policies.quality`) keys on it. Metadata JSON is left out on
+    purpose: it is derived from the parquet files, and leaving it out keeps the key of a
+    dataset whose data did not change."""
     root = Path(root)
     h = hashlib.sha256()
-    for p in sorted(q for q in root.rglob("*") if q.is_file()):
-        rel = p.relative_to(root).as_posix()
-        h.update(rel.encode() + b"\0")
-        fh = hashlib.sha256()
+    files = sorted(p for p in root.rglob("*.parquet") if p.is_file())
+    if not files:
+        raise DatasetError(f"{root}: no parquet files to hash")
+    for p in files:
+        rel = p.relative_to(root).as_posix().encode()
+        h.update(len(rel).to_bytes(8, "little"))
+        h.update(rel)
+        h.update(p.stat().st_size.to_bytes(8, "little"))
         with p.open("rb") as f:
             for block in iter(lambda: f.read(1 << 20), b""):
-                fh.update(block)
-        h.update(fh.digest())
+                h.update(block)
     return h.hexdigest()

@@ -186,3 +186,32 @@ def test_lerobot_loads_it(ds: Path) -> None:
     assert got["num_frames"] == 15 and got["num_episodes"] == 3
     assert got["item7_task"] == "stack" and got["item7_embodiment"] == "Sawyer"
     np.testing.assert_allclose(got["item7_action"], _episodes()[1].actions[2], rtol=1e-6)
+
+
+def test_content_hash_is_the_documented_digest_of_the_parquet_files(tmp_path: Path) -> None:
+    import hashlib
+
+    (tmp_path / "data").mkdir()
+    (tmp_path / "meta").mkdir()
+    (tmp_path / "data" / "b.parquet").write_bytes(b"BB")
+    (tmp_path / "a.parquet").write_bytes(b"A")
+    (tmp_path / "meta" / "info.json").write_text("{}")
+    want = hashlib.sha256()
+    for rel, data in (("a.parquet", b"A"), ("data/b.parquet", b"BB")):
+        want.update(len(rel).to_bytes(8, "little") + rel.encode())
+        want.update(len(data).to_bytes(8, "little") + data)
+    assert content_hash(tmp_path) == want.hexdigest()
+    # Metadata is not part of the identity: the quality cache keeps its key.
+    (tmp_path / "meta" / "info.json").write_text('{"fps": 20}')
+    assert content_hash(tmp_path) == want.hexdigest()
+
+
+def test_collection_and_training_share_one_hash_and_one_set_of_constants() -> None:
+    import envs.collect.lerobot_v3 as fmt
+    import policies.lerobot
+    import policies.quality
+
+    assert policies.lerobot.content_hash is fmt.content_hash
+    assert policies.quality.content_hash is fmt.content_hash
+    assert policies.lerobot.CODEBASE_VERSION == fmt.CODEBASE_VERSION
+    assert policies.lerobot.VIDEO_FILES_SIZE_IN_MB == fmt.VIDEO_FILES_SIZE_IN_MB
