@@ -17,6 +17,10 @@ construction: ``mass_scale`` (body mass and inertia), ``friction_scale`` (slidin
 action executed at step t is the one given at step t - latency; zeros with an open gripper
 before), ``control_noise`` (std of Gaussian noise added to every executed action, seeded per
 episode).
+
+Control (``controller=`` option of ``make``): ``"native"`` (default) runs robosuite's BASIC
+controller and the substeps of a control step in Rust (``envs.native_control``); ``"robosuite"``
+runs robosuite's own ``env.step`` (the Python reference path). Both drive the same robosuite env.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ from scipy.spatial.transform import Rotation
 
 import embodiments
 from envs.api import OBJECT_DIM, Obs
+from envs.native_control import CONTROLLERS, NativeController
 
 TABLE_Z = 0.8
 PHYSICS_KEYS = ("mass_scale", "friction_scale", "size_scale", "action_latency", "control_noise")
@@ -101,7 +106,11 @@ class RobosuiteTask:
 
     def __init__(self, robot: str, render: bool = False, camera_size: int = 64,
                  physics: dict[str, Any] | None = None, horizon: int | None = None,
-                 proprio: bool = True, camera: str = "agentview") -> None:
+                 proprio: bool = True, camera: str = "agentview",
+                 controller: str = "native") -> None:
+        if controller not in CONTROLLERS:
+            raise ValueError(f"unknown controller {controller!r}; known: {', '.join(CONTROLLERS)}")
+        self.controller = controller
         self.emb = embodiments.load(robot)
         self.robot = self.emb.name
         physics = dict(physics or {})
@@ -150,6 +159,7 @@ class RobosuiteTask:
         self.arm_vidx = np.array(rob._ref_joint_vel_indexes)
         self.gripper_geoms = [g for g in self.gripper.contact_geoms]
         self._apply_physics()
+        self._native = NativeController(self.env) if controller == "native" else None
         self.t = 0
         self.best = 0.0
         self._queue: deque[np.ndarray] = deque()
@@ -263,6 +273,8 @@ class RobosuiteTask:
         self.env.rng = rng
         np.random.seed(seed % (2**32))
         raw = self.env.reset()
+        if self._native is not None:
+            self._native.bind()
         self.t = 0
         self.best = 0.0
         self._noise_rng = np.random.default_rng([seed, 1])
@@ -288,7 +300,12 @@ class RobosuiteTask:
         error = None
         raw: dict[str, Any] = {}
         try:
-            raw, _, _, _ = self.env.step(a)
+            if self._native is not None:
+                self._native.step(a)
+                if self.render:
+                    raw = self.env._get_observations(force_update=True)
+            else:
+                raw, _, _, _ = self.env.step(a)
         except Exception as e:  # noqa: BLE001 - any simulator failure ends the episode
             error = f"simulator exception: {type(e).__name__}: {e}".splitlines()[0]
         if error is None:
@@ -305,7 +322,20 @@ class RobosuiteTask:
     def expert(self, params: dict[str, Any] | None = None) -> Any:
         return self.make_expert(params)
 
+    def use_controller(self, controller: str) -> None:
+        """Switches between the native and robosuite control paths (same env, same state)."""
+        if controller not in CONTROLLERS:
+            raise ValueError(f"unknown controller {controller!r}; known: {', '.join(CONTROLLERS)}")
+        if controller == "native" and self._native is None:
+            self._native = NativeController(self.env)
+        elif controller == "robosuite" and self._native is not None:
+            self._native.close()
+            self._native = None
+        self.controller = controller
+
     def close(self) -> None:
+        if self._native is not None:
+            self._native.close()
         self.env.close()
 
     # ---- observations ---------------------------------------------------------------------
