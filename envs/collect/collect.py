@@ -38,7 +38,9 @@ FPS = 20  # robosuite control frequency (Hz)
 FORMAT_VERSION = 1  # bump when the collection loop changes what it records
 REPO_ROOT = Path(__file__).resolve().parents[2]
 # the code a dataset's fingerprint covers (relative to the repository root; not tests or docs)
-CODE_GLOBS = ("envs/*.py", "envs/tasks/*.py", "envs/collect/*.py", "embodiments/*.toml")
+CODE_GLOBS = ("envs/*.py", "envs/tasks/*.py", "envs/collect/*.py", "embodiments/*.toml",
+              "envs/native/src/*.rs")
+CONTROLLERS = ("native", "robosuite")  # envs.native_control.CONTROLLERS (no simulator import here)
 TASK_TEXT = {
     "pick_place": "pick up the object and place it in the target bin",
     "bin_sort": "sort the objects into their matching bins",
@@ -95,17 +97,29 @@ def _code_hash_now() -> str:
     return code_hash()
 
 
-def fingerprint(entry: DatasetEntry, profile: Profile) -> str:
+def control_of(entry: DatasetEntry, controller: str) -> str | None:
+    """The control path a dataset is collected with: robosuite tasks only (MetaWorld has its own
+    controller); refuses an unknown name."""
+    if controller not in CONTROLLERS:
+        raise CollectError(f"unknown controller {controller!r}; known: {', '.join(CONTROLLERS)}")
+    return controller if entry.suite == "robosuite" else None
+
+
+def fingerprint(entry: DatasetEntry, profile: Profile, controller: str = "native") -> str:
     blob = json.dumps(
         {"format": FORMAT_VERSION, "entry": entry.fingerprint(), "profile": profile.fingerprint(),
-         "code": _code_hash_now()},
+         "code": _code_hash_now(), "controller": control_of(entry, controller)},
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
-def dataset_status(dest_root: Path | str, entry: DatasetEntry, profile: Profile) -> str:
-    """ "built" (complete, same fingerprint), "stale" (complete, other fingerprint) or "missing"."""
+def dataset_status(
+    dest_root: Path | str, entry: DatasetEntry, profile: Profile, controller: str = "native"
+) -> str:
+    """ "built" (complete, same fingerprint), "stale" (complete, other fingerprint) or "missing".
+    The fingerprint covers the control path: a dataset collected through the robosuite
+    controller is stale for a native-controller corpus and the other way round."""
     final = Path(dest_root) / entry.name
     prov = final / "meta" / "pyramidbench.json"
     if not (final / "meta" / "info.json").is_file() or not prov.is_file():
@@ -114,7 +128,7 @@ def dataset_status(dest_root: Path | str, entry: DatasetEntry, profile: Profile)
         recorded = json.loads(prov.read_text()).get("fingerprint")
     except json.JSONDecodeError:
         return "stale"
-    return "built" if recorded == fingerprint(entry, profile) else "stale"
+    return "built" if recorded == fingerprint(entry, profile, controller) else "stale"
 
 
 def collect_dataset(
@@ -125,11 +139,13 @@ def collect_dataset(
     make_env: MakeEnv | None = None,
     force: bool = False,
     progress: Progress | None = None,
+    controller: str = "native",
 ) -> CollectResult:
     """Collect ``entry`` under ``profile`` into ``dest_root/entry.name`` (atomic, resumable).
 
     ``make_env(suite, task, robot, **options)`` defaults to ``envs.registry.make``; options carry
-    ``physics={mass_scale, friction_scale, size_scale}`` when the profile perturbs them.
+    ``physics={mass_scale, friction_scale, size_scale}`` when the profile perturbs them and
+    ``controller`` (the control path, robosuite tasks only).
     ``progress(kept_episodes, target_episodes)`` is called after each kept episode.
     """
     dest_root = Path(dest_root)
@@ -138,7 +154,8 @@ def collect_dataset(
         raise CollectError(f"dataset '{entry.name}': profile '{profile.name}' != '{entry.profile}'")
     dest_root.mkdir(parents=True, exist_ok=True)
     _remove_dead_tmp(dest_root, entry.name)
-    status = dataset_status(dest_root, entry, profile)
+    control = control_of(entry, controller)
+    status = dataset_status(dest_root, entry, profile, controller)
     if status == "built" and not force:
         info = json.loads((final / "meta" / "info.json").read_text())
         prov = json.loads((final / "meta" / "pyramidbench.json").read_text())
@@ -157,7 +174,7 @@ def collect_dataset(
     attempts = steps = 0
     for robot, task, n_keep in entry.cells():
         got, tried, used = _collect_cell(
-            entry, profile, robot, task, n_keep, make_env, len(episodes), progress
+            entry, profile, robot, task, n_keep, make_env, len(episodes), progress, control
         )
         episodes.extend(got)
         attempts += tried
@@ -166,8 +183,9 @@ def collect_dataset(
         raise CollectError(f"dataset '{entry.name}': no episode was kept in {attempts} attempts")
     successes = sum(bool(ep.success.any()) for ep in episodes)
     provenance = {
-        "fingerprint": fingerprint(entry, profile),
+        "fingerprint": fingerprint(entry, profile, controller),
         "code": _code_hash_now(),
+        "controller": control,
         "format_version": FORMAT_VERSION,
         "entry": entry.fingerprint(),
         "profile": profile.fingerprint(),
@@ -211,10 +229,13 @@ def _collect_cell(
     make_env: MakeEnv,
     already: int,
     progress: Progress | None,
+    control: str | None = None,
 ) -> tuple[list[EpisodeData], int, int]:
     options: dict[str, Any] = {}
     if profile.physics.env_options():
         options["physics"] = profile.physics.env_options()
+    if control is not None:
+        options["controller"] = control
     env = make_env(entry.suite, task, robot, **options)
     kept: list[EpisodeData] = []
     steps = 0
@@ -345,18 +366,21 @@ def collect_by_name(
     dest_root: str,
     split_path: str | None = None,
     force: bool = False,
+    controller: str = "native",
 ) -> dict[str, Any]:
     """Worker entry point: collect dataset ``name`` of the manifest; JSON-able result."""
     manifest = load_manifest(manifest_path, split_path=split_path)
     entry = manifest.entry(name)
-    return collect_dataset(entry, manifest.profile_of(entry), dest_root, force=force).to_dict()
+    prof = manifest.profile_of(entry)
+    return collect_dataset(entry, prof, dest_root, force=force, controller=controller).to_dict()
 
 
 def corpus_status(
-    manifest_path: str, dest_root: str, split_path: str | None = None
+    manifest_path: str, dest_root: str, split_path: str | None = None, controller: str = "native"
 ) -> list[dict[str, Any]]:
     """For ``bench data list``: each dataset of the manifest with its build status
-    ("built", "stale" or "missing") and the planning estimate of its control steps."""
+    ("built", "stale" or "missing", for the ``controller`` path) and the planning estimate of
+    its control steps."""
     manifest = load_manifest(manifest_path, split_path=split_path)
     out = []
     for e in manifest.entries:
@@ -365,7 +389,7 @@ def corpus_status(
             e.fingerprint()
             | {
                 "intended_tier": prof.intended_tier,
-                "status": dataset_status(dest_root, e, prof),
+                "status": dataset_status(dest_root, e, prof, controller),
                 "estimated_steps": round(estimate_steps(e, prof)),
             }
         )
@@ -386,12 +410,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--name", action="append", help="dataset name (repeatable; default all)")
     ap.add_argument("--split", default=None, help="embodiment split TOML")
     ap.add_argument("--force", action="store_true")
+    ap.add_argument("--controller", default="native", choices=CONTROLLERS)
     args = ap.parse_args(argv)
     manifest = load_manifest(args.manifest, split_path=args.split)
     names = args.name or [e.name for e in manifest.entries]
     for n in names:
         entry = manifest.entry(n)
-        res = collect_dataset(entry, manifest.profile_of(entry), args.dest, force=args.force)
+        res = collect_dataset(entry, manifest.profile_of(entry), args.dest, force=args.force,
+                              controller=args.controller)
         print(json.dumps(res.to_dict()), flush=True)
     return 0
 

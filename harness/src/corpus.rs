@@ -2,6 +2,7 @@
 //! them in worker processes (each dataset one self-contained unit, written atomically).
 use crate::errors::{BenchError, Result};
 use crate::jobs::{pycall, PyCallJob};
+use crate::sim::ControlPath;
 use crate::workers::Pool;
 use pyo3::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -63,8 +64,13 @@ pub fn manifest_arg(root: &Path, manifest: &str) -> String {
     }
 }
 
-/// The datasets of a manifest and whether each is built (checked in this process).
-pub fn status(root: &Path, manifest: &str, dest: &Path) -> Result<Vec<DatasetStatus>> {
+/// The datasets of a manifest and whether each is built by `control` (checked in this process).
+pub fn status(
+    root: &Path,
+    manifest: &str,
+    dest: &Path,
+    control: ControlPath,
+) -> Result<Vec<DatasetStatus>> {
     let v = Python::attach(|py| {
         pycall(
             py,
@@ -73,6 +79,7 @@ pub fn status(root: &Path, manifest: &str, dest: &Path) -> Result<Vec<DatasetSta
             &serde_json::json!({
                 "manifest_path": manifest_arg(root, manifest),
                 "dest_root": dest.to_string_lossy(),
+                "controller": control.as_str(),
             }),
         )
     })?;
@@ -82,8 +89,9 @@ pub fn status(root: &Path, manifest: &str, dest: &Path) -> Result<Vec<DatasetSta
     })
 }
 
-/// Builds every dataset not yet built (all with `force`), in parallel over the pool.
-/// `on_done` sees each result as it lands (progress bars, logs).
+/// Builds every dataset not yet built (all with `force`) through the `control` path, in
+/// parallel over the pool. `on_done` sees each result as it lands (progress bars, logs).
+#[allow(clippy::too_many_arguments)]
 pub fn build(
     pool: &Pool,
     root: &Path,
@@ -91,6 +99,7 @@ pub fn build(
     dest: &Path,
     names: &[String],
     force: bool,
+    control: ControlPath,
     mut on_done: impl FnMut(&str, &std::result::Result<CollectResult, String>),
 ) -> Result<Vec<CollectResult>> {
     let units: Vec<PyCallJob> = names
@@ -104,6 +113,7 @@ pub fn build(
                     "name": n,
                     "dest_root": dest.to_string_lossy(),
                     "force": force,
+                    "controller": control.as_str(),
                 }),
             )
         })

@@ -33,6 +33,10 @@ pub struct Preset {
     pub max_steps: u64,
     /// Rerun recordings of the first N trials per cell.
     pub record: u64,
+    /// Control path of the robosuite tasks (collection, held-out data, evaluation): `native`
+    /// (default) or `robosuite`; `--controller` overrides it.
+    #[serde(default)]
+    pub controller: crate::sim::ControlPath,
     pub quality: QualityPreset,
     pub train: TrainPreset,
     pub strategy: StrategyPreset,

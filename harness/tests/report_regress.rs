@@ -36,6 +36,7 @@ fn make_run(
         started: "2026-12-01T00:00:00Z".into(),
         command: "synthetic fixture made by harness/tests/report_regress.rs".into(),
         git_rev: "test".into(),
+        controller: pyramidbench::sim::ControlPath::Native,
         n_datasets,
     };
     write_json(&dir.join("run.json"), &meta).unwrap();

@@ -131,6 +131,23 @@ def test_dataset_built_by_other_code_is_stale_and_rebuilt(
     assert dataset_status(tmp_path, ENTRY, PROFILES["teleop"]) == "built"
 
 
+def test_control_path_is_part_of_the_fingerprint(tmp_path: Path) -> None:
+    make = MakeCounter()
+    collect_dataset(ENTRY, PROFILES["teleop"], tmp_path, make_env=make, controller="robosuite")
+    assert {c[3].get("controller") for c in make.calls} == {"robosuite"}
+    prov = json.loads((tmp_path / "d1/meta/pyramidbench.json").read_text())
+    assert prov["controller"] == "robosuite"
+    assert dataset_status(tmp_path, ENTRY, PROFILES["teleop"], "robosuite") == "built"
+    # a native-controller corpus does not take demonstrations made by the robosuite controller
+    assert dataset_status(tmp_path, ENTRY, PROFILES["teleop"], "native") == "stale"
+    assert dataset_status(tmp_path, ENTRY, PROFILES["teleop"]) == "stale"  # native by default
+    res = collect_dataset(ENTRY, PROFILES["teleop"], tmp_path, make_env=MakeCounter())
+    assert not res.skipped
+    assert dataset_status(tmp_path, ENTRY, PROFILES["teleop"], "native") == "built"
+    with pytest.raises(collect_mod.CollectError, match="unknown controller 'osc'"):
+        collect_dataset(ENTRY, PROFILES["teleop"], tmp_path, make_env=make, controller="osc")
+
+
 def test_same_entry_same_bytes(tmp_path: Path) -> None:
     for sub in ("a", "b"):
         collect_dataset(ENTRY, PROFILES["teleop"], tmp_path / sub, make_env=MakeCounter())

@@ -126,7 +126,11 @@ pub unsafe extern "C" fn pbn_osc_step(
     }
     let mut a = [0.0; 6];
     a.copy_from_slice(std::slice::from_raw_parts(action, 6));
-    let g = if n_grip == 0 { &[][..] } else { std::slice::from_raw_parts(gripper, n_grip) };
+    let g = if n_grip == 0 {
+        &[][..]
+    } else {
+        std::slice::from_raw_parts(gripper, n_grip)
+    };
     match o.step(&a, g) {
         Ok(()) => 0,
         Err(e) => set_error(e),
@@ -162,7 +166,11 @@ pub unsafe extern "C" fn pbn_osc_torques(h: *mut Osc, action: *const f64, out: *
 /// # Safety
 /// `model` / `data` must be a live pair.
 #[no_mangle]
-pub unsafe extern "C" fn pbn_raw_steps(model: *const MjModel, data: *mut MjData, n: c_int) -> c_int {
+pub unsafe extern "C" fn pbn_raw_steps(
+    model: *const MjModel,
+    data: *mut MjData,
+    n: c_int,
+) -> c_int {
     if model.is_null() || data.is_null() {
         return set_error("null mjModel or mjData".into());
     }
@@ -177,7 +185,10 @@ mod tests {
     #[test]
     fn linked_library_matches_headers() {
         // The library build.rs linked is the wheel's own; its version equals the header's.
-        assert_eq!(super::mujoco::check_version(), Ok(super::mujoco::HEADER_VERSION));
+        assert_eq!(
+            super::mujoco::check_version(),
+            Ok(super::mujoco::HEADER_VERSION)
+        );
         assert!(super::mujoco::LIBRARY.starts_with("libmujoco.so."));
         assert_eq!(super::pbn_check_version(), 0);
     }

@@ -187,7 +187,11 @@ pub fn pinv_sym(a: &[f64], n: usize, out: &mut [f64]) {
     let cutoff = 1e-15 * smax;
     let mut inv = [0.0f64; 8];
     for i in 0..n {
-        inv[i] = if vals[i].abs() > cutoff { 1.0 / vals[i] } else { 0.0 };
+        inv[i] = if vals[i].abs() > cutoff {
+            1.0 / vals[i]
+        } else {
+            0.0
+        };
     }
     for i in 0..n {
         for j in 0..n {
@@ -255,7 +259,11 @@ mod tests {
         let a = [2.0, 0.0, 0.0, 0.0, 4.0, 0.0, 0.0, 0.0, 0.0];
         let mut out = [0.0; 9];
         pinv_sym(&a, 3, &mut out);
-        assert!(close(&out, &[0.5, 0.0, 0.0, 0.0, 0.25, 0.0, 0.0, 0.0, 0.0], 1e-15));
+        assert!(close(
+            &out,
+            &[0.5, 0.0, 0.0, 0.0, 0.25, 0.0, 0.0, 0.0, 0.0],
+            1e-15
+        ));
         // rank one: v v^T with v = (1, 1)/sqrt(2) scaled by 2 -> pinv = v v^T / 2
         let b = [1.0, 1.0, 1.0, 1.0];
         let mut pb = [0.0; 4];

@@ -21,7 +21,13 @@ extern "C" {
     pub fn mj_step(m: *const MjModel, d: *mut MjData);
     pub fn mj_step1(m: *const MjModel, d: *mut MjData);
     pub fn mj_step2(m: *const MjModel, d: *mut MjData);
-    pub fn mj_jacSite(m: *const MjModel, d: *const MjData, jacp: *mut f64, jacr: *mut f64, site: c_int);
+    pub fn mj_jacSite(
+        m: *const MjModel,
+        d: *const MjData,
+        jacp: *mut f64,
+        jacr: *mut f64,
+        site: c_int,
+    );
     pub fn mj_fullM(m: *const MjModel, dst: *mut f64, mass: *const f64);
     pub fn mj_version() -> c_int;
 }

@@ -3,6 +3,10 @@
 //! interpolator, decoupled position / orientation) and the GRIP gripper part
 //! (`parts/gripper/simple_grip.py`), run over every substep of a control step around
 //! `mj_step1` / `mj_step2`, exactly where robosuite's `MujocoEnv.step` (lite physics) runs them.
+// Index loops mirror the matrix formulas they implement.
+#![allow(clippy::needless_range_loop)]
+// `x.max(lo).min(hi)` is numpy's clip (no panic on NaN or an inverted range, unlike clamp).
+#![allow(clippy::manual_clamp)]
 use crate::linalg;
 use crate::mujoco::{mj_fullM, mj_jacSite, mj_step1, mj_step2, MjData, MjModel};
 use crate::rotation::{axisangle2quat, orientation_error, quat2mat};
@@ -139,7 +143,10 @@ impl Osc {
             return Err(format!("{} arm joints (1..={MAX_ARM} supported)", l.n_arm));
         }
         if l.n_grip > MAX_GRIP {
-            return Err(format!("{} gripper actuators (at most {MAX_GRIP})", l.n_grip));
+            return Err(format!(
+                "{} gripper actuators (at most {MAX_GRIP})",
+                l.n_grip
+            ));
         }
         if p.substeps < 1 {
             return Err(format!("substeps must be at least 1, got {}", p.substeps));
@@ -196,7 +203,13 @@ impl Osc {
         let nv = self.a.nv;
         // SAFETY: jacp / jacr hold 3*nv; `id` is a checked site index; m and d are live.
         unsafe {
-            mj_jacSite(self.m, self.d, self.jacp.as_mut_ptr(), self.jacr.as_mut_ptr(), id);
+            mj_jacSite(
+                self.m,
+                self.d,
+                self.jacp.as_mut_ptr(),
+                self.jacr.as_mut_ptr(),
+                id,
+            );
         }
         // SAFETY: qvel holds nv entries.
         let qvel = unsafe { std::slice::from_raw_parts(self.a.qvel, nv) };
@@ -260,7 +273,8 @@ impl Osc {
         let p = &self.p;
         let mut scaled = [0.0; 6];
         for i in 0..6 {
-            let scale = (p.output_max[i] - p.output_min[i]).abs() / (p.input_max[i] - p.input_min[i]).abs();
+            let scale =
+                (p.output_max[i] - p.output_min[i]).abs() / (p.input_max[i] - p.input_min[i]).abs();
             let out_t = (p.output_max[i] + p.output_min[i]) / 2.0;
             let in_t = (p.input_max[i] + p.input_min[i]) / 2.0;
             let a = action[i].max(p.input_min[i]).min(p.input_max[i]);
@@ -365,7 +379,9 @@ impl Osc {
             wrench[..3].copy_from_slice(&f);
             wrench[3..].copy_from_slice(&t);
         } else {
-            let desired = [force[0], force[1], force[2], torque[0], torque[1], torque[2]];
+            let desired = [
+                force[0], force[1], force[2], torque[0], torque[1], torque[2],
+            ];
             linalg::matvec(&lfull, &desired, 6, 6, &mut wrench);
         }
         let mut tau = [0.0; MAX_ARM];

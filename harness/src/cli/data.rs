@@ -2,6 +2,7 @@
 use super::common::{self, markdown_table};
 use crate::corpus;
 use crate::errors::BenchError;
+use crate::sim::ControlPath;
 use crate::workers::{Pool, PoolOptions};
 use anyhow::Context;
 use std::path::{Path, PathBuf};
@@ -26,6 +27,9 @@ pub enum DataCommand {
         force: bool,
         #[arg(long)]
         workers: Option<usize>,
+        /// Control path of the robosuite tasks: native | robosuite (default: the preset's).
+        #[arg(long)]
+        controller: Option<ControlPath>,
     },
     /// The datasets of the preset's manifest, with profile, embodiments, tasks, episodes, status.
     List {
@@ -33,6 +37,9 @@ pub enum DataCommand {
         preset: String,
         #[arg(long)]
         json: bool,
+        /// Status as built by this control path (default: the preset's).
+        #[arg(long)]
+        controller: Option<ControlPath>,
     },
     /// Episodes, frames, success rate, embodiments and profile of one dataset (name or path).
     Inspect {
@@ -58,19 +65,41 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             only,
             force,
             workers,
-        } => build(&preset, only.as_deref(), force, common::workers(workers)?),
-        DataCommand::List { preset, json } => list(&preset, json),
+            controller,
+        } => build(
+            &preset,
+            only.as_deref(),
+            force,
+            common::workers(workers)?,
+            controller,
+        ),
+        DataCommand::List {
+            preset,
+            json,
+            controller,
+        } => list(&preset, json, controller),
         DataCommand::Inspect { name, preset, json } => inspect(&name, &preset, json),
         DataCommand::Import { path, name } => import(&path, name),
     }
 }
 
-fn manifests(preset: &str) -> anyhow::Result<Vec<(String, bool)>> {
+/// The preset's corpus and held-out manifests, and the control path they are built with.
+fn manifests(
+    preset: &str,
+    controller: Option<ControlPath>,
+) -> anyhow::Result<(Vec<(String, bool)>, ControlPath)> {
     let p = crate::presets::load(preset)?;
-    Ok(vec![(p.corpus, false), (p.heldout, true)])
+    let control = controller.unwrap_or(p.controller);
+    Ok((vec![(p.corpus, false), (p.heldout, true)], control))
 }
 
-fn build(preset: &str, only: Option<&str>, force: bool, workers: usize) -> anyhow::Result<()> {
+fn build(
+    preset: &str,
+    only: Option<&str>,
+    force: bool,
+    workers: usize,
+    controller: Option<ControlPath>,
+) -> anyhow::Result<()> {
     let root = common::root_with_python()?;
     let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
     let t = std::time::Instant::now();
@@ -78,9 +107,10 @@ fn build(preset: &str, only: Option<&str>, force: bool, workers: usize) -> anyho
         only.map(|s| s.split(',').map(|x| x.trim().to_string()).collect());
     let mut rows = Vec::new();
     let mut matched = 0usize;
-    for (manifest, heldout) in manifests(preset)? {
+    let (lists, control) = manifests(preset, controller)?;
+    for (manifest, heldout) in lists {
         let dest = corpus::dest_for(&root, &manifest);
-        let status = corpus::status(&root, &manifest, &dest)?;
+        let status = corpus::status(&root, &manifest, &dest, control)?;
         let names: Vec<String> = status
             .iter()
             .filter(|s| only.as_ref().is_none_or(|o| o.contains(&s.name)))
@@ -95,19 +125,28 @@ fn build(preset: &str, only: Option<&str>, force: bool, workers: usize) -> anyho
             names.len() as u64,
             if heldout { "held-out" } else { "datasets" },
         );
-        let built = corpus::build(&pool, &root, &manifest, &dest, &names, force, |n, r| {
-            pb.inc(1);
-            match r {
-                Ok(c) => common::say(
-                    &pb,
-                    format!(
-                        "built {n}: {} episodes, {} frames, {} control steps, {:.0} s",
-                        c.episodes, c.frames, c.control_steps, c.seconds
+        let built = corpus::build(
+            &pool,
+            &root,
+            &manifest,
+            &dest,
+            &names,
+            force,
+            control,
+            |n, r| {
+                pb.inc(1);
+                match r {
+                    Ok(c) => common::say(
+                        &pb,
+                        format!(
+                            "built {n}: {} episodes, {} frames, {} control steps, {:.0} s",
+                            c.episodes, c.frames, c.control_steps, c.seconds
+                        ),
                     ),
-                ),
-                Err(e) => common::say(&pb, format!("FAILED {n}: {e}")),
-            }
-        })
+                    Err(e) => common::say(&pb, format!("FAILED {n}: {e}")),
+                }
+            },
+        )
         .with_context(|| format!("building {manifest}"))?;
         pb.finish_and_clear();
         for c in built {
@@ -146,19 +185,20 @@ fn build(preset: &str, only: Option<&str>, force: bool, workers: usize) -> anyho
         );
     }
     println!(
-        "{} datasets built, the rest already up to date ({:.0} s wall)",
+        "{} datasets built ({control} control), the rest already up to date ({:.0} s wall)",
         rows.len(),
         t.elapsed().as_secs_f64()
     );
     Ok(())
 }
 
-fn list(preset: &str, json: bool) -> anyhow::Result<()> {
+fn list(preset: &str, json: bool, controller: Option<ControlPath>) -> anyhow::Result<()> {
     let root = common::root_with_python()?;
     let mut all = Vec::new();
-    for (manifest, heldout) in manifests(preset)? {
+    let (lists, control) = manifests(preset, controller)?;
+    for (manifest, heldout) in lists {
         let dest = corpus::dest_for(&root, &manifest);
-        for s in corpus::status(&root, &manifest, &dest)? {
+        for s in corpus::status(&root, &manifest, &dest, control)? {
             all.push((s, heldout));
         }
     }
@@ -230,7 +270,7 @@ fn inspect(name: &str, preset: &str, json: bool) -> anyhow::Result<()> {
         PathBuf::from(p)
     } else {
         let mut found = None;
-        for (manifest, _) in manifests(preset)? {
+        for (manifest, _) in manifests(preset, None)?.0 {
             let p = corpus::dest_for(&root, &manifest).join(name);
             if p.is_dir() {
                 found = Some(p);

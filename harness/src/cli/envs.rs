@@ -2,7 +2,7 @@
 use super::common::{self, markdown_table};
 use crate::jobs::{ControllerSpec, EpisodeJob};
 use crate::seed;
-use crate::sim::{EnvSpec, EpisodeOutcome, PairInfo};
+use crate::sim::{ControlPath, EnvSpec, EpisodeOutcome, PairInfo};
 use crate::workers::{Pool, PoolOptions};
 use anyhow::Context;
 use serde::Serialize;
@@ -41,6 +41,9 @@ pub enum EnvsCommand {
         workers: Option<usize>,
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Control path of the robosuite tasks: native (Rust control step) | robosuite.
+        #[arg(long, default_value = "native")]
+        controller: ControlPath,
         #[arg(long)]
         json: bool,
     },
@@ -56,6 +59,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             robots,
             workers,
             seed,
+            controller,
             json,
         } => {
             let workers = common::workers(workers)?;
@@ -72,7 +76,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 tasks.as_deref(),
                 robots.as_deref(),
             )?;
-            let rows = check(root, &pairs, episodes, workers, seed)?;
+            let rows = check(root, &pairs, episodes, workers, seed, controller)?;
             print_check(&rows, json)
         }
     }
@@ -134,12 +138,13 @@ pub fn check(
     episodes: u64,
     workers: usize,
     run_seed: u64,
+    control: ControlPath,
 ) -> anyhow::Result<Vec<CheckRow>> {
     let mut units = Vec::new();
     for p in pairs {
         for e in 0..episodes {
             units.push(EpisodeJob {
-                env: EnvSpec::new(&p.suite, &p.task, &p.robot),
+                env: EnvSpec::new(&p.suite, &p.task, &p.robot).with_control(control),
                 seed: seed::derive(&[
                     "envs-check".into(),
                     run_seed.into(),

@@ -3,13 +3,14 @@
 //! Each comparison runs both loops on the same work (environment, expert or policy, seeds, model
 //! and batch), alternating repetition by repetition ([`alternate`]) so that machine noise hits
 //! both alike; medians of the repetitions are compared.
+mod control;
 mod eval;
 mod train;
 
 use super::common::{self, markdown_table, median};
 use crate::jobs::{ControllerSpec, EpisodeJob};
 use crate::python::{import, py_err};
-use crate::sim::{run_episode, EnvSpec, EpisodeOptions, ExpertController, SimEnv};
+use crate::sim::{run_episode, ControlPath, EnvSpec, EpisodeOptions, ExpertController, SimEnv};
 use crate::workers::{Pool, PoolOptions};
 use anyhow::Context;
 use pyo3::prelude::*;
@@ -43,6 +44,16 @@ pub enum PerfCommand {
         /// Episodes per worker in the scaling measurement.
         #[arg(long, default_value_t = 8)]
         scaling_episodes: u64,
+        /// Compare control paths instead (comma list: native,robosuite) on every robosuite task
+        /// of --tasks x --robots, with the raw physics rate on the same states.
+        #[arg(long, value_delimiter = ',')]
+        controller: Option<Vec<ControlPath>>,
+        /// With --controller: comma list of robosuite tasks (default: all).
+        #[arg(long)]
+        tasks: Option<String>,
+        /// With --controller: comma list of robots.
+        #[arg(long, default_value = "Panda,IIWA")]
+        robots: String,
         #[arg(long)]
         json: bool,
     },
@@ -63,8 +74,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             repeats,
             workers,
             scaling_episodes,
+            controller,
+            tasks,
+            robots,
             json,
         } => {
+            if let Some(paths) = controller {
+                return compare_control(&paths, tasks.as_deref(), &robots, episodes, repeats, json);
+            }
             let workers = common::workers(workers)?;
             at_least_one(
                 "--episodes/--repeats/--scaling-episodes",
@@ -91,6 +108,45 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         PerfCommand::Train(a) => train::run(a),
         PerfCommand::Eval(a) => eval::run(a),
     }
+}
+
+/// `--controller`: every (task, robot) of the robosuite suite on each control path.
+fn compare_control(
+    paths: &[ControlPath],
+    tasks: Option<&str>,
+    robots: &str,
+    episodes: u64,
+    repeats: usize,
+    json: bool,
+) -> anyhow::Result<()> {
+    at_least_one("--episodes/--repeats", &[episodes, repeats as u64])?;
+    let mut uniq: Vec<ControlPath> = Vec::new();
+    for p in paths {
+        if !uniq.contains(p) {
+            uniq.push(*p);
+        }
+    }
+    common::root_with_python()?;
+    let pairs = common::filter_pairs(
+        common::registry_pairs(None)?,
+        Some("robosuite"),
+        tasks,
+        Some(robots),
+    )?;
+    if pairs.is_empty() {
+        anyhow::bail!(crate::errors::BenchError::invalid(
+            "--tasks/--robots",
+            "no robosuite (task, robot) pair left"
+        ));
+    }
+    let mut rows = Vec::new();
+    for p in &pairs {
+        eprintln!("perf env: {}/{} ...", p.task, p.robot);
+        rows.push(control::measure(
+            &p.task, &p.robot, &uniq, episodes, repeats,
+        )?);
+    }
+    control::report(&rows, &uniq, json)
 }
 
 /// Runs `a` and `b` `repeats` times each, alternating which goes first.

@@ -41,6 +41,10 @@ pub struct Args {
     /// anytime-valid sequential test (level --stop-alpha) says which has the higher success rate.
     #[arg(long)]
     pub stop_early: bool,
+    /// Control path of the robosuite tasks (collection, held-out data, evaluation): native
+    /// (Rust control step, default) | robosuite (robosuite's Python controller).
+    #[arg(long)]
+    pub controller: Option<crate::sim::ControlPath>,
     /// Level of the --stop-early test.
     #[arg(long, default_value_t = 0.05)]
     pub stop_alpha: f64,
@@ -73,7 +77,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let t_all = Instant::now();
     let methods = parse_methods(&args.method)?;
     let workers = common::workers(args.workers)?;
-    let preset = crate::presets::load(&args.preset)?;
+    let mut preset = crate::presets::load(&args.preset)?;
+    if let Some(c) = args.controller {
+        preset.controller = c;
+    }
     let seeds = args.seeds.unwrap_or(preset.seeds);
     let trials = args.trials.unwrap_or(preset.trials);
     if seeds == 0 || trials == 0 {
@@ -123,6 +130,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     )?;
     let mut plan = EvalPlan::new(pairs, per_split);
     plan.task_text = engine::task_texts()?;
+    plan.control = preset.controller;
     if plan.pairs.is_empty() {
         anyhow::bail!(BenchError::invalid(
             "--tasks/--embodiments",
@@ -174,6 +182,7 @@ pub fn execute(
         started: engine::now_rfc3339(),
         command: req.command.clone(),
         git_rev: engine::git_rev(root),
+        controller: preset.controller,
         n_datasets: None,
     };
     engine::write_meta(&req.out, &meta)?;

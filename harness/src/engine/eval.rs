@@ -2,7 +2,7 @@
 //! (run seed, method, task, embodiment, trial index).
 use crate::jobs::{ControllerSpec, EpisodeJob, RecordSpec};
 use crate::results::{Split, TrialKey};
-use crate::sim::{EnvSpec, PairInfo};
+use crate::sim::{ControlPath, EnvSpec, PairInfo};
 use std::collections::{BTreeMap, HashSet};
 
 /// Which (task, robot) pairs a run evaluates, by split.
@@ -15,6 +15,8 @@ pub struct EvalPlan {
     pub pairs: Vec<PairInfo>,
     /// Task id -> the task string datasets and policies use.
     pub task_text: std::collections::BTreeMap<String, String>,
+    /// Control path of the robosuite tasks.
+    pub control: ControlPath,
 }
 
 impl EvalPlan {
@@ -50,6 +52,7 @@ impl EvalPlan {
             unseen,
             pairs,
             task_text: Default::default(),
+            control: ControlPath::default(),
         }
     }
 }
@@ -96,7 +99,7 @@ pub fn eval_units(
                     Split::Seen
                 },
                 job: EpisodeJob {
-                    env: EnvSpec::new(&p.suite, &p.task, &p.robot),
+                    env: EnvSpec::new(&p.suite, &p.task, &p.robot).with_control(plan.control),
                     seed: crate::seed::trial_seed(seed, method, &p.task, &p.robot, t),
                     controller: ControllerSpec::Policy {
                         path: policy_path.into(),

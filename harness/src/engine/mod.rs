@@ -189,7 +189,8 @@ pub fn write_meta(out: &Path, meta: &RunMeta) -> Result<()> {
             && old.seeds == meta.seeds
             && old.trials == meta.trials
             && old.tasks == meta.tasks
-            && old.embodiments == meta.embodiments;
+            && old.embodiments == meta.embodiments
+            && old.controller == meta.controller;
         if !same {
             return Err(BenchError::Config {
                 path,

@@ -20,7 +20,7 @@ pub fn prepare_corpus(pool: &Pool, root: &Path, preset: &Preset) -> Result<Prepa
     let mut heldout = Vec::new();
     for (manifest, is_heldout) in [(&preset.corpus, false), (&preset.heldout, true)] {
         let dest = corpus::dest_for(root, manifest);
-        let status = corpus::status(root, manifest, &dest)?;
+        let status = corpus::status(root, manifest, &dest, preset.controller)?;
         let missing: Vec<String> = status
             .iter()
             .filter(|s| s.status != "built")
@@ -29,12 +29,22 @@ pub fn prepare_corpus(pool: &Pool, root: &Path, preset: &Preset) -> Result<Prepa
         if !missing.is_empty() {
             let what = if is_heldout { "held-out" } else { "corpus" };
             let pb = crate::cli::common::bar(missing.len() as u64, what);
-            corpus::build(pool, root, manifest, &dest, &missing, false, |n, r| {
-                pb.inc(1);
-                if let Err(e) = r {
-                    crate::cli::common::say(&pb, format!("dataset {n} failed: {e}"));
-                }
-            })?;
+            let control = preset.controller;
+            corpus::build(
+                pool,
+                root,
+                manifest,
+                &dest,
+                &missing,
+                false,
+                control,
+                |n, r| {
+                    pb.inc(1);
+                    if let Err(e) = r {
+                        crate::cli::common::say(&pb, format!("dataset {n} failed: {e}"));
+                    }
+                },
+            )?;
             pb.finish_and_clear();
         }
         for s in status {

@@ -77,9 +77,17 @@ pub struct RunMeta {
     /// The command line that made the run.
     pub command: String,
     pub git_rev: String,
+    /// Control path of the robosuite tasks (`native` | `robosuite`); runs made before the
+    /// native control step existed read as `robosuite`.
+    #[serde(default = "legacy_control")]
+    pub controller: crate::sim::ControlPath,
     /// Number of training datasets, for the dataset-count sweep (Fig. 4); absent otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub n_datasets: Option<u64>,
+}
+
+fn legacy_control() -> crate::sim::ControlPath {
+    crate::sim::ControlPath::Robosuite
 }
 
 /// One finished trial: one line of `trials.jsonl`.

@@ -12,7 +12,7 @@ pub use episode::StepHook;
 pub use episode::{
     run_episode, Controller, EpisodeOptions, EpisodeOutcome, ExpertController, PolicyController,
 };
-pub use spec::{EnvSpec, PairInfo};
+pub use spec::{ControlPath, EnvSpec, PairInfo};
 
 use crate::errors::{BenchError, Result};
 use crate::python::{import, py_err};

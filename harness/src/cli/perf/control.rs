@@ -1,0 +1,209 @@
+//! `bench perf env --controller native,robosuite`: the control paths of the robosuite tasks side
+//! by side, per (task, robot): control steps/s of the Rust episode loop with the scripted expert
+//! on each path, and the raw physics rate (`substeps` bare `mj_step` calls from Rust) on the
+//! states the native path visits. Repetitions rotate the order of the loops ([`super::rotate`]),
+//! medians are reported.
+use super::{median, rotate};
+use crate::cli::common::markdown_table;
+use crate::python::{import, py_err};
+use crate::sim::{run_episode, ControlPath, EnvSpec, EpisodeOptions, ExpertController, SimEnv};
+use pyo3::prelude::*;
+use serde::Serialize;
+use std::time::Instant;
+
+/// One timed repetition: (control steps, seconds, contacts / step, solver iterations / step).
+type Sample = (u64, f64, f64, f64);
+type Loop<'a> = Box<dyn FnMut() -> anyhow::Result<Sample> + 'a>;
+
+/// One (task, robot) measured on every control path asked for.
+#[derive(Debug, Clone, Serialize)]
+pub struct ControlRow {
+    pub task: String,
+    pub robot: String,
+    /// Control steps per repetition (expert episodes on the same seeds).
+    pub steps: u64,
+    /// Median control steps/s per path (one process, the Rust episode loop, expert included).
+    pub paths: Vec<(ControlPath, f64)>,
+    /// Median control steps/s of raw physics alone on the native path's states.
+    pub raw: f64,
+    pub contacts_per_step: f64,
+    pub solver_iterations_per_step: f64,
+    /// Physics substeps per control step.
+    pub substeps: u64,
+}
+
+impl ControlRow {
+    fn rate(&self, c: ControlPath) -> Option<f64> {
+        self.paths.iter().find(|(p, _)| *p == c).map(|(_, r)| *r)
+    }
+}
+
+fn loop_rate(py: Python<'_>, env: &SimEnv, seeds: &[u64]) -> anyhow::Result<(u64, f64)> {
+    let opts = EpisodeOptions {
+        max_steps: None,
+        check_actions: true,
+    };
+    let t = Instant::now();
+    let mut steps = 0;
+    for &s in seeds {
+        let mut c = ExpertController::new(env.expert(py, &serde_json::Value::Null)?);
+        let o = run_episode(py, env, &mut c, s, &opts, None);
+        if let Some(e) = o.error {
+            anyhow::bail!("{}: episode {s} failed: {e}", env.spec.label());
+        }
+        steps += o.steps;
+    }
+    Ok((steps, t.elapsed().as_secs_f64()))
+}
+
+/// Measures one (task, robot) on `paths` (and the raw physics), `repeats` times.
+pub fn measure(
+    task: &str,
+    robot: &str,
+    paths: &[ControlPath],
+    episodes: u64,
+    repeats: usize,
+) -> anyhow::Result<ControlRow> {
+    let seeds: Vec<u64> = (0..episodes).map(|e| 1000 + e).collect();
+    Python::attach(|py| -> anyhow::Result<ControlRow> {
+        let envs: Vec<SimEnv> = paths
+            .iter()
+            .map(|&c| SimEnv::make(py, &EnvSpec::new("robosuite", task, robot).with_control(c)))
+            .collect::<crate::errors::Result<_>>()?;
+        let native = match paths.iter().position(|&c| c == ControlPath::Native) {
+            Some(i) => &envs[i],
+            None => &envs[0],
+        };
+        let helper = import(py, "envs.perf_control")?;
+        let substeps: u64 = native
+            .py_object(py)
+            .getattr("_native")
+            .and_then(|n| n.getattr("substeps"))
+            .and_then(|v| v.extract())
+            .map_err(|e| py_err(py, "native controller substeps", e))?;
+        let raw_once = || -> anyhow::Result<Sample> {
+            let r = helper
+                .call_method1("raw_physics", (native.py_object(py), seeds.clone()))
+                .map_err(|e| py_err(py, "envs.perf_control.raw_physics", e))?;
+            let get = |k: &str| r.get_item(k).map_err(|e| py_err(py, k, e));
+            let steps: u64 = get("control_steps")?
+                .extract()
+                .map_err(|e| py_err(py, "steps", e))?;
+            let secs: Vec<f64> = get("secs")?.extract().map_err(|e| py_err(py, "secs", e))?;
+            let con: f64 = get("contacts_per_step")?
+                .extract()
+                .map_err(|e| py_err(py, "contacts", e))?;
+            let it: f64 = get("solver_iterations_per_step")?
+                .extract()
+                .map_err(|e| py_err(py, "iterations", e))?;
+            Ok((steps, secs[0], con, it))
+        };
+        // Warm-up: every simulator built, numba compiled, caches warm.
+        for env in &envs {
+            loop_rate(py, env, &seeds[..1])?;
+        }
+        let mut loops: Vec<Loop> = Vec::new();
+        for env in &envs {
+            let seeds = &seeds;
+            loops.push(Box::new(move || {
+                let (n, s) = loop_rate(py, env, seeds)?;
+                Ok((n, s, f64::NAN, f64::NAN))
+            }));
+        }
+        loops.push(Box::new(raw_once));
+        let mut refs: Vec<&mut dyn FnMut() -> anyhow::Result<Sample>> =
+            loops.iter_mut().map(|b| b.as_mut() as _).collect();
+        let results = rotate(repeats, &mut refs)?;
+        drop(refs);
+        drop(loops);
+        let rate = |v: &[Sample]| {
+            median(
+                &v.iter()
+                    .map(|(n, s, _, _)| *n as f64 / s)
+                    .collect::<Vec<_>>(),
+            )
+        };
+        let raw = &results[paths.len()];
+        let steps = results[0].first().map(|r| r.0).unwrap_or(0);
+        for (i, p) in paths.iter().enumerate() {
+            if results[i].iter().any(|r| r.0 != steps) {
+                eprintln!(
+                    "warning: {task}/{robot}: the {p} path ran another step count than {} on the \
+                     same seeds",
+                    paths[0]
+                );
+            }
+        }
+        let row = ControlRow {
+            task: task.into(),
+            robot: robot.into(),
+            steps,
+            paths: paths
+                .iter()
+                .enumerate()
+                .map(|(i, &p)| (p, rate(&results[i])))
+                .collect(),
+            raw: rate(raw),
+            contacts_per_step: raw.first().map(|r| r.2).unwrap_or(f64::NAN),
+            solver_iterations_per_step: raw.first().map(|r| r.3).unwrap_or(f64::NAN),
+            substeps,
+        };
+        for env in &envs {
+            env.close(py);
+        }
+        Ok(row)
+    })
+}
+
+/// The table (or JSON) of control-path rows.
+pub fn report(rows: &[ControlRow], paths: &[ControlPath], json: bool) -> anyhow::Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(rows)?);
+        return Ok(());
+    }
+    let mut header: Vec<String> = vec!["task".into(), "robot".into(), "steps".into()];
+    for p in paths {
+        header.push(format!("{p} steps/s"));
+    }
+    let both = paths.contains(&ControlPath::Native) && paths.contains(&ControlPath::Robosuite);
+    if both {
+        header.push("native / robosuite".into());
+    }
+    header.push("raw physics steps/s".into());
+    if paths.contains(&ControlPath::Native) {
+        header.push("native / raw".into());
+    }
+    header.push("contacts".into());
+    header.push("solver iters".into());
+    let body: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            let mut v = vec![r.task.clone(), r.robot.clone(), r.steps.to_string()];
+            for (_, rate) in &r.paths {
+                v.push(format!("{rate:.0}"));
+            }
+            let native = r.rate(ControlPath::Native);
+            if both {
+                let rs = r.rate(ControlPath::Robosuite).unwrap_or(f64::NAN);
+                v.push(format!("{:.2}x", native.unwrap_or(f64::NAN) / rs));
+            }
+            v.push(format!("{:.0}", r.raw));
+            if let Some(n) = native {
+                v.push(format!("{:.0}%", 100.0 * n / r.raw));
+            }
+            v.push(format!("{:.1}", r.contacts_per_step));
+            v.push(format!("{:.1}", r.solver_iterations_per_step));
+            v
+        })
+        .collect();
+    let h: Vec<&str> = header.iter().map(String::as_str).collect();
+    println!("{}", markdown_table(&h, &body));
+    let substeps = rows.first().map(|r| r.substeps).unwrap_or(0);
+    println!(
+        "control steps/s per worker (one process, Rust episode loop, scripted expert included; \
+         medians over the repetitions); raw physics = {substeps} bare mj_step per control step \
+         from Rust on the native path's states; contacts and solver iterations per mj_step, \
+         sampled after each control step's last substep"
+    );
+    Ok(())
+}
