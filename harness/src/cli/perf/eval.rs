@@ -46,8 +46,188 @@ pub struct EvalArgs {
     /// Trials per worker in the scaling measurement.
     #[arg(long, default_value_t = 4)]
     pub scaling_episodes: u64,
+    /// Compare control paths instead (comma list: native,robosuite): the evaluation stage of
+    /// `bench run` on every (task, robot) cell of the preset, --episodes trials per cell, through
+    /// a pool of --workers workers, paths alternating by repetition; prints the projected
+    /// evaluation-stage wall time of the preset's trial count on each path.
+    #[arg(long, value_delimiter = ',')]
+    pub controller: Option<Vec<crate::sim::ControlPath>>,
     #[arg(long)]
     pub json: bool,
+}
+
+/// The preset's policy for perf measurements: `uniform` on the preset's corpus (both built if
+/// missing), cached under `cache/perf/` by the training job's contents.
+fn perf_policy(
+    pool: &Pool,
+    root: &std::path::Path,
+    preset: &crate::presets::Preset,
+    vocab: &[String],
+    train_steps: Option<u64>,
+) -> anyhow::Result<String> {
+    let prepared = crate::engine::prepare_corpus(pool, root, preset).context("corpus")?;
+    let steps = train_steps.unwrap_or(preset.train.steps);
+    let mut job = uniform_job(
+        preset,
+        &unscored_datasets(&prepared),
+        vocab,
+        steps,
+        0,
+        std::path::Path::new(""),
+    );
+    let key = serde_json::to_string(&job)?;
+    let hash = crate::seed::derive(&["perf-eval-policy".into(), key.as_str().into()]);
+    job.out_dir = crate::paths::cache_dir(root)
+        .join("perf")
+        .join(format!("policy-{hash:016x}"))
+        .to_string_lossy()
+        .into_owned();
+    let trained = crate::engine::train_all(pool, vec![job], |_, _| {}).context("policy")?;
+    Ok(trained
+        .first()
+        .context("the policy's training gave no output")?
+        .policy_path
+        .clone())
+}
+
+/// `--controller`: the evaluation stage's trials on each control path, side by side.
+fn compare_control(
+    a: &EvalArgs,
+    preset: &crate::presets::Preset,
+    root: &std::path::Path,
+    workers: usize,
+    paths: &[crate::sim::ControlPath],
+) -> anyhow::Result<()> {
+    let mut uniq: Vec<crate::sim::ControlPath> = Vec::new();
+    for p in paths {
+        if !uniq.contains(p) {
+            uniq.push(*p);
+        }
+    }
+    let preset_tasks = (!preset.tasks.is_empty()).then(|| preset.tasks.join(","));
+    let (robots, per_split) = preset.robot_selection(a.robot.as_deref());
+    let pairs = common::filter_pairs(
+        common::registry_pairs(None)?,
+        Some(&preset.suite),
+        a.task.as_deref().or(preset_tasks.as_deref()),
+        robots.as_deref(),
+    )?;
+    let mut plan = EvalPlan::new(pairs, per_split);
+    if plan.pairs.is_empty() {
+        anyhow::bail!(BenchError::invalid(
+            "--task/--robot",
+            "no (task, robot) pair of the preset's suite matches"
+        ));
+    }
+    plan.task_text = crate::engine::task_texts()?;
+    let vocab: Vec<String> = plan.task_text.values().cloned().collect();
+    let pool = Pool::new(PoolOptions::new(root.to_path_buf(), workers)?)?;
+    let policy = perf_policy(&pool, root, preset, &vocab, a.train_steps)?;
+    let max_steps = (preset.max_steps > 0).then_some(preset.max_steps);
+    let units_for = |c: crate::sim::ControlPath, trials: u64| -> Vec<EpisodeJob> {
+        let mut p = plan.clone();
+        p.control = c;
+        eval_units(
+            &p,
+            "uniform",
+            0,
+            &policy,
+            trials,
+            max_steps,
+            &HashSet::new(),
+            0,
+            std::path::Path::new(""),
+        )
+        .into_iter()
+        .map(|u| u.job)
+        .collect()
+    };
+    // Warm-up: every worker loads the policy and builds each cell's simulator on each path.
+    for &c in &uniq {
+        let mut warm = units_for(c, 1);
+        let again = warm.clone();
+        warm.extend(again);
+        run_episodes(&pool, warm).with_context(|| format!("{c} warm-up"))?;
+    }
+    let mut loops: Vec<Box<dyn FnMut() -> anyhow::Result<Rate> + '_>> = Vec::new();
+    for &c in &uniq {
+        let units = units_for(c, a.episodes);
+        let pool = &pool;
+        loops.push(Box::new(move || run_episodes(pool, units.clone())));
+    }
+    let mut refs: Vec<&mut dyn FnMut() -> anyhow::Result<Rate>> =
+        loops.iter_mut().map(|b| b.as_mut() as _).collect();
+    let results = super::rotate(a.repeats, &mut refs)?;
+    drop(refs);
+    drop(loops);
+    let cells = plan.pairs.len() as u64;
+    let stage_trials = cells * preset.trials;
+    let mut rows = Vec::new();
+    let mut js = Vec::new();
+    let mut native_stage = None;
+    let mut robosuite_stage = None;
+    for (i, c) in uniq.iter().enumerate() {
+        let r = &results[i];
+        let tps = median(&r.iter().map(Rate::trials_per_s).collect::<Vec<_>>());
+        let sps = median(&r.iter().map(Rate::steps_per_s).collect::<Vec<_>>());
+        let cores = median(&r.iter().map(|x| x.cpu_secs / x.secs).collect::<Vec<_>>());
+        let steps = r.first().map(|x| x.steps).unwrap_or(0);
+        let stage = stage_trials as f64 / tps;
+        match c {
+            crate::sim::ControlPath::Native => native_stage = Some(stage),
+            crate::sim::ControlPath::Robosuite => robosuite_stage = Some(stage),
+        }
+        rows.push(vec![
+            c.to_string(),
+            steps.to_string(),
+            format!("{tps:.3}"),
+            format!("{sps:.0}"),
+            format!("{:.0}", sps / workers as f64),
+            format!("{cores:.2}"),
+            format!("{:.0} s", stage),
+        ]);
+        js.push(serde_json::json!({
+            "controller": c, "steps_per_repeat": steps, "trials_per_s": tps,
+            "steps_per_s": sps, "cores_used": cores, "projected_stage_s": stage,
+            "trials_per_s_all": r.iter().map(Rate::trials_per_s).collect::<Vec<_>>(),
+        }));
+    }
+    let speedup = match (native_stage, robosuite_stage) {
+        (Some(n), Some(r)) => Some(r / n),
+        _ => None,
+    };
+    if a.json {
+        let v = serde_json::json!({
+            "preset": preset.name, "cells": cells, "trials_per_cell": a.episodes,
+            "repeats": a.repeats, "workers": workers, "stage_trials": stage_trials,
+            "paths": js, "stage_speedup": speedup,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    println!(
+        "evaluation stage of preset {}: {cells} cells x {} trials per repetition, {}          repetitions, {workers} workers, the preset's uniform policy",
+        preset.name, a.episodes, a.repeats
+    );
+    println!(
+        "{}",
+        markdown_table(
+            &[
+                "controller",
+                "steps/rep",
+                "trials/s",
+                "steps/s",
+                "steps/s per worker",
+                "cores used",
+                &format!("projected stage ({stage_trials} trials)"),
+            ],
+            &rows
+        )
+    );
+    if let Some(x) = speedup {
+        println!("evaluation stage: native {x:.2}x shorter than robosuite (median trials/s)");
+    }
+    Ok(())
 }
 
 /// The bare loop's objects, kept across repetitions.
@@ -144,6 +324,9 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         a.task.as_deref().or(preset_tasks.as_deref()),
         a.robot.as_deref(),
     )?;
+    if let Some(paths) = a.controller.clone() {
+        return compare_control(&a, &preset, &root, workers, &paths);
+    }
     let Some(pair) = pairs.into_iter().next() else {
         anyhow::bail!(BenchError::invalid(
             "--task/--robot",
@@ -155,28 +338,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     let vocab: Vec<String> = plan.task_text.values().cloned().collect();
 
     let pool = Pool::new(PoolOptions::new(root.clone(), 1)?)?;
-    let prepared = crate::engine::prepare_corpus(&pool, &root, &preset).context("corpus")?;
-    let steps = a.train_steps.unwrap_or(preset.train.steps);
-    let mut job = uniform_job(
-        &preset,
-        &unscored_datasets(&prepared),
-        &vocab,
-        steps,
-        0,
-        std::path::Path::new(""),
-    );
-    let key = serde_json::to_string(&job)?;
-    let hash = crate::seed::derive(&["perf-eval-policy".into(), key.as_str().into()]);
-    job.out_dir = crate::paths::cache_dir(&root)
-        .join("perf")
-        .join(format!("policy-{hash:016x}"))
-        .to_string_lossy()
-        .into_owned();
-    let trained = crate::engine::train_all(&pool, vec![job], |_, _| {}).context("policy")?;
-    let policy = &trained
-        .first()
-        .context("the policy's training gave no output")?
-        .policy_path;
+    let policy = perf_policy(&pool, &root, &preset, &vocab, a.train_steps)?;
+    let policy = &policy;
 
     let max_steps = (preset.max_steps > 0).then_some(preset.max_steps);
     let units: Vec<EpisodeJob> = eval_units(
