@@ -2,6 +2,7 @@
 use super::common::{self, markdown_table};
 use crate::engine::{expert_check, CheckRow, Context};
 use crate::progress::Bars;
+use crate::sim::ControlPath;
 use crate::workers::{Pool, PoolOptions};
 use anyhow::Context as _;
 
@@ -39,6 +40,9 @@ pub enum EnvsCommand {
         workers: Option<usize>,
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Control path of the robosuite tasks: native (Rust control step) | robosuite.
+        #[arg(long, default_value = "native")]
+        controller: ControlPath,
         #[arg(long)]
         json: bool,
     },
@@ -54,6 +58,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             robots,
             workers,
             seed,
+            controller,
             json,
         } => {
             let workers = common::workers(workers);
@@ -67,7 +72,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
             let bars = Bars::new();
             let cx = Context::new(&root, &pool, &bars);
-            let rows = expert_check(&cx, &pairs, episodes, seed).context("envs check")?;
+            let rows =
+                expert_check(&cx, &pairs, episodes, seed, controller).context("envs check")?;
             drop(bars);
             print_check(&rows, json)
         }

@@ -6,7 +6,7 @@ use crate::executor;
 use crate::jobs::{ControllerSpec, EpisodeJob, RecordSpec};
 use crate::progress::{self, Stage};
 use crate::results::{Split, TrialKey, TrialLog, TrialRecord};
-use crate::sim::{EnvSpec, EpisodeOutcome, PairInfo};
+use crate::sim::{ControlPath, EnvSpec, EpisodeOutcome, PairInfo};
 use std::collections::{BTreeMap, HashSet};
 
 /// Which (task, robot) pairs a run evaluates, by split.
@@ -19,6 +19,8 @@ pub struct EvalPlan {
     pub pairs: Vec<PairInfo>,
     /// Task id -> the task string datasets and policies use.
     pub task_text: std::collections::BTreeMap<String, String>,
+    /// Control path of the robosuite tasks.
+    pub control: ControlPath,
 }
 
 impl EvalPlan {
@@ -54,6 +56,7 @@ impl EvalPlan {
             unseen,
             pairs,
             task_text: Default::default(),
+            control: ControlPath::default(),
         }
     }
 }
@@ -96,7 +99,7 @@ pub fn eval_units(
                 key,
                 split: p.split,
                 job: EpisodeJob {
-                    env: EnvSpec::new(&p.suite, &p.task, &p.robot),
+                    env: EnvSpec::new(&p.suite, &p.task, &p.robot).with_control(plan.control),
                     seed: crate::seed::trial_seed(seed, method, &p.task, &p.robot, t),
                     controller: ControllerSpec::Policy {
                         path: policy_path.into(),

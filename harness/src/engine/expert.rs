@@ -5,7 +5,7 @@ use crate::executor::{self, UnitResult};
 use crate::jobs::{ControllerSpec, EpisodeJob};
 use crate::progress::{self, Stage};
 use crate::seed;
-use crate::sim::{EnvSpec, EpisodeOutcome, PairInfo};
+use crate::sim::{ControlPath, EnvSpec, EpisodeOutcome, PairInfo};
 use serde::Serialize;
 
 /// Per-pair result of a check.
@@ -29,12 +29,13 @@ pub fn expert_check(
     pairs: &[PairInfo],
     episodes: u64,
     run_seed: u64,
+    control: ControlPath,
 ) -> Result<Vec<CheckRow>> {
     let mut units = Vec::new();
     for p in pairs {
         for e in 0..episodes {
             units.push(EpisodeJob {
-                env: EnvSpec::new(&p.suite, &p.task, &p.robot),
+                env: EnvSpec::new(&p.suite, &p.task, &p.robot).with_control(control),
                 seed: seed::derive(&[
                     "envs-check".into(),
                     run_seed.into(),

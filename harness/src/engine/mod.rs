@@ -36,6 +36,7 @@ use crate::mixture::StrategyConfig;
 use crate::presets::Preset;
 use crate::progress::Reporter;
 use crate::results::{self, Embodiments, RunMeta};
+use crate::sim::ControlPath;
 use std::path::{Path, PathBuf};
 
 /// Where the stages run and whom they tell.
@@ -62,8 +63,14 @@ impl<'a> Context<'a> {
 
 /// What the corpus stage asks about datasets in this process (no unit of work).
 pub trait Catalog {
-    /// The datasets of a manifest and whether each is built under `dest`.
-    fn status(&self, root: &Path, manifest: &str, dest: &Path) -> Result<Vec<DatasetStatus>>;
+    /// The datasets of a manifest and whether each is built under `dest` by `control`.
+    fn status(
+        &self,
+        root: &Path,
+        manifest: &str,
+        dest: &Path,
+        control: ControlPath,
+    ) -> Result<Vec<DatasetStatus>>;
     /// Summary of an (imported) dataset folder.
     fn inspect(&self, path: &Path) -> Result<serde_json::Value>;
 }
@@ -72,8 +79,14 @@ pub trait Catalog {
 pub struct PythonCatalog;
 
 impl Catalog for PythonCatalog {
-    fn status(&self, root: &Path, manifest: &str, dest: &Path) -> Result<Vec<DatasetStatus>> {
-        crate::corpus::status(root, manifest, dest)
+    fn status(
+        &self,
+        root: &Path,
+        manifest: &str,
+        dest: &Path,
+        control: ControlPath,
+    ) -> Result<Vec<DatasetStatus>> {
+        crate::corpus::status(root, manifest, dest, control)
     }
     fn inspect(&self, path: &Path) -> Result<serde_json::Value> {
         crate::corpus::inspect(path, false)
@@ -175,7 +188,8 @@ pub fn write_meta(out: &Path, meta: &RunMeta) -> Result<()> {
             && old.seeds == meta.seeds
             && old.trials == meta.trials
             && old.tasks == meta.tasks
-            && old.embodiments == meta.embodiments;
+            && old.embodiments == meta.embodiments
+            && old.controller == meta.controller;
         if !same {
             return Err(BenchError::Config {
                 path,

@@ -41,6 +41,7 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         started: now_rfc3339(),
         command: req.command.clone(),
         git_rev: crate::paths::git_rev(cx.root),
+        controller: preset.controller,
         n_datasets: None,
     };
     write_meta(&req.out, &meta)?;

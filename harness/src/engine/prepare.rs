@@ -20,7 +20,9 @@ pub fn prepare_corpus(cx: &Context, preset: &Preset) -> Result<Prepared> {
     let mut heldout = Vec::new();
     for (manifest, is_heldout) in [(&preset.corpus, false), (&preset.heldout, true)] {
         let dest = corpus::dest_for(cx.root, manifest);
-        let status = cx.catalog.status(cx.root, manifest, &dest)?;
+        let status = cx
+            .catalog
+            .status(cx.root, manifest, &dest, preset.controller)?;
         let missing: Vec<String> = status
             .iter()
             .filter(|s| s.status != BuildStatus::Built)
@@ -40,6 +42,7 @@ pub fn prepare_corpus(cx: &Context, preset: &Preset) -> Result<Prepared> {
                 &dest,
                 &missing,
                 false,
+                preset.controller,
                 |n, r| {
                     let note = r.as_ref().err().map(|e| format!("dataset {n} failed: {e}"));
                     progress::unit(cx.reporter, stage, note);

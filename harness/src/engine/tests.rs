@@ -8,7 +8,7 @@ use crate::executor::{Unit, UnitResult};
 use crate::jobs::{EpisodeJob, PyCallJob};
 use crate::progress::{Event, Recorder, Stage};
 use crate::results::{Split, TrialRecord};
-use crate::sim::PairInfo;
+use crate::sim::{ControlPath, PairInfo};
 use crate::training::{TrainJob, TrainOutput};
 use std::sync::Mutex;
 
@@ -147,7 +147,13 @@ struct FakeCatalog {
 }
 
 impl Catalog for FakeCatalog {
-    fn status(&self, _: &Path, manifest: &str, dest: &Path) -> Result<Vec<DatasetStatus>> {
+    fn status(
+        &self,
+        _: &Path,
+        manifest: &str,
+        dest: &Path,
+        _: ControlPath,
+    ) -> Result<Vec<DatasetStatus>> {
         let names: &[&str] = if manifest == self.heldout_manifest {
             &["held"]
         } else {
