@@ -37,7 +37,9 @@ impl Bars {
 
     fn start(&self, stage: Stage, units: u64) {
         let bar = bar(units, stage.label());
-        let stop = bar.is_hidden().then(|| ticker(bar.clone(), stage));
+        let stop = bar
+            .is_hidden()
+            .then(|| ticker(bar.clone(), stage, LOG_EVERY, |l| eprintln!("{l}")));
         if let Ok(mut g) = self.current.lock() {
             if let Some(old) = g.take() {
                 old.bar.finish_and_clear();
@@ -122,20 +124,22 @@ pub(crate) fn progress_line(stage: Stage, pos: u64, len: u64, elapsed: Duration)
     )
 }
 
-/// Prints the hidden bar's progress line every [`LOG_EVERY`] until the sender is dropped.
-fn ticker(bar: ProgressBar, stage: Stage) -> mpsc::Sender<()> {
+/// Writes the hidden bar's progress line every `every` until the returned sender is dropped.
+fn ticker(
+    bar: ProgressBar,
+    stage: Stage,
+    every: Duration,
+    write: impl Fn(String) + Send + 'static,
+) -> mpsc::Sender<()> {
     let (tx, rx) = mpsc::channel::<()>();
     std::thread::spawn(move || {
-        while let Err(mpsc::RecvTimeoutError::Timeout) = rx.recv_timeout(LOG_EVERY) {
-            eprintln!(
-                "{}",
-                progress_line(
-                    stage,
-                    bar.position(),
-                    bar.length().unwrap_or(0),
-                    bar.elapsed()
-                )
-            );
+        while let Err(mpsc::RecvTimeoutError::Timeout) = rx.recv_timeout(every) {
+            write(progress_line(
+                stage,
+                bar.position(),
+                bar.length().unwrap_or(0),
+                bar.elapsed(),
+            ));
         }
     });
     tx
@@ -144,6 +148,34 @@ fn ticker(bar: ProgressBar, stage: Stage) -> mpsc::Sender<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_hidden_bar_keeps_writing_its_line_until_the_stage_ends() {
+        use std::sync::{Arc, Mutex};
+        let lines = Arc::new(Mutex::new(Vec::<String>::new()));
+        let sink = lines.clone();
+        let bar = ProgressBar::hidden();
+        bar.set_length(4);
+        bar.inc(1);
+        let stop = ticker(
+            bar.clone(),
+            Stage::Trials,
+            Duration::from_millis(20),
+            move |l| sink.lock().unwrap().push(l),
+        );
+        std::thread::sleep(Duration::from_millis(150));
+        drop(stop);
+        std::thread::sleep(Duration::from_millis(50));
+        let n = lines.lock().unwrap().len();
+        assert!(n >= 3, "a line every interval, got {n}");
+        assert!(lines.lock().unwrap()[0].starts_with("trials 1/4 (25%)"));
+        std::thread::sleep(Duration::from_millis(100));
+        assert_eq!(
+            lines.lock().unwrap().len(),
+            n,
+            "no line after the stage ended"
+        );
+    }
 
     #[test]
     fn the_log_line_counts_and_clocks() {
