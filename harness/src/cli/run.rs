@@ -83,12 +83,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let seeds = args.seeds.unwrap_or(preset.seeds);
     let trials = args.trials.unwrap_or(preset.trials);
-    if seeds == 0 || trials == 0 {
-        anyhow::bail!(BenchError::invalid(
-            "preset seeds/trials",
-            "must be at least 1"
-        ));
-    }
     let record = match args.record.as_deref() {
         None => preset.record,
         Some("all") => u64::MAX,

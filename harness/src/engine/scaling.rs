@@ -283,7 +283,7 @@ pub fn run_scaling(
 ) -> Result<ScalingReport> {
     let root = cx.root;
     if spec.steps == 0 {
-        return Err(BenchError::invalid("--steps", "must be at least 1"));
+        return Err(BenchError::invalid("scaling steps", "must be at least 1"));
     }
     let prepared = prepare_corpus(cx, preset)?;
     if prepared.heldout.is_empty() {
@@ -315,7 +315,7 @@ pub fn run_scaling(
         .collect::<Result<_>>()?;
     let datasets = unscored_datasets(&prepared);
     if spec.seeds == 0 {
-        return Err(BenchError::invalid("--seeds", "must be at least 1"));
+        return Err(BenchError::invalid("scaling seeds", "must be at least 1"));
     }
     let mut keys = Vec::new();
     let mut jobs = Vec::new();
