@@ -1,16 +1,19 @@
-"""Raw physics on the states a control path visits: what ``bench perf env --controller`` compares
-the native and robosuite control steps against.
+"""The cost of one control step on each path, on identical states: what ``bench perf env
+--controller`` compares.
 
-``record_states`` runs seeded scripted-expert episodes and keeps the full physics state (and the
-actuator commands) at the start of every control step; ``raw_physics`` then times, from each of
-those states, ``substeps`` bare ``mj_step`` calls made from Rust (no controller, no Python per
-substep) and reports where the physics time goes: contacts and constraint-solver iterations per
-``mj_step``.
+``record`` runs seeded scripted-expert episodes (native path) and keeps, at every control step,
+the full physics state and the expert's action. ``step_costs`` then restores each state and times
+one control step three ways: raw physics (``substeps`` bare ``mj_step`` calls from Rust, no
+controller), the native control step, and robosuite's own ``env.step``; the order of the three
+rotates across repetitions and medians are returned. It also reports where the physics time goes:
+contacts and constraint-solver iterations (sampled after each control step's last substep).
 """
 
 from __future__ import annotations
 
+import statistics
 import time
+from collections.abc import Callable
 from typing import Any
 
 import mujoco
@@ -21,11 +24,12 @@ from envs import native_control
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
-def record_states(env: Any, seeds: list[int]) -> list[np.ndarray]:
-    """Full integration states at every control step of the experts' episodes on ``seeds``."""
+def record(env: Any, seeds: list[int]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Integration states and expert actions at every control step of ``seeds``' episodes."""
     m, d = env.sim.model._model, env.sim.data._data
     size = mujoco.mj_stateSize(m, _STATE)
     states: list[np.ndarray] = []
+    actions: list[np.ndarray] = []
     for seed in seeds:
         obs = env.reset(int(seed))
         expert = env.expert()
@@ -33,38 +37,52 @@ def record_states(env: Any, seeds: list[int]) -> list[np.ndarray]:
         for _ in range(env.max_steps):
             s = np.empty(size)
             mujoco.mj_getState(m, d, s, _STATE)
+            a = np.clip(np.asarray(expert.act(obs), dtype=np.float64), -1.0, 1.0)
             states.append(s)
-            obs, _, done, info = env.step(expert.act(obs))
+            actions.append(a)
+            obs, _, done, info = env.step(a)
             if done or info.get("error"):
                 break
-    return states
+    return states, actions
 
 
-def raw_physics(env: Any, seeds: list[int], repeats: int = 1) -> dict[str, Any]:
-    """Times ``substeps`` raw ``mj_step`` calls from each recorded state; one control step's
-    worth of physics per state. Returns control steps, seconds per repetition, and the mean
-    contacts and solver iterations per ``mj_step``."""
-    states = record_states(env, seeds)
+def step_costs(env: Any, seeds: list[int], repeats: int = 3) -> dict[str, Any]:
+    """Median seconds per control step of raw physics, the native step and robosuite's step
+    from the same recorded states, plus contacts and solver iterations per mj_step."""
+    if env.controller != "native":
+        raise ValueError("step_costs needs an env built with controller='native'")
+    states, actions = record(env, seeds)
     m, d = env.sim.model._model, env.sim.data._data
     substeps = int(env.env.control_timestep / env.env.model_timestep)
-    secs: list[float] = []
+    native = env._native
+    paths: dict[str, Callable[[np.ndarray], None]] = {
+        "raw": lambda a: native_control.raw_steps(env.env, substeps),
+        "native": native.step,
+        "robosuite": lambda a: env.env.step(a),
+    }
+    names = list(paths)
+    per_step: dict[str, list[float]] = {k: [] for k in names}
     ncon = niter = 0
     for r in range(repeats):
-        total = 0.0
-        for s in states:
-            mujoco.mj_setState(m, d, s, _STATE)
-            t = time.perf_counter()
-            native_control.raw_steps(env.env, substeps)
-            total += time.perf_counter() - t
-            if r == 0:
-                ncon += int(d.ncon)
-                niter += int(d.solver_niter[0])
-        secs.append(total)
+        for i in range(len(names)):
+            name = names[(r + i) % len(names)]
+            fn = paths[name]
+            total = 0.0
+            for s, a in zip(states, actions, strict=True):
+                mujoco.mj_setState(m, d, s, _STATE)
+                mujoco.mj_forward(m, d)
+                t = time.perf_counter()
+                fn(a)
+                total += time.perf_counter() - t
+                if r == 0 and name == "raw":
+                    ncon += int(d.ncon)
+                    niter += int(d.solver_niter[0])
+            per_step[name].append(total / max(len(states), 1))
     n = max(len(states), 1)
     return {
         "control_steps": len(states),
         "substeps": substeps,
-        "secs": secs,
+        "seconds_per_step": {k: statistics.median(v) for k, v in per_step.items()},
         "contacts_per_step": ncon / n,
         "solver_iterations_per_step": niter / n,
     }

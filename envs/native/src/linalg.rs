@@ -176,10 +176,71 @@ pub fn sym_eigen(a: &[f64], n: usize, vals: &mut [f64], vecs: &mut [f64]) {
     }
 }
 
+/// Inverse of a symmetric positive definite matrix by Cholesky factorisation, when its pivots
+/// show it well conditioned (every squared pivot above `1e-10` of the largest diagonal entry);
+/// `None` otherwise. There the pseudo-inverse equals the inverse.
+pub fn inverse_spd(a: &[f64], n: usize, out: &mut [f64]) -> Option<()> {
+    let mut l = [0.0f64; 64];
+    let dmax = (0..n).fold(0.0f64, |m, i| m.max(a[i * n + i].abs()));
+    if !(dmax > 0.0 && dmax.is_finite()) {
+        return None;
+    }
+    for j in 0..n {
+        let mut d = a[j * n + j];
+        for k in 0..j {
+            d -= l[j * n + k] * l[j * n + k];
+        }
+        if !(d > 1e-10 * dmax) {
+            return None;
+        }
+        let d = d.sqrt();
+        l[j * n + j] = d;
+        for i in j + 1..n {
+            let mut s = a[i * n + j];
+            for k in 0..j {
+                s -= l[i * n + k] * l[j * n + k];
+            }
+            l[i * n + j] = s / d;
+        }
+    }
+    // inv(L) by forward substitution, then inv(A) = inv(L)^T inv(L).
+    let mut li = [0.0f64; 64];
+    for c in 0..n {
+        for i in c..n {
+            let mut s = if i == c { 1.0 } else { 0.0 };
+            for k in c..i {
+                s -= l[i * n + k] * li[k * n + c];
+            }
+            li[i * n + c] = s / l[i * n + i];
+        }
+    }
+    for i in 0..n {
+        for j in 0..=i {
+            let mut s = 0.0;
+            for k in i..n {
+                s += li[k * n + i] * li[k * n + j];
+            }
+            out[i * n + j] = s;
+            out[j * n + i] = s;
+        }
+    }
+    Some(())
+}
+
 /// Moore-Penrose pseudo-inverse of a symmetric positive semi-definite matrix with the cut-off of
-/// `np.linalg.pinv` (singular values at most `1e-15 * max` are dropped). For such a matrix the
-/// singular values are the absolute eigenvalues and the singular vectors its eigenvectors.
+/// `np.linalg.pinv` (singular values at most `1e-15 * max` are dropped): the Cholesky inverse
+/// when the matrix is well conditioned (then both are the inverse), else from its
+/// eigen-decomposition (for such a matrix the singular values are the absolute eigenvalues and
+/// the singular vectors its eigenvectors).
 pub fn pinv_sym(a: &[f64], n: usize, out: &mut [f64]) {
+    if inverse_spd(a, n, out).is_some() {
+        return;
+    }
+    pinv_sym_eigen(a, n, out);
+}
+
+/// [`pinv_sym`] through the eigen-decomposition alone.
+pub fn pinv_sym_eigen(a: &[f64], n: usize, out: &mut [f64]) {
     let mut vals = [0.0f64; 8];
     let mut vecs = [0.0f64; 64];
     sym_eigen(a, n, &mut vals, &mut vecs);
@@ -269,6 +330,22 @@ mod tests {
         let mut pb = [0.0; 4];
         pinv_sym(&b, 2, &mut pb);
         assert!(close(&pb, &[0.25, 0.25, 0.25, 0.25], 1e-15));
+    }
+
+    #[test]
+    fn cholesky_and_eigen_paths_agree_and_singular_falls_back() {
+        let a = [4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0];
+        let mut c = [0.0; 9];
+        let mut e = [0.0; 9];
+        assert!(inverse_spd(&a, 3, &mut c).is_some());
+        pinv_sym_eigen(&a, 3, &mut e);
+        assert!(close(&c, &e, 1e-15));
+        // rank one: Cholesky refuses, the pseudo-inverse is v v^T / 4 (see above)
+        let b = [1.0, 1.0, 1.0, 1.0];
+        let mut out = [0.0; 4];
+        assert!(inverse_spd(&b, 2, &mut out).is_none());
+        pinv_sym(&b, 2, &mut out);
+        assert!(close(&out, &[0.25, 0.25, 0.25, 0.25], 1e-15));
     }
 
     #[test]

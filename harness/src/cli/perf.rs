@@ -121,6 +121,12 @@ fn compare_control(
             uniq.push(*p);
         }
     }
+    if !uniq.contains(&ControlPath::Native) {
+        anyhow::bail!(crate::errors::BenchError::invalid(
+            "--controller",
+            "include native: the per-step costs are measured on the native path's states"
+        ));
+    }
     common::root_with_python()?;
     let pairs = common::filter_pairs(
         common::registry_pairs(None)?,

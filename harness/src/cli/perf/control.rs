@@ -11,8 +11,8 @@ use pyo3::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
 
-/// One timed repetition: (control steps, seconds, contacts / step, solver iterations / step).
-type Sample = (u64, f64, f64, f64);
+/// One timed repetition: (control steps, seconds).
+type Sample = (u64, f64);
 type Loop<'a> = Box<dyn FnMut() -> anyhow::Result<Sample> + 'a>;
 
 /// One (task, robot) measured on every control path asked for.
@@ -22,10 +22,14 @@ pub struct ControlRow {
     pub robot: String,
     /// Control steps per repetition (expert episodes on the same seeds).
     pub steps: u64,
-    /// Median control steps/s per path (one process, the Rust episode loop, expert included).
+    /// Median control steps/s of whole episodes per path (one process, the Rust episode loop,
+    /// expert and observations included).
     pub paths: Vec<(ControlPath, f64)>,
-    /// Median control steps/s of raw physics alone on the native path's states.
-    pub raw: f64,
+    /// Control steps/s of one control step alone from identical recorded states: raw physics
+    /// (`substeps` bare mj_step), the native step, robosuite's `env.step`.
+    pub step_raw: f64,
+    pub step_native: f64,
+    pub step_robosuite: f64,
     pub contacts_per_step: f64,
     pub solver_iterations_per_step: f64,
     /// Physics substeps per control step.
@@ -74,30 +78,28 @@ pub fn measure(
             Some(i) => &envs[i],
             None => &envs[0],
         };
-        let helper = import(py, "envs.perf_control")?;
-        let substeps: u64 = native
-            .py_object(py)
-            .getattr("_native")
-            .and_then(|n| n.getattr("substeps"))
-            .and_then(|v| v.extract())
-            .map_err(|e| py_err(py, "native controller substeps", e))?;
-        let raw_once = || -> anyhow::Result<Sample> {
-            let r = helper
-                .call_method1("raw_physics", (native.py_object(py), seeds.clone()))
-                .map_err(|e| py_err(py, "envs.perf_control.raw_physics", e))?;
-            let get = |k: &str| r.get_item(k).map_err(|e| py_err(py, k, e));
-            let steps: u64 = get("control_steps")?
-                .extract()
-                .map_err(|e| py_err(py, "steps", e))?;
-            let secs: Vec<f64> = get("secs")?.extract().map_err(|e| py_err(py, "secs", e))?;
-            let con: f64 = get("contacts_per_step")?
-                .extract()
-                .map_err(|e| py_err(py, "contacts", e))?;
-            let it: f64 = get("solver_iterations_per_step")?
-                .extract()
-                .map_err(|e| py_err(py, "iterations", e))?;
-            Ok((steps, secs[0], con, it))
+        let costs = import(py, "envs.perf_control")?
+            .call_method1("step_costs", (native.py_object(py), seeds.clone(), repeats))
+            .map_err(|e| py_err(py, "envs.perf_control.step_costs", e))?;
+        let get = |k: &str| costs.get_item(k).map_err(|e| py_err(py, k, e));
+        let per_step = get("seconds_per_step")?;
+        let cost = |k: &str| -> anyhow::Result<f64> {
+            let secs: f64 = per_step
+                .get_item(k)
+                .and_then(|v| v.extract())
+                .map_err(|e| py_err(py, k, e))?;
+            Ok(1.0 / secs)
         };
+        let (step_raw, step_native, step_robosuite) =
+            (cost("raw")?, cost("native")?, cost("robosuite")?);
+        let f = |k: &str| -> anyhow::Result<f64> {
+            get(k)?.extract().map_err(|e| py_err(py, k, e).into())
+        };
+        let contacts_per_step = f("contacts_per_step")?;
+        let solver_iterations_per_step = f("solver_iterations_per_step")?;
+        let substeps: u64 = get("substeps")?
+            .extract()
+            .map_err(|e| py_err(py, "substeps", e))?;
         // Warm-up: every simulator built, numba compiled, caches warm.
         for env in &envs {
             loop_rate(py, env, &seeds[..1])?;
@@ -105,25 +107,14 @@ pub fn measure(
         let mut loops: Vec<Loop> = Vec::new();
         for env in &envs {
             let seeds = &seeds;
-            loops.push(Box::new(move || {
-                let (n, s) = loop_rate(py, env, seeds)?;
-                Ok((n, s, f64::NAN, f64::NAN))
-            }));
+            loops.push(Box::new(move || loop_rate(py, env, seeds)));
         }
-        loops.push(Box::new(raw_once));
         let mut refs: Vec<&mut dyn FnMut() -> anyhow::Result<Sample>> =
             loops.iter_mut().map(|b| b.as_mut() as _).collect();
         let results = rotate(repeats, &mut refs)?;
         drop(refs);
         drop(loops);
-        let rate = |v: &[Sample]| {
-            median(
-                &v.iter()
-                    .map(|(n, s, _, _)| *n as f64 / s)
-                    .collect::<Vec<_>>(),
-            )
-        };
-        let raw = &results[paths.len()];
+        let rate = |v: &[Sample]| median(&v.iter().map(|(n, s)| *n as f64 / s).collect::<Vec<_>>());
         let steps = results[0].first().map(|r| r.0).unwrap_or(0);
         for (i, p) in paths.iter().enumerate() {
             if results[i].iter().any(|r| r.0 != steps) {
@@ -143,9 +134,11 @@ pub fn measure(
                 .enumerate()
                 .map(|(i, &p)| (p, rate(&results[i])))
                 .collect(),
-            raw: rate(raw),
-            contacts_per_step: raw.first().map(|r| r.2).unwrap_or(f64::NAN),
-            solver_iterations_per_step: raw.first().map(|r| r.3).unwrap_or(f64::NAN),
+            step_raw,
+            step_native,
+            step_robosuite,
+            contacts_per_step,
+            solver_iterations_per_step,
             substeps,
         };
         for env in &envs {
@@ -163,18 +156,23 @@ pub fn report(rows: &[ControlRow], paths: &[ControlPath], json: bool) -> anyhow:
     }
     let mut header: Vec<String> = vec!["task".into(), "robot".into(), "steps".into()];
     for p in paths {
-        header.push(format!("{p} steps/s"));
+        header.push(format!("episodes {p}"));
     }
     let both = paths.contains(&ControlPath::Native) && paths.contains(&ControlPath::Robosuite);
     if both {
-        header.push("native / robosuite".into());
+        header.push("episodes native / robosuite".into());
     }
-    header.push("raw physics steps/s".into());
-    if paths.contains(&ControlPath::Native) {
-        header.push("native / raw".into());
+    for h in [
+        "step: raw physics",
+        "step: native",
+        "step: robosuite",
+        "step: native / raw",
+        "step: native / robosuite",
+        "contacts",
+        "solver iters",
+    ] {
+        header.push(h.into());
     }
-    header.push("contacts".into());
-    header.push("solver iters".into());
     let body: Vec<Vec<String>> = rows
         .iter()
         .map(|r| {
@@ -182,15 +180,16 @@ pub fn report(rows: &[ControlRow], paths: &[ControlPath], json: bool) -> anyhow:
             for (_, rate) in &r.paths {
                 v.push(format!("{rate:.0}"));
             }
-            let native = r.rate(ControlPath::Native);
             if both {
+                let n = r.rate(ControlPath::Native).unwrap_or(f64::NAN);
                 let rs = r.rate(ControlPath::Robosuite).unwrap_or(f64::NAN);
-                v.push(format!("{:.2}x", native.unwrap_or(f64::NAN) / rs));
+                v.push(format!("{:.2}x", n / rs));
             }
-            v.push(format!("{:.0}", r.raw));
-            if let Some(n) = native {
-                v.push(format!("{:.0}%", 100.0 * n / r.raw));
-            }
+            v.push(format!("{:.0}", r.step_raw));
+            v.push(format!("{:.0}", r.step_native));
+            v.push(format!("{:.0}", r.step_robosuite));
+            v.push(format!("{:.0}%", 100.0 * r.step_native / r.step_raw));
+            v.push(format!("{:.2}x", r.step_native / r.step_robosuite));
             v.push(format!("{:.1}", r.contacts_per_step));
             v.push(format!("{:.1}", r.solver_iterations_per_step));
             v
@@ -200,10 +199,12 @@ pub fn report(rows: &[ControlRow], paths: &[ControlPath], json: bool) -> anyhow:
     println!("{}", markdown_table(&h, &body));
     let substeps = rows.first().map(|r| r.substeps).unwrap_or(0);
     println!(
-        "control steps/s per worker (one process, Rust episode loop, scripted expert included; \
-         medians over the repetitions); raw physics = {substeps} bare mj_step per control step \
-         from Rust on the native path's states; contacts and solver iterations per mj_step, \
-         sampled after each control step's last substep"
+        "control steps/s per worker, medians over the repetitions. episodes: whole scripted-expert \
+         episodes in the Rust episode loop (expert, observations and success checks included). \
+         step: one control step alone from the same recorded states and actions (raw physics = \
+         {substeps} bare mj_step from Rust; native = the native control step; robosuite = \
+         robosuite's env.step). contacts and solver iterations per mj_step, sampled after each \
+         control step's last substep"
     );
     Ok(())
 }
