@@ -190,7 +190,8 @@ pub fn inverse_spd(a: &[f64], n: usize, out: &mut [f64]) -> Option<()> {
         for k in 0..j {
             d -= l[j * n + k] * l[j * n + k];
         }
-        if !(d > 1e-10 * dmax) {
+        // NaN fails this test too.
+        if d.partial_cmp(&(1e-10 * dmax)) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
         let d = d.sqrt();
