@@ -11,7 +11,8 @@ import numpy as np
 from envs.scene import BodyPoser, mujoco_handles, scene_json
 
 
-def _handles(task_env: Any) -> tuple[Any, Any]:
+def task_handles(task_env: Any) -> tuple[Any, Any]:
+    """The live (MjModel, MjData) of a task env (robosuite's ``env.sim`` or MetaWorld's env)."""
     for candidate in (task_env, getattr(task_env, "env", None)):
         if candidate is None:
             continue
@@ -28,12 +29,12 @@ class EpisodeScene:
 
     def __init__(self, task_env: Any) -> None:
         self.task_env = task_env
-        model, _ = _handles(task_env)
+        model, _ = task_handles(task_env)
         self.scene = scene_json(model)
         self.poser = BodyPoser(json.loads(self.scene))
 
     def poses(self) -> tuple[np.ndarray, np.ndarray, float]:
         # robosuite may rebuild MjData on a hard reset: look the handles up every time.
-        _, data = _handles(self.task_env)
+        _, data = task_handles(self.task_env)
         xpos, xquat = self.poser(data)
         return xpos.reshape(-1), xquat.reshape(-1), float(data.time)
