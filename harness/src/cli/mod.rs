@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 pub mod common;
 pub mod data;
 pub mod envs;
+pub mod eval;
 pub mod perf;
 pub mod quality;
 pub mod regress;
@@ -36,6 +37,8 @@ pub enum Command {
     Quality(quality::Args),
     /// Trains one policy under one mixture strategy.
     Train(train::Args),
+    /// Evaluates an outside Python policy (module:factory) on the trials a `bench run` uses.
+    Eval(eval::Args),
     /// Tasks x embodiments: list them, check their scripted experts.
     Envs(envs::Args),
     /// Performance measurements (medians and ratios measured side by side).
@@ -60,6 +63,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Data(a) => data::run(a),
         Command::Quality(a) => quality::run(a),
         Command::Train(a) => train::run(a),
+        Command::Eval(a) => eval::run(a),
         Command::Envs(a) => envs::run(a),
         Command::Perf(c) => perf::run(perf::Args { command: c }),
         Command::Worker(a) => worker::run(a),

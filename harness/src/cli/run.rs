@@ -110,25 +110,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None
     };
     let root = common::root_with_python()?;
-    let tasks_arg = args
-        .tasks
-        .clone()
-        .or_else(|| (!preset.tasks.is_empty()).then(|| preset.tasks.join(",")));
-    let (robots_arg, per_split) = preset.robot_selection(args.embodiments.as_deref());
-    let pairs = common::filter_pairs(
-        common::registry_pairs(None)?,
-        Some(&preset.suite),
-        tasks_arg.as_deref(),
-        robots_arg.as_deref(),
-    )?;
-    let mut plan = EvalPlan::new(pairs, per_split);
-    plan.task_text = engine::task_texts()?;
-    if plan.pairs.is_empty() {
-        anyhow::bail!(BenchError::invalid(
-            "--tasks/--embodiments",
-            "no (task, robot) pair left to evaluate"
-        ));
-    }
+    let plan = eval_plan(&preset, args.tasks.as_deref(), args.embodiments.as_deref())?;
     let out = args
         .out
         .clone()
@@ -152,6 +134,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         t_all.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// The (task, robot) cells a run of `preset` evaluates (`--tasks`, `--embodiments` override the
+/// preset's), with the task strings; the interpreter must be started.
+pub fn eval_plan(
+    preset: &crate::presets::Preset,
+    tasks: Option<&str>,
+    embodiments: Option<&str>,
+) -> anyhow::Result<EvalPlan> {
+    let tasks_arg = tasks
+        .map(str::to_string)
+        .or_else(|| (!preset.tasks.is_empty()).then(|| preset.tasks.join(",")));
+    let (robots_arg, per_split) = preset.robot_selection(embodiments);
+    let pairs = common::filter_pairs(
+        common::registry_pairs(None)?,
+        Some(&preset.suite),
+        tasks_arg.as_deref(),
+        robots_arg.as_deref(),
+    )?;
+    let mut plan = EvalPlan::new(pairs, per_split);
+    plan.task_text = engine::task_texts()?;
+    if plan.pairs.is_empty() {
+        anyhow::bail!(BenchError::invalid(
+            "--tasks/--embodiments",
+            "no (task, robot) pair left to evaluate"
+        ));
+    }
+    Ok(plan)
 }
 
 /// The stages; every one resumable.
@@ -333,55 +343,14 @@ pub fn execute(
     Ok(())
 }
 
-/// Runs `units` on the pool, appending one trial record per finished unit; returns how many ran.
+/// Runs `units` on the pool (appending to the run's `trials.jsonl`), ticking the bar.
 fn run_trials(
     pool: &Pool,
     req: &RunRequest,
     units: Vec<engine::EvalUnit>,
     pb: &indicatif::ProgressBar,
 ) -> anyhow::Result<usize> {
-    let n = units.len();
-    let keys: Vec<_> = units
-        .iter()
-        .map(|u| (u.key.clone(), u.split, u.job.seed))
-        .collect();
-    let jobs: Vec<_> = units.into_iter().map(|u| u.job).collect();
-    let mut write_err = None;
-    pool.run(jobs, |i, r| {
-        let (key, split, trial_seed) = &keys[i];
-        // A unit whose worker failed twice is logged as a failed trial with the reason.
-        let o = r.unwrap_or_else(|e| crate::sim::EpisodeOutcome {
-            success: false,
-            steps: 0,
-            ret: 0.0,
-            progress: 0.0,
-            wall_s: 0.0,
-            error: Some(format!("worker: {e}")),
-        });
-        let rec = TrialRecord {
-            method: key.method.clone(),
-            seed: key.seed,
-            task: key.task.clone(),
-            embodiment: key.embodiment.clone(),
-            split: *split,
-            trial: key.trial,
-            trial_seed: *trial_seed,
-            success: o.success,
-            steps: o.steps,
-            ret: o.ret,
-            wall_s: o.wall_s,
-            error: o.error,
-        };
-        if let Err(e) = results::append_trial(&req.out, &rec) {
-            write_err.get_or_insert(e);
-        }
-        pb.inc(1);
-    })
-    .context("evaluation")?;
-    if let Some(e) = write_err {
-        return Err(e.into());
-    }
-    Ok(n)
+    engine::run_trials(pool, &req.out, units, || pb.inc(1)).context("evaluation")
 }
 
 /// Table 1 (seen / unseen) for what ran.

@@ -1,8 +1,9 @@
 //! Stage 4: evaluation trials as worker units, seeded from
 //! (run seed, method, task, embodiment, trial index).
 use crate::jobs::{ControllerSpec, EpisodeJob, RecordSpec};
-use crate::results::{Split, TrialKey};
+use crate::results::{Split, TrialKey, TrialRecord};
 use crate::sim::{EnvSpec, PairInfo};
+use crate::workers::Pool;
 use std::collections::{BTreeMap, HashSet};
 
 /// Which (task, robot) pairs a run evaluates, by split.
@@ -75,51 +76,140 @@ pub fn eval_units(
     record: u64,
     record_dir: &std::path::Path,
 ) -> Vec<EvalUnit> {
-    let mut out = Vec::new();
-    for p in &plan.pairs {
-        for t in 0..trials {
-            let key = TrialKey {
-                method: method.into(),
-                seed,
-                task: p.task.clone(),
-                embodiment: p.robot.clone(),
-                trial: t,
-            };
-            if done.contains(&key) {
-                continue;
-            }
-            out.push(EvalUnit {
-                key,
-                split: if p.split == "unseen" {
-                    Split::Unseen
-                } else {
-                    Split::Seen
-                },
-                job: EpisodeJob {
-                    env: EnvSpec::new(&p.suite, &p.task, &p.robot),
-                    seed: crate::seed::trial_seed(seed, method, &p.task, &p.robot, t),
-                    controller: ControllerSpec::Policy {
-                        path: policy_path.into(),
-                        task_text: plan.task_text.get(&p.task).cloned(),
+    let cells = TrialCells {
+        method,
+        seed_method: method,
+        seed,
+        trials,
+        max_steps,
+        record,
+        record_dir,
+    };
+    cells.units(plan, done, |p| ControllerSpec::Policy {
+        path: policy_path.into(),
+        task_text: plan.task_text.get(&p.task).cloned(),
+    })
+}
+
+/// The trials of one (method, seed) over a plan's cells: trial `t` of cell (task, robot) gets
+/// `trial_seed(seed, seed_method, task, robot, t)` (`seed_method` is the method itself in
+/// `bench run`; `bench eval --seeds-of M` borrows strategy M's trials) and the first `record`
+/// trials of each cell are recorded.
+#[derive(Debug, Clone, Copy)]
+pub struct TrialCells<'a> {
+    pub method: &'a str,
+    pub seed_method: &'a str,
+    pub seed: u64,
+    pub trials: u64,
+    pub max_steps: Option<u64>,
+    pub record: u64,
+    pub record_dir: &'a std::path::Path,
+}
+
+impl TrialCells<'_> {
+    /// The units not yet in `done`, the controller of each cell from `controller`.
+    pub fn units(
+        &self,
+        plan: &EvalPlan,
+        done: &HashSet<TrialKey>,
+        controller: impl Fn(&PairInfo) -> ControllerSpec,
+    ) -> Vec<EvalUnit> {
+        let (method, seed) = (self.method, self.seed);
+        let mut out = Vec::new();
+        for p in &plan.pairs {
+            for t in 0..self.trials {
+                let key = TrialKey {
+                    method: method.into(),
+                    seed,
+                    task: p.task.clone(),
+                    embodiment: p.robot.clone(),
+                    trial: t,
+                };
+                if done.contains(&key) {
+                    continue;
+                }
+                out.push(EvalUnit {
+                    key,
+                    split: if p.split == "unseen" {
+                        Split::Unseen
+                    } else {
+                        Split::Seen
                     },
-                    max_steps,
-                    record: (t < record).then(|| RecordSpec {
-                        path: record_dir
-                            .join(format!(
-                                "{method}-seed{seed}-{}-{}-trial{t}.rrd",
-                                p.task, p.robot
-                            ))
-                            .to_string_lossy()
-                            .into_owned(),
-                        method: method.into(),
-                        seed,
-                        trial: t,
-                    }),
-                },
-            });
+                    job: EpisodeJob {
+                        env: EnvSpec::new(&p.suite, &p.task, &p.robot),
+                        seed: crate::seed::trial_seed(seed, self.seed_method, &p.task, &p.robot, t),
+                        controller: controller(p),
+                        max_steps: self.max_steps,
+                        record: (t < self.record).then(|| RecordSpec {
+                            path: self
+                                .record_dir
+                                .join(format!(
+                                    "{method}-seed{seed}-{}-{}-trial{t}.rrd",
+                                    p.task, p.robot
+                                ))
+                                .to_string_lossy()
+                                .into_owned(),
+                            method: method.into(),
+                            seed,
+                            trial: t,
+                        }),
+                    },
+                });
+            }
         }
+        out
     }
-    out
+}
+
+/// Runs `units` on the pool, appending one `TrialRecord` per finished unit to `out`'s
+/// `trials.jsonl` (a unit whose worker failed twice is logged as a failed trial with the
+/// reason); `on_done` after each. Returns how many ran.
+pub fn run_trials(
+    pool: &Pool,
+    out: &std::path::Path,
+    units: Vec<EvalUnit>,
+    mut on_done: impl FnMut(),
+) -> crate::errors::Result<usize> {
+    let n = units.len();
+    let keys: Vec<_> = units
+        .iter()
+        .map(|u| (u.key.clone(), u.split, u.job.seed))
+        .collect();
+    let jobs: Vec<_> = units.into_iter().map(|u| u.job).collect();
+    let mut write_err = None;
+    pool.run(jobs, |i, r| {
+        let (key, split, trial_seed) = &keys[i];
+        let o = r.unwrap_or_else(|e| crate::sim::EpisodeOutcome {
+            success: false,
+            steps: 0,
+            ret: 0.0,
+            progress: 0.0,
+            wall_s: 0.0,
+            error: Some(format!("worker: {e}")),
+        });
+        let rec = TrialRecord {
+            method: key.method.clone(),
+            seed: key.seed,
+            task: key.task.clone(),
+            embodiment: key.embodiment.clone(),
+            split: *split,
+            trial: key.trial,
+            trial_seed: *trial_seed,
+            success: o.success,
+            steps: o.steps,
+            ret: o.ret,
+            wall_s: o.wall_s,
+            error: o.error,
+        };
+        if let Err(e) = crate::results::append_trial(out, &rec) {
+            write_err.get_or_insert(e);
+        }
+        on_done();
+    })?;
+    match write_err {
+        Some(e) => Err(e),
+        None => Ok(n),
+    }
 }
 
 /// The task strings of the collection side (`envs.collect.collect.TASK_TEXT`).
@@ -198,5 +288,39 @@ mod tests {
         let again = eval_units(&p, "uniform", 0, "/p.pt", 3, Some(50), &done, 1, dir);
         let seeds: Vec<u64> = units.iter().map(|u| u.job.seed).collect();
         assert_eq!(seeds, again.iter().map(|u| u.job.seed).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn borrowed_trial_seeds_are_the_other_methods_and_labels_stay_ours() {
+        let p = plan();
+        let dir = std::path::Path::new("/tmp/rec");
+        let theirs = eval_units(&p, "uniform", 2, "/p.pt", 2, None, &HashSet::new(), 0, dir);
+        let cells = TrialCells {
+            method: "mine",
+            seed_method: "uniform",
+            seed: 2,
+            trials: 2,
+            max_steps: None,
+            record: 1,
+            record_dir: dir,
+        };
+        let ours = cells.units(&p, &HashSet::new(), |_| ControllerSpec::Expert {
+            params: serde_json::Value::Null,
+        });
+        assert_eq!(ours.len(), theirs.len());
+        for (a, b) in ours.iter().zip(&theirs) {
+            assert_eq!(a.job.seed, b.job.seed);
+            assert_eq!(a.key.method, "mine");
+            assert_eq!(
+                (&a.key.task, &a.key.embodiment, a.key.trial),
+                (&b.key.task, &b.key.embodiment, b.key.trial)
+            );
+        }
+        let rec = ours[0].job.record.as_ref().expect("trial 0 recorded");
+        assert!(
+            rec.path.ends_with("mine-seed2-stack-Panda-trial0.rrd"),
+            "{}",
+            rec.path
+        );
     }
 }

@@ -8,10 +8,11 @@
 //!    as they finish; a rerun of the same command redoes only the missing trials.
 pub mod early_stop;
 mod eval;
+pub mod outside;
 mod prepare;
 pub mod scaling;
 
-pub use eval::{eval_units, task_texts, EvalPlan, EvalUnit};
+pub use eval::{eval_units, run_trials, task_texts, EvalPlan, EvalUnit, TrialCells};
 pub use prepare::{prepare_corpus, quality_table, Prepared};
 
 use crate::errors::{BenchError, Result};

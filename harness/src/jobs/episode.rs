@@ -27,6 +27,25 @@ pub enum ControllerSpec {
         #[serde(default)]
         task_text: Option<String>,
     },
+    /// An outside Python policy (`bench eval --policy module:factory`), loaded once per worker
+    /// through `policies.outside.OutsideAdapter`; `task_text` as for `Policy`.
+    Outside {
+        policy: OutsidePolicy,
+        #[serde(default)]
+        task_text: Option<String>,
+    },
+}
+
+/// Which outside policy to load: `spec` is `module:factory` or `file.py:factory`, `checkpoint`
+/// goes to `factory(checkpoint=...)`, `search_path` is prepended to `sys.path` (the directory
+/// `bench eval` was started in, so a module there imports).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OutsidePolicy {
+    pub spec: String,
+    #[serde(default)]
+    pub checkpoint: Option<String>,
+    #[serde(default)]
+    pub search_path: Vec<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -71,6 +90,33 @@ impl Job for EpisodeJob {
                     })?;
                     let task = task_text.as_deref().unwrap_or(&self.env.task);
                     Box::new(PolicyController::new(obj, task, &self.env.robot))
+                }
+                ControllerSpec::Outside { policy, task_text } => {
+                    let key = format!(
+                        "outside:{}",
+                        serde_json::to_string(policy).unwrap_or_else(|_| policy.spec.clone())
+                    );
+                    let obj = ctx.object(py, &key, |py| {
+                        let m = crate::python::import(py, "policies.outside")?;
+                        let kw = pyo3::types::PyDict::new(py);
+                        kw.set_item("checkpoint", policy.checkpoint.as_deref())
+                            .and_then(|_| kw.set_item("search_path", &policy.search_path))
+                            .map_err(|e| py_err(py, "outside policy options", e))?;
+                        m.call_method("OutsideAdapter", (policy.spec.as_str(),), Some(&kw))
+                            .map_err(|e| py_err(py, &format!("load policy {}", policy.spec), e))
+                    })?;
+                    let episode = obj
+                        .call_method1(
+                            "episode",
+                            (
+                                self.env.suite.as_str(),
+                                self.env.task.as_str(),
+                                self.env.robot.as_str(),
+                                task_text.as_deref(),
+                            ),
+                        )
+                        .map_err(|e| py_err(py, "outside policy episode", e))?;
+                    Box::new(ExpertController::new(episode))
                 }
             };
             let opts = EpisodeOptions {

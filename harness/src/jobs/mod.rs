@@ -3,6 +3,6 @@ mod episode;
 mod probe;
 mod pycall;
 
-pub use episode::{ControllerSpec, EpisodeJob, RecordSpec};
+pub use episode::{ControllerSpec, EpisodeJob, OutsidePolicy, RecordSpec};
 pub use probe::{ProbeJob, ProbeReport};
 pub use pycall::{call as pycall, PyCallJob};

@@ -1,0 +1,138 @@
+//! `bench eval --policy module:factory`: an outside policy on a `bench run`'s trials
+//! (`engine::outside`).
+use super::{common, run as run_cmd};
+use crate::engine::outside::{self, OutsideRequest};
+use crate::errors::BenchError;
+use crate::jobs::OutsidePolicy;
+use crate::workers::{Pool, PoolOptions};
+use anyhow::Context;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// `module:factory` or `path/to/file.py:factory` returning an object with reset() and
+    /// act(obs) (protocol: policies/outside.py).
+    #[arg(long)]
+    pub policy: String,
+    /// Passed to the factory as `checkpoint=PATH`.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// Method label of the trials (default outside-<factory>).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Use the trial seeds of this method (e.g. a strategy, for trials paired with its run).
+    #[arg(long)]
+    pub seeds_of: Option<String>,
+    /// smoke | default | paper, or a preset TOML file: the cells, trials, step limit, recordings.
+    #[arg(long, default_value = "default")]
+    pub preset: String,
+    /// Run seed the trial seeds derive from (a `bench run` evaluates seeds 0..N).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Trials per task x embodiment (overrides the preset).
+    #[arg(long)]
+    pub trials: Option<u64>,
+    /// Comma list of tasks (default: the preset's, else all).
+    #[arg(long)]
+    pub tasks: Option<String>,
+    /// Comma list of robots (default: the split's, per the preset).
+    #[arg(long)]
+    pub embodiments: Option<String>,
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// Run folder (default runs/eval-<name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Rerun recordings of the first N trials per cell, or `all` (default: the preset's).
+    #[arg(long)]
+    pub record: Option<String>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let workers = common::workers(args.workers)?;
+    let preset = crate::presets::load(&args.preset)?;
+    let trials = args.trials.unwrap_or(preset.trials);
+    if trials == 0 {
+        anyhow::bail!(BenchError::invalid("--trials", "must be at least 1"));
+    }
+    let record = match args.record.as_deref() {
+        None => preset.record,
+        Some("all") => u64::MAX,
+        Some(n) => n.parse().map_err(|_| {
+            BenchError::invalid("--record", format!("'{n}' is not a number or 'all'"))
+        })?,
+    };
+    let name = args
+        .name
+        .clone()
+        .unwrap_or_else(|| outside::default_name(&args.policy));
+    outside::check_name(&name)?;
+    let cwd = std::env::current_dir().context("current directory")?;
+    let checkpoint = match &args.checkpoint {
+        Some(p) => {
+            let abs = cwd.join(p);
+            if !abs.exists() {
+                anyhow::bail!(BenchError::invalid(
+                    "--checkpoint",
+                    format!("{} does not exist", p.display())
+                ));
+            }
+            Some(abs.to_string_lossy().into_owned())
+        }
+        None => None,
+    };
+    // A file spec is made absolute here: workers run elsewhere.
+    let spec = match args.policy.rsplit_once(':') {
+        Some((file, f)) if file.ends_with(".py") => {
+            format!("{}:{f}", cwd.join(file).to_string_lossy())
+        }
+        _ => args.policy.clone(),
+    };
+    let policy = OutsidePolicy {
+        spec,
+        checkpoint,
+        search_path: vec![cwd.to_string_lossy().into_owned()],
+    };
+    let root = common::root_with_python()?;
+    outside::check_policy(&policy)?;
+    let plan = run_cmd::eval_plan(&preset, args.tasks.as_deref(), args.embodiments.as_deref())?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| root.join("runs").join(format!("eval-{name}")));
+    let req = OutsideRequest {
+        preset: preset.name.clone(),
+        policy,
+        seed_method: args.seeds_of.clone().unwrap_or_else(|| name.clone()),
+        name: name.clone(),
+        seed: args.seed,
+        trials,
+        max_steps: (preset.max_steps > 0).then_some(preset.max_steps),
+        record,
+        out: out.clone(),
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+    };
+    let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
+    let pb = common::bar((plan.pairs.len() as u64) * trials, "trials");
+    let rep =
+        outside::evaluate_outside(&pool, &root, &req, &plan, || pb.inc(1)).context("evaluation")?;
+    pb.finish_and_clear();
+    eprintln!(
+        "evaluation: {} new trials of {} planned, {} already logged ({:.0} s, {workers} workers)",
+        rep.ran,
+        rep.planned,
+        rep.already,
+        t0.elapsed().as_secs_f64()
+    );
+    if let Some(first) = &rep.first_error {
+        eprintln!(
+            "warning: {} trials ended with an error (counted as failures); first: {first}",
+            rep.errors
+        );
+    }
+    run_cmd::print_table(&out, std::slice::from_ref(&name), &plan.tasks)?;
+    println!("results in {}", out.display());
+    Ok(())
+}

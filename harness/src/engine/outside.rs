@@ -1,0 +1,199 @@
+//! `bench eval`: an outside Python policy (`module:factory`, protocol in `policies/outside.py`)
+//! on the trials a `bench run` of the same preset uses: the same cells (tasks x seen + unseen
+//! robots), step limit and recordings, trial seeds derived the same way
+//! (`seed::trial_seed(seed, seed_method, task, robot, trial)`), and the same run-folder format
+//! (`run.json`, `trials.jsonl`, `summary.json`), so `bench report` and `bench regress` read it.
+//! The policy spec is kept in `outside.json`. Rerunning the same command runs only the missing
+//! trials.
+use super::{embodiments_of, git_rev, now_rfc3339, run_trials, write_meta, EvalPlan, TrialCells};
+use crate::errors::{BenchError, Result};
+use crate::jobs::{ControllerSpec, OutsidePolicy};
+use crate::results::{self, RunMeta, Summary};
+use crate::workers::Pool;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Where the policy spec of a `bench eval` run folder is kept.
+pub const OUTSIDE_FILE: &str = "outside.json";
+
+/// Everything `bench eval` was asked for, resolved.
+#[derive(Debug, Clone)]
+pub struct OutsideRequest {
+    pub preset: String,
+    pub policy: OutsidePolicy,
+    /// The method label of the trials (`trials.jsonl`'s `method`, recordings' names).
+    pub name: String,
+    /// The method whose trial seeds are used (`name` itself unless `--seeds-of`).
+    pub seed_method: String,
+    pub seed: u64,
+    pub trials: u64,
+    pub max_steps: Option<u64>,
+    pub record: u64,
+    pub out: PathBuf,
+    pub command: String,
+}
+
+/// `outside.json`: which policy made the trials of the folder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OutsideMeta {
+    pub name: String,
+    pub policy: OutsidePolicy,
+    pub seed_method: String,
+}
+
+/// What an evaluation did.
+#[derive(Debug, Clone)]
+pub struct OutsideReport {
+    pub planned: usize,
+    pub ran: usize,
+    pub already: usize,
+    /// Trials (of the folder) that ended with an error, and the first reason.
+    pub errors: usize,
+    pub first_error: Option<String>,
+    pub summary: Summary,
+}
+
+/// A method label for outside trials: letters, digits, `.`, `_`, `-` (it names files), and not
+/// a strategy's name (a report would mistake the trials for that strategy's).
+pub fn check_name(name: &str) -> Result<()> {
+    if name.is_empty()
+        || !name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'))
+    {
+        return Err(BenchError::invalid(
+            "--name",
+            format!("'{name}' must be non-empty letters, digits, '.', '_' or '-'"),
+        ));
+    }
+    if crate::mixture::registry::names().contains(&name) {
+        return Err(BenchError::invalid(
+            "--name",
+            format!(
+                "'{name}' is a strategy's name; pick another (--seeds-of {name} evaluates on its trials)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The default method label of a policy spec: `outside-<factory>`, sanitised.
+pub fn default_name(spec: &str) -> String {
+    let factory = spec.rsplit(':').next().unwrap_or(spec);
+    let clean: String = factory
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-') {
+                c
+            } else {
+                '-'
+            }
+        })
+        .collect();
+    format!("outside-{clean}")
+}
+
+/// Resolves the spec in this process (imports the module, finds the factory, does not call it),
+/// so a typo fails in one line before any worker starts; returns the factory's name.
+pub fn check_policy(policy: &OutsidePolicy) -> Result<String> {
+    use pyo3::prelude::*;
+    Python::attach(|py| {
+        let m = crate::python::import(py, "policies.outside")?;
+        m.call_method1(
+            "check_spec",
+            (policy.spec.as_str(), policy.search_path.clone()),
+        )
+        .and_then(|s| s.extract::<String>())
+        .map_err(|e| crate::python::py_err(py, &format!("policy {}", policy.spec), e))
+    })
+}
+
+/// Runs the missing trials of `req` over `plan` on `pool`; `on_trial` after each finishes.
+pub fn evaluate_outside(
+    pool: &Pool,
+    root: &Path,
+    req: &OutsideRequest,
+    plan: &EvalPlan,
+    mut on_trial: impl FnMut(),
+) -> Result<OutsideReport> {
+    std::fs::create_dir_all(&req.out).map_err(|e| BenchError::io(&req.out, e))?;
+    let meta = RunMeta {
+        preset: req.preset.clone(),
+        methods: vec![req.name.clone()],
+        seeds: vec![req.seed],
+        trials: req.trials,
+        tasks: plan.tasks.clone(),
+        embodiments: embodiments_of(plan),
+        suite: plan.suite.clone(),
+        started: now_rfc3339(),
+        command: req.command.clone(),
+        git_rev: git_rev(root),
+        n_datasets: None,
+    };
+    write_meta(&req.out, &meta)?;
+    let outside = OutsideMeta {
+        name: req.name.clone(),
+        policy: req.policy.clone(),
+        seed_method: req.seed_method.clone(),
+    };
+    let path = req.out.join(OUTSIDE_FILE);
+    if path.exists() {
+        let old: OutsideMeta = results::read_json(&path)?;
+        if old != outside {
+            return Err(BenchError::Config {
+                path,
+                reason: "this run folder holds trials of another policy or seed source; pass --out to start a new one".into(),
+            });
+        }
+    } else {
+        results::write_json(&path, &outside)?;
+    }
+    let done = results::done_keys(&results::read_trials(&req.out)?);
+    let record_dir = req.out.join("recordings");
+    let cells = TrialCells {
+        method: &req.name,
+        seed_method: &req.seed_method,
+        seed: req.seed,
+        trials: req.trials,
+        max_steps: req.max_steps,
+        record: req.record,
+        record_dir: &record_dir,
+    };
+    let units = cells.units(plan, &done, |p| ControllerSpec::Outside {
+        policy: req.policy.clone(),
+        task_text: plan.task_text.get(&p.task).cloned(),
+    });
+    let planned = units.len() + done.len();
+    let ran = run_trials(pool, &req.out, units, &mut on_trial)?;
+    let all = results::read_trials(&req.out)?;
+    let errored: Vec<_> = all.iter().filter(|t| t.error.is_some()).collect();
+    let summary = results::write_summary(&req.out)?;
+    Ok(OutsideReport {
+        planned,
+        ran,
+        already: done.len(),
+        errors: errored.len(),
+        first_error: errored.first().and_then(|t| t.error.clone()),
+        summary,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_file_safe_and_not_strategies() {
+        assert!(check_name("my-policy_v2.1").is_ok());
+        assert!(check_name("").is_err());
+        assert!(check_name("a/b").is_err());
+        let e = check_name("pyramidmix").unwrap_err().to_string();
+        assert!(e.contains("--seeds-of pyramidmix"), "{e}");
+        assert_eq!(
+            default_name("policies.examples.scripted_expert:make"),
+            "outside-make"
+        );
+        assert_eq!(default_name("x.py:My Policy"), "outside-My-Policy");
+        assert!(check_name(&default_name("m:f")).is_ok());
+    }
+}

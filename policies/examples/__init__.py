@@ -1,0 +1,1 @@
+"""Example outside policies for ``bench eval`` (policies/outside.py documents the protocol)."""
