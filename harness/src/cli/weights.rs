@@ -7,7 +7,9 @@
 //! D_k; per dataset it is that dataset's number of embodiments (datasets never share one, so
 //! D_k = the sum over the tier's members; without `--diversity` each dataset has 1).
 use crate::errors::BenchError;
-use crate::mixture::{registry, Dataset, Mixture, MixtureInput, SplitRule, StrategyConfig};
+use crate::mixture::{
+    registry, Dataset, Mixture, MixtureInput, SplitRule, StrategyConfig, TrainingSignal,
+};
 use anyhow::{Context, Result};
 use clap::ValueEnum;
 use std::collections::BTreeMap;
@@ -61,6 +63,14 @@ pub struct Args {
     /// octo-size-weighted: name=weight,... (others 1.0).
     #[arg(long)]
     pub hand_weights: Option<String>,
+    /// Start from these tier weights (K values summing to 1, Tier 1 first; e.g. the
+    /// `tier_weights` of an earlier call) instead of the strategy's initial ones.
+    #[arg(long)]
+    pub tier_weights: Option<String>,
+    /// Apply one online update (Eq. 7 for pyramidmix and its ablations) with these per-tier
+    /// gradient alignments G_k (cosines, Tier 1 first); a static strategy leaves the weights.
+    #[arg(long)]
+    pub alignment: Option<String>,
     #[arg(long)]
     pub json: bool,
 }
@@ -191,13 +201,57 @@ fn fmt_opt(v: Option<f64>) -> String {
     v.map(|x| format!("{x:.6}")).unwrap_or_else(|| "n/a".into())
 }
 
+/// `--tier-weights`: K finite non-negative values summing to 1 (within 1e-9).
+fn parse_tier_weights(s: &str, k: usize) -> Result<Vec<f64>, BenchError> {
+    let w: Vec<f64> = parse_list("--tier-weights", s)?;
+    if w.len() != k {
+        return Err(BenchError::invalid(
+            "--tier-weights",
+            format!("{} values for K = {k} tiers", w.len()),
+        ));
+    }
+    if let Some((i, v)) = w
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !v.is_finite() || **v < 0.0)
+    {
+        return Err(BenchError::invalid(
+            "--tier-weights",
+            format!("w_{} = {v}; weights must be finite and >= 0", i + 1),
+        ));
+    }
+    let sum: f64 = w.iter().sum();
+    if (sum - 1.0).abs() > 1e-9 {
+        return Err(BenchError::invalid(
+            "--tier-weights",
+            format!("the weights sum to {sum}, not 1"),
+        ));
+    }
+    Ok(w)
+}
+
 pub fn run(args: Args) -> Result<()> {
     let (input, cfg, per_tier) = build_input(&args)?;
-    let strategy = registry::build(&args.method, &cfg)?;
-    let mix: Mixture = strategy
+    let mut strategy = registry::build(&args.method, &cfg)?;
+    let mut mix: Mixture = strategy
         .initial_weights(&input)
         .with_context(|| format!("strategy {}", args.method))?;
     let interval = strategy.update_interval(500_000);
+    if let Some(tw) = &args.tier_weights {
+        mix = mix.with_tier_weights(parse_tier_weights(tw, mix.tiering.k)?);
+    }
+    let mut updated = false;
+    if let Some(g) = &args.alignment {
+        let g: Vec<f64> = parse_list("--alignment", g)?;
+        let signal = TrainingSignal {
+            tier_alignment: Some(g),
+            ..TrainingSignal::default()
+        };
+        mix = strategy
+            .update(&mix, &signal)
+            .with_context(|| format!("strategy {} update", args.method))?;
+        updated = interval.is_some();
+    }
     if args.json {
         let v = serde_json::json!({
             "method": args.method,
@@ -211,6 +265,7 @@ pub fn run(args: Args) -> Result<()> {
             "tier_quality": mix.tiering.quality,
             "tier_diversity": mix.tiering.diversity,
             "update_interval_per_500k_steps": interval,
+            "updated": updated,
         });
         println!("{v}");
         return Ok(());
