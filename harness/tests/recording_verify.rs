@@ -122,6 +122,7 @@ fn episode_recording_passes_rrd_verify_and_corruption_fails() {
         "/plots/progress",
         "/plots/success",
         "/log/episode",
+        "/__properties/recording", // the recording's name (its trial identity)
     ] {
         assert!(
             text.contains(entity),

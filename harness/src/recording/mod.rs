@@ -26,13 +26,16 @@ use std::path::Path;
 /// Application id of every recording (the viewer groups recordings by it).
 pub const APPLICATION_ID: &str = "pyramidbench";
 
-/// A recording stream into memory, enabled whatever `RERUN` says in the environment.
+/// A recording stream into memory, enabled whatever `RERUN` says in the environment; the
+/// recording is named by its identity (the viewer's recording list shows it, not `<unknown>`).
 fn new_stream(
     recording_id: &str,
     path: &Path,
 ) -> Result<(rerun::RecordingStream, rerun::sink::MemorySinkStorage)> {
     rerun::RecordingStreamBuilder::new(APPLICATION_ID)
         .recording_id(recording_id)
+        .recording_name(recording_id)
+        .send_properties(true) // recording_id() turns the properties (the name) off
         .enabled(true)
         .memory()
         .map_err(|e| rrd_err(path, e))
