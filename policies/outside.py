@@ -9,7 +9,8 @@ or ``path/to/file.py:factory``. ``factory()`` (``factory(checkpoint=PATH)`` with
     (or all with ``**kwargs``): ``seed`` (the trial seed: seed your own sampling with it so a
     rerun gives the same numbers), ``suite``, ``task`` (``stack``, ``drawer-open-v3``, ...),
     ``robot`` (``Panda``, ``UR5e``, ...), ``task_text`` (the task's language string, as in the
-    datasets' ``meta/tasks.parquet``).
+    datasets' ``meta/tasks.parquet``), ``controller`` (the robosuite control path, ``native`` or
+    ``robosuite``; None for MetaWorld).
 ``act(obs) -> action``
     every control step. ``obs`` is the task env's observation dict (``envs/api.py``): 1-D
     float64 numpy arrays ``state`` (40 = eef_pos 3 | eef_quat 4 xyzw | gripper 1, 0 closed..1
@@ -37,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-CONTEXT_KEYS = ("seed", "suite", "task", "robot", "task_text")
+CONTEXT_KEYS = ("seed", "suite", "task", "robot", "task_text", "controller")
 
 
 class OutsidePolicyError(ValueError):
@@ -94,9 +95,10 @@ class OutsideAdapter:
                 raise OutsidePolicyError(f"policy {spec!r}: the factory's object has no {m}()")
         self._accepts = _accepted(self.policy.reset)
 
-    def episode(self, suite: str, task: str, robot: str, task_text: str | None) -> _Episode:
+    def episode(self, suite: str, task: str, robot: str, task_text: str | None,
+                controller: str | None = None) -> _Episode:
         return _Episode(self, {"suite": suite, "task": task, "robot": robot,
-                               "task_text": task_text or task})
+                               "task_text": task_text or task, "controller": controller})
 
 
 class _Episode:

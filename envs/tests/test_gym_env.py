@@ -42,9 +42,12 @@ def test_gymnasium_env_checker_passes(gid: str) -> None:
     assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-2000:]
 
 
-def _task_episode(suite: str, task: str, robot: str, seed: int, horizon: int | None) -> dict:
+def _task_episode(suite: str, task: str, robot: str, seed: int, horizon: int | None,
+                  controller: str | None = None) -> dict:
     """One expert episode on the bare task env, stopped the way bench's loop stops it."""
-    opts = {"horizon": horizon} if horizon else {}
+    opts: dict = {"horizon": horizon} if horizon else {}
+    if controller:
+        opts["controller"] = controller
     env = registry.make(suite, task, robot, **opts)
     try:
         obs = env.reset(seed)
@@ -65,16 +68,22 @@ def _task_episode(suite: str, task: str, robot: str, seed: int, horizon: int | N
     return {"states": states, "actions": actions, "rewards": rewards, "info": info}
 
 
-CASES = [("robosuite", "stack", "Panda", None), ("robosuite", "drawer", "UR5e", None),
-         ("metaworld", "pick-place-v3", "Sawyer", None), ("robosuite", "pick_place", "Jaco", 25)]
+CASES = [("robosuite", "stack", "Panda", None, None), ("robosuite", "drawer", "UR5e", None, None),
+         ("robosuite", "drawer", "UR5e", None, "robosuite"),
+         ("metaworld", "pick-place-v3", "Sawyer", None, None),
+         ("robosuite", "pick_place", "Jaco", 25, None)]
 
 
-@pytest.mark.parametrize(("suite", "task", "robot", "horizon"), CASES)
+@pytest.mark.parametrize(("suite", "task", "robot", "horizon", "controller"), CASES)
 def test_gym_episode_equals_the_task_env_episode(suite: str, task: str, robot: str,
-                                                 horizon: int | None) -> None:
+                                                 horizon: int | None,
+                                                 controller: str | None) -> None:
     seed = 4_611_686_018_427_387_905  # a 63-bit seed, as bench's trial seeds are
-    ref = _task_episode(suite, task, robot, seed, horizon)
-    env = gym.make(gym_env.env_id(suite, task), robot=robot, horizon=horizon)
+    ref = _task_episode(suite, task, robot, seed, horizon, controller)
+    env = gym.make(gym_env.env_id(suite, task), robot=robot, horizon=horizon,
+                   controller=controller)
+    if controller:
+        assert env.unwrapped.task_env.controller == controller  # passed through unchanged
     try:
         obs, info = env.reset(seed=seed)
         assert info == {"success": False, "progress": 0.0, "seed": seed}
@@ -136,5 +145,7 @@ def test_every_registry_task_has_an_id_and_bad_options_are_named() -> None:
     assert gym_env.env_id("metaworld", "bin-picking-v3") == "PyramidBench/MetaWorld-BinPickingV3-v0"
     with pytest.raises(ValueError, match="obs_mode"):
         gym.make("PyramidBench/Stack-v0", obs_mode="pixels")
+    with pytest.raises(ValueError, match="bogus"):
+        gym.make("PyramidBench/Stack-v0", controller="bogus")
     with pytest.raises(ValueError, match="Baxter"):
         gym.make("PyramidBench/Stack-v0", robot="Baxter")

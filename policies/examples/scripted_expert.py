@@ -23,15 +23,19 @@ class ScriptedExpert:
                  options: dict[str, Any] | None = None) -> None:
         self.params = params
         self.options = dict(options or {})
-        self.envs: dict[tuple[str, str, str], Any] = {}
+        self.envs: dict[tuple[str, str, str, str | None], Any] = {}
         self.env: Any = None
         self.expert: Any = None
         self.obs: dict[str, np.ndarray] = {}
 
-    def reset(self, seed: int, suite: str, task: str, robot: str) -> None:
-        key = (suite, task, robot)
+    def reset(self, seed: int, suite: str, task: str, robot: str,
+              controller: str | None = None) -> None:
+        key = (suite, task, robot, controller)
         if key not in self.envs:
-            self.envs[key] = registry.make(suite, task, robot, **self.options)
+            opts = dict(self.options)
+            if controller is not None:
+                opts["controller"] = controller
+            self.envs[key] = registry.make(suite, task, robot, **opts)
         self.env = self.envs[key]
         self.obs = self.env.reset(seed)
         self.expert = self.env.expert(self.params)

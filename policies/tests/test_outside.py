@@ -53,7 +53,8 @@ def test_context_and_actions(spec_file: Path) -> None:
     ep = b.episode("metaworld", "drawer-open-v3", "Sawyer", None)
     ep.reset(obs, 3)
     assert b.policy.kw == {"seed": 3, "suite": "metaworld", "task": "drawer-open-v3",
-                           "robot": "Sawyer", "task_text": "drawer-open-v3"}
+                           "robot": "Sawyer", "task_text": "drawer-open-v3",
+                           "controller": None}
     assert ep.act(obs).shape == (7,) and ep.act(obs).dtype == np.float64
     c = outside.OutsideAdapter(f"{spec_file}:Bare")
     c.episode("robosuite", "stack", "Panda", None).reset(obs, 1)

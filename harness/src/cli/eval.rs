@@ -39,6 +39,9 @@ pub struct Args {
     /// Comma list of robots (default: the split's, per the preset).
     #[arg(long)]
     pub embodiments: Option<String>,
+    /// Control path of the robosuite tasks: native (default) | robosuite.
+    #[arg(long)]
+    pub controller: Option<crate::sim::ControlPath>,
     #[arg(long)]
     pub workers: Option<usize>,
     /// Run folder (default runs/eval-<name>).
@@ -52,7 +55,10 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let workers = common::workers(args.workers)?;
-    let preset = crate::presets::load(&args.preset)?;
+    let mut preset = crate::presets::load(&args.preset)?;
+    if let Some(c) = args.controller {
+        preset.controller = c;
+    }
     let trials = args.trials.unwrap_or(preset.trials);
     if trials == 0 {
         anyhow::bail!(BenchError::invalid("--trials", "must be at least 1"));

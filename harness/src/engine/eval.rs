@@ -2,7 +2,7 @@
 //! (run seed, method, task, embodiment, trial index).
 use crate::jobs::{ControllerSpec, EpisodeJob, RecordSpec};
 use crate::results::{Split, TrialKey, TrialRecord};
-use crate::sim::{EnvSpec, PairInfo};
+use crate::sim::{ControlPath, EnvSpec, PairInfo};
 use crate::workers::Pool;
 use std::collections::{BTreeMap, HashSet};
 
@@ -16,6 +16,8 @@ pub struct EvalPlan {
     pub pairs: Vec<PairInfo>,
     /// Task id -> the task string datasets and policies use.
     pub task_text: std::collections::BTreeMap<String, String>,
+    /// Control path of the robosuite tasks.
+    pub control: ControlPath,
 }
 
 impl EvalPlan {
@@ -51,6 +53,7 @@ impl EvalPlan {
             unseen,
             pairs,
             task_text: Default::default(),
+            control: ControlPath::default(),
         }
     }
 }
@@ -136,7 +139,7 @@ impl TrialCells<'_> {
                         Split::Seen
                     },
                     job: EpisodeJob {
-                        env: EnvSpec::new(&p.suite, &p.task, &p.robot),
+                        env: EnvSpec::new(&p.suite, &p.task, &p.robot).with_control(plan.control),
                         seed: crate::seed::trial_seed(seed, self.seed_method, &p.task, &p.robot, t),
                         controller: controller(p),
                         max_steps: self.max_steps,

@@ -128,6 +128,7 @@ pub fn evaluate_outside(
         started: now_rfc3339(),
         command: req.command.clone(),
         git_rev: git_rev(root),
+        controller: plan.control,
         n_datasets: None,
     };
     write_meta(&req.out, &meta)?;

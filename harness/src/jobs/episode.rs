@@ -113,6 +113,7 @@ impl Job for EpisodeJob {
                                 self.env.task.as_str(),
                                 self.env.robot.as_str(),
                                 task_text.as_deref(),
+                                self.env.options.get("controller").and_then(|c| c.as_str()),
                             ),
                         )
                         .map_err(|e| py_err(py, "outside policy episode", e))?;
