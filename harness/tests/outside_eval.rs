@@ -135,7 +135,12 @@ fn outside_expert_reproduces_the_expert_controller_on_the_same_trials() {
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    assert_eq!(recs.len(), 2, "first trial of each cell recorded: {recs:?}");
+    assert_eq!(
+        recs.len(),
+        3,
+        "first trial of each cell + the blueprint: {recs:?}"
+    );
+    assert!(recs.contains(&"episode.rbl".to_string()));
     assert!(recs.contains(&"expert-plugin-seed0-drawer-Panda-trial0.rrd".to_string()));
 
     // Resume: the same command runs nothing new and the log stays as it was.

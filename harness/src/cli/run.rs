@@ -299,6 +299,9 @@ pub fn execute(
             &req.out.join("recordings"),
         ));
     }
+    if req.record > 0 && !units.is_empty() {
+        engine::write_episode_blueprint(&req.out.join("recordings"))?;
+    }
     let t = Instant::now();
     let total = units.len();
     let pb = common::bar(total as u64, "trials");

@@ -215,6 +215,19 @@ pub fn run_trials(
     }
 }
 
+/// The episode recordings' viewer layout, `recordings/episode.rbl` (`envs.recording_blueprint`;
+/// open a trial with `rerun TRIAL.rrd episode.rbl`).
+pub fn write_episode_blueprint(record_dir: &std::path::Path) -> crate::errors::Result<()> {
+    use pyo3::prelude::*;
+    let path = record_dir.join("episode.rbl");
+    Python::attach(|py| {
+        crate::python::import(py, "envs.recording_blueprint")?
+            .call_method1("save", (path.to_string_lossy().as_ref(),))
+            .map(|_| ())
+            .map_err(|e| crate::python::py_err(py, "envs.recording_blueprint.save", e))
+    })
+}
+
 /// The task strings of the collection side (`envs.collect.collect.TASK_TEXT`).
 pub fn task_texts() -> crate::errors::Result<BTreeMap<String, String>> {
     use pyo3::prelude::*;

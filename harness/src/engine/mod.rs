@@ -12,7 +12,9 @@ pub mod outside;
 mod prepare;
 pub mod scaling;
 
-pub use eval::{eval_units, run_trials, task_texts, EvalPlan, EvalUnit, TrialCells};
+pub use eval::{
+    eval_units, run_trials, task_texts, write_episode_blueprint, EvalPlan, EvalUnit, TrialCells,
+};
 pub use prepare::{prepare_corpus, quality_table, Prepared};
 
 use crate::errors::{BenchError, Result};

@@ -164,6 +164,9 @@ pub fn evaluate_outside(
         policy: req.policy.clone(),
         task_text: plan.task_text.get(&p.task).cloned(),
     });
+    if req.record > 0 && !units.is_empty() {
+        super::write_episode_blueprint(&record_dir)?;
+    }
     let planned = units.len() + done.len();
     let ran = run_trials(pool, &req.out, units, &mut on_trial)?;
     let all = results::read_trials(&req.out)?;
