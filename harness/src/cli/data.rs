@@ -1,7 +1,9 @@
 //! `bench data build|list|inspect|import`: the demonstration corpus.
 use super::common::{self, markdown_table};
 use crate::corpus;
+use crate::corpus::BuildStatus;
 use crate::errors::BenchError;
+use crate::progress::{Bars, Event, Reporter, Stage};
 use crate::sim::ControlPath;
 use crate::workers::{Pool, PoolOptions};
 use anyhow::Context;
@@ -25,7 +27,7 @@ pub enum DataCommand {
         /// Rebuild even if built.
         #[arg(long)]
         force: bool,
-        #[arg(long)]
+        #[arg(long, value_parser = common::at_least_one::<usize>)]
         workers: Option<usize>,
         /// Control path of the robosuite tasks: native | robosuite (default: the preset's).
         #[arg(long)]
@@ -70,7 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &preset,
             only.as_deref(),
             force,
-            common::workers(workers)?,
+            common::workers(workers),
             controller,
         ),
         DataCommand::List {
@@ -105,6 +107,7 @@ fn build(
     let t = std::time::Instant::now();
     let only: Option<Vec<String>> =
         only.map(|s| s.split(',').map(|x| x.trim().to_string()).collect());
+    let bars = Bars::new();
     let mut rows = Vec::new();
     let mut matched = 0usize;
     let (lists, control) = manifests(preset, controller)?;
@@ -114,17 +117,22 @@ fn build(
         let names: Vec<String> = status
             .iter()
             .filter(|s| only.as_ref().is_none_or(|o| o.contains(&s.name)))
-            .filter(|s| force || s.status != "built")
+            .filter(|s| force || s.status != BuildStatus::Built)
             .map(|s| s.name.clone())
             .collect();
         matched += status
             .iter()
             .filter(|s| only.as_ref().is_none_or(|o| o.contains(&s.name)))
             .count();
-        let pb = common::bar(
-            names.len() as u64,
-            if heldout { "held-out" } else { "datasets" },
-        );
+        let stage = if heldout {
+            Stage::Heldout
+        } else {
+            Stage::Corpus
+        };
+        bars.report(Event::StageStarted {
+            stage,
+            units: names.len() as u64,
+        });
         let built = corpus::build(
             &pool,
             &root,
@@ -134,21 +142,24 @@ fn build(
             force,
             control,
             |n, r| {
-                pb.inc(1);
-                match r {
-                    Ok(c) => common::say(
-                        &pb,
-                        format!(
-                            "built {n}: {} episodes, {} frames, {} control steps, {:.0} s",
-                            c.episodes, c.frames, c.control_steps, c.seconds
-                        ),
+                let note = match r {
+                    Ok(c) => format!(
+                        "built {n}: {} episodes, {} frames, {} control steps, {:.0} s",
+                        c.episodes, c.frames, c.control_steps, c.seconds
                     ),
-                    Err(e) => common::say(&pb, format!("FAILED {n}: {e}")),
-                }
+                    Err(e) => format!("FAILED {n}: {e}"),
+                };
+                bars.report(Event::UnitFinished {
+                    stage,
+                    note: Some(note),
+                });
             },
         )
         .with_context(|| format!("building {manifest}"))?;
-        pb.finish_and_clear();
+        bars.report(Event::StageFinished {
+            stage,
+            summary: String::new(),
+        });
         for c in built {
             rows.push(vec![
                 c.name,
@@ -229,7 +240,7 @@ fn list(preset: &str, json: bool, controller: Option<ControlPath>) -> anyhow::Re
                 s.embodiments.join(","),
                 s.tasks.join(","),
                 s.episodes.to_string(),
-                s.status.clone(),
+                s.status.to_string(),
             ]
         })
         .chain(imports.iter().map(|(n, p)| {
@@ -257,7 +268,10 @@ fn list(preset: &str, json: bool, controller: Option<ControlPath>) -> anyhow::Re
             &rows
         )
     );
-    let built = all.iter().filter(|(s, _)| s.status == "built").count();
+    let built = all
+        .iter()
+        .filter(|(s, _)| s.status == BuildStatus::Built)
+        .count();
     println!("{built}/{} built", all.len());
     Ok(())
 }

@@ -2,10 +2,12 @@
 //! (`engine::outside`).
 use super::{common, run as run_cmd};
 use crate::engine::outside::{self, OutsideRequest};
+use crate::engine::Context;
 use crate::errors::BenchError;
 use crate::jobs::OutsidePolicy;
+use crate::progress::Bars;
 use crate::workers::{Pool, PoolOptions};
-use anyhow::Context;
+use anyhow::Context as _;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -31,7 +33,7 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Trials per task x embodiment (overrides the preset).
-    #[arg(long)]
+    #[arg(long, value_parser = common::at_least_one::<u64>)]
     pub trials: Option<u64>,
     /// Comma list of tasks (default: the preset's, else all).
     #[arg(long)]
@@ -42,7 +44,7 @@ pub struct Args {
     /// Control path of the robosuite tasks: native (default) | robosuite.
     #[arg(long)]
     pub controller: Option<crate::sim::ControlPath>,
-    #[arg(long)]
+    #[arg(long, value_parser = common::at_least_one::<usize>)]
     pub workers: Option<usize>,
     /// Run folder (default runs/eval-<name>).
     #[arg(long)]
@@ -54,15 +56,12 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let t0 = Instant::now();
-    let workers = common::workers(args.workers)?;
+    let workers = common::workers(args.workers);
     let mut preset = crate::presets::load(&args.preset)?;
     if let Some(c) = args.controller {
         preset.controller = c;
     }
     let trials = args.trials.unwrap_or(preset.trials);
-    if trials == 0 {
-        anyhow::bail!(BenchError::invalid("--trials", "must be at least 1"));
-    }
     let record = match args.record.as_deref() {
         None => preset.record,
         Some("all") => u64::MAX,
@@ -121,10 +120,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         command: std::env::args().collect::<Vec<_>>().join(" "),
     };
     let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
-    let pb = common::bar((plan.pairs.len() as u64) * trials, "trials");
-    let rep =
-        outside::evaluate_outside(&pool, &root, &req, &plan, || pb.inc(1)).context("evaluation")?;
-    pb.finish_and_clear();
+    let bars = Bars::new();
+    let rep = outside::evaluate_outside(&Context::new(&root, &pool, &bars), &req, &plan)
+        .context("evaluation")?;
+    drop(bars);
     eprintln!(
         "evaluation: {} new trials of {} planned, {} already logged ({:.0} s, {workers} workers)",
         rep.ran,
@@ -138,7 +137,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             rep.errors
         );
     }
-    run_cmd::print_table(&out, std::slice::from_ref(&name), &plan.tasks)?;
+    run_cmd::print_table(&rep.trials, std::slice::from_ref(&name), &plan.tasks);
     println!("results in {}", out.display());
     Ok(())
 }

@@ -1,9 +1,12 @@
 //! Stage 4: evaluation trials as worker units, seeded from
 //! (run seed, method, task, embodiment, trial index).
+use super::Context;
+use crate::errors::Result;
+use crate::executor;
 use crate::jobs::{ControllerSpec, EpisodeJob, RecordSpec};
-use crate::results::{Split, TrialKey, TrialRecord};
-use crate::sim::{ControlPath, EnvSpec, PairInfo};
-use crate::workers::Pool;
+use crate::progress::{self, Stage};
+use crate::results::{Split, TrialKey, TrialLog, TrialRecord};
+use crate::sim::{ControlPath, EnvSpec, EpisodeOutcome, PairInfo};
 use std::collections::{BTreeMap, HashSet};
 
 /// Which (task, robot) pairs a run evaluates, by split.
@@ -29,7 +32,7 @@ impl EvalPlan {
             if !tasks.contains(&p.task) {
                 tasks.push(p.task.clone());
             }
-            let list = if p.split == "unseen" {
+            let list = if p.split == Split::Unseen {
                 &mut unseen
             } else {
                 &mut seen
@@ -133,11 +136,7 @@ impl TrialCells<'_> {
                 }
                 out.push(EvalUnit {
                     key,
-                    split: if p.split == "unseen" {
-                        Split::Unseen
-                    } else {
-                        Split::Seen
-                    },
+                    split: p.split,
                     job: EpisodeJob {
                         env: EnvSpec::new(&p.suite, &p.task, &p.robot).with_control(plan.control),
                         seed: crate::seed::trial_seed(seed, self.seed_method, &p.task, &p.robot, t),
@@ -164,60 +163,9 @@ impl TrialCells<'_> {
     }
 }
 
-/// Runs `units` on the pool, appending one `TrialRecord` per finished unit to `out`'s
-/// `trials.jsonl` (a unit whose worker failed twice is logged as a failed trial with the
-/// reason); `on_done` after each. Returns how many ran.
-pub fn run_trials(
-    pool: &Pool,
-    out: &std::path::Path,
-    units: Vec<EvalUnit>,
-    mut on_done: impl FnMut(),
-) -> crate::errors::Result<usize> {
-    let n = units.len();
-    let keys: Vec<_> = units
-        .iter()
-        .map(|u| (u.key.clone(), u.split, u.job.seed))
-        .collect();
-    let jobs: Vec<_> = units.into_iter().map(|u| u.job).collect();
-    let mut write_err = None;
-    pool.run(jobs, |i, r| {
-        let (key, split, trial_seed) = &keys[i];
-        let o = r.unwrap_or_else(|e| crate::sim::EpisodeOutcome {
-            success: false,
-            steps: 0,
-            ret: 0.0,
-            progress: 0.0,
-            wall_s: 0.0,
-            error: Some(format!("worker: {e}")),
-        });
-        let rec = TrialRecord {
-            method: key.method.clone(),
-            seed: key.seed,
-            task: key.task.clone(),
-            embodiment: key.embodiment.clone(),
-            split: *split,
-            trial: key.trial,
-            trial_seed: *trial_seed,
-            success: o.success,
-            steps: o.steps,
-            ret: o.ret,
-            wall_s: o.wall_s,
-            error: o.error,
-        };
-        if let Err(e) = crate::results::append_trial(out, &rec) {
-            write_err.get_or_insert(e);
-        }
-        on_done();
-    })?;
-    match write_err {
-        Some(e) => Err(e),
-        None => Ok(n),
-    }
-}
-
 /// The episode recordings' viewer layout, `recordings/episode.rbl` (`envs.recording_blueprint`;
 /// open a trial with `rerun TRIAL.rrd episode.rbl`).
-pub fn write_episode_blueprint(record_dir: &std::path::Path) -> crate::errors::Result<()> {
+pub fn write_episode_blueprint(record_dir: &std::path::Path) -> Result<()> {
     use pyo3::prelude::*;
     let path = record_dir.join("episode.rbl");
     Python::attach(|py| {
@@ -226,6 +174,50 @@ pub fn write_episode_blueprint(record_dir: &std::path::Path) -> crate::errors::R
             .map(|_| ())
             .map_err(|e| crate::python::py_err(py, "envs.recording_blueprint.save", e))
     })
+}
+
+/// The log line of one finished unit; a unit whose worker failed twice is a failed trial with
+/// the reason.
+pub fn trial_record(unit: &EvalUnit, outcome: executor::UnitResult<EpisodeOutcome>) -> TrialRecord {
+    let o = outcome.unwrap_or_else(|e| EpisodeOutcome {
+        success: false,
+        steps: 0,
+        ret: 0.0,
+        progress: 0.0,
+        wall_s: 0.0,
+        error: Some(format!("worker: {e}")),
+    });
+    TrialRecord {
+        method: unit.key.method.clone(),
+        seed: unit.key.seed,
+        task: unit.key.task.clone(),
+        embodiment: unit.key.embodiment.clone(),
+        split: unit.split,
+        trial: unit.key.trial,
+        trial_seed: unit.job.seed,
+        success: o.success,
+        steps: o.steps,
+        ret: o.ret,
+        wall_s: o.wall_s,
+        error: o.error,
+    }
+}
+
+/// Runs `units`, appending one trial record per finished unit to `log` (and its file) as it
+/// lands; returns how many ran. The caller brackets it with the [`Stage::Trials`] events.
+pub fn run_trials(cx: &Context, units: &[EvalUnit], log: &mut TrialLog) -> Result<usize> {
+    let jobs: Vec<EpisodeJob> = units.iter().map(|u| u.job.clone()).collect();
+    let mut write_err = None;
+    executor::run(cx.exec, &jobs, |i, r| {
+        if let Err(e) = log.append(trial_record(&units[i], r)) {
+            write_err.get_or_insert(e);
+        }
+        progress::unit(cx.reporter, Stage::Trials, None);
+    })?;
+    match write_err {
+        Some(e) => Err(e),
+        None => Ok(units.len()),
+    }
 }
 
 /// The task strings of the collection side (`envs.collect.collect.TASK_TEXT`).
@@ -243,24 +235,24 @@ pub fn task_texts() -> crate::errors::Result<BTreeMap<String, String>> {
 mod tests {
     use super::*;
 
-    fn pair(task: &str, robot: &str, split: &str) -> PairInfo {
+    fn pair(task: &str, robot: &str, split: Split) -> PairInfo {
         PairInfo {
             suite: "robosuite".into(),
             task: task.into(),
             robot: robot.into(),
-            split: split.into(),
+            split,
         }
     }
 
     fn plan() -> EvalPlan {
         EvalPlan::new(
             vec![
-                pair("stack", "Panda", "seen"),
-                pair("stack", "Sawyer", "seen"),
-                pair("stack", "UR5e", "unseen"),
-                pair("drawer", "Panda", "seen"),
-                pair("drawer", "Sawyer", "seen"),
-                pair("drawer", "UR5e", "unseen"),
+                pair("stack", "Panda", Split::Seen),
+                pair("stack", "Sawyer", Split::Seen),
+                pair("stack", "UR5e", Split::Unseen),
+                pair("drawer", "Panda", Split::Seen),
+                pair("drawer", "Sawyer", Split::Seen),
+                pair("drawer", "UR5e", Split::Unseen),
             ],
             1,
         )

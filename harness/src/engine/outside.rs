@@ -5,13 +5,17 @@
 //! (`run.json`, `trials.jsonl`, `summary.json`), so `bench report` and `bench regress` read it.
 //! The policy spec is kept in `outside.json`. Rerunning the same command runs only the missing
 //! trials.
-use super::{embodiments_of, git_rev, now_rfc3339, run_trials, write_meta, EvalPlan, TrialCells};
+use super::{
+    embodiments_of, now_rfc3339, run_trials, write_episode_blueprint, write_meta, Context,
+    EvalPlan, TrialCells,
+};
 use crate::errors::{BenchError, Result};
 use crate::jobs::{ControllerSpec, OutsidePolicy};
-use crate::results::{self, RunMeta, Summary};
-use crate::workers::Pool;
+use crate::paths::git_rev;
+use crate::progress::{self, Stage};
+use crate::results::{self, RunMeta, Summary, TrialLog, TrialRecord};
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Where the policy spec of a `bench eval` run folder is kept.
 pub const OUTSIDE_FILE: &str = "outside.json";
@@ -51,6 +55,8 @@ pub struct OutsideReport {
     pub errors: usize,
     pub first_error: Option<String>,
     pub summary: Summary,
+    /// Every trial of the folder.
+    pub trials: Vec<TrialRecord>,
 }
 
 /// A method label for outside trials: letters, digits, `.`, `_`, `-` (it names files), and not
@@ -108,13 +114,12 @@ pub fn check_policy(policy: &OutsidePolicy) -> Result<String> {
     })
 }
 
-/// Runs the missing trials of `req` over `plan` on `pool`; `on_trial` after each finishes.
+/// Runs the missing trials of `req` over `plan` on the context's executor, reporting to its
+/// reporter (stage `trials`).
 pub fn evaluate_outside(
-    pool: &Pool,
-    root: &Path,
+    cx: &Context,
     req: &OutsideRequest,
     plan: &EvalPlan,
-    mut on_trial: impl FnMut(),
 ) -> Result<OutsideReport> {
     std::fs::create_dir_all(&req.out).map_err(|e| BenchError::io(&req.out, e))?;
     let meta = RunMeta {
@@ -127,7 +132,7 @@ pub fn evaluate_outside(
         suite: plan.suite.clone(),
         started: now_rfc3339(),
         command: req.command.clone(),
-        git_rev: git_rev(root),
+        git_rev: git_rev(cx.root),
         controller: plan.control,
         n_datasets: None,
     };
@@ -149,7 +154,8 @@ pub fn evaluate_outside(
     } else {
         results::write_json(&path, &outside)?;
     }
-    let done = results::done_keys(&results::read_trials(&req.out)?);
+    let mut log = TrialLog::open(&req.out)?;
+    let already = log.done().len();
     let record_dir = req.out.join("recordings");
     let cells = TrialCells {
         method: &req.name,
@@ -160,25 +166,27 @@ pub fn evaluate_outside(
         record: req.record,
         record_dir: &record_dir,
     };
-    let units = cells.units(plan, &done, |p| ControllerSpec::Outside {
+    let units = cells.units(plan, log.done(), |p| ControllerSpec::Outside {
         policy: req.policy.clone(),
         task_text: plan.task_text.get(&p.task).cloned(),
     });
     if req.record > 0 && !units.is_empty() {
-        super::write_episode_blueprint(&record_dir)?;
+        write_episode_blueprint(&record_dir)?;
     }
-    let planned = units.len() + done.len();
-    let ran = run_trials(pool, &req.out, units, &mut on_trial)?;
-    let all = results::read_trials(&req.out)?;
+    progress::started(cx.reporter, Stage::Trials, units.len());
+    let ran = run_trials(cx, &units, &mut log)?;
+    progress::finished(cx.reporter, Stage::Trials, "");
+    let all = log.into_records();
     let errored: Vec<_> = all.iter().filter(|t| t.error.is_some()).collect();
-    let summary = results::write_summary(&req.out)?;
+    let summary = results::write_summary_of(&req.out, &all)?;
     Ok(OutsideReport {
-        planned,
+        planned: units.len() + already,
         ran,
-        already: done.len(),
+        already,
         errors: errored.len(),
         first_error: errored.first().and_then(|t| t.error.clone()),
         summary,
+        trials: all.clone(),
     })
 }
 

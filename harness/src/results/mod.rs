@@ -307,38 +307,58 @@ pub fn dedup_trials(trials: &[TrialRecord]) -> Vec<TrialRecord> {
         .collect()
 }
 
+/// Successes, trials and errored trials of a group of trials.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counts {
+    pub successes: u64,
+    pub trials: u64,
+    /// Trials whose record carried an error (counted in `trials` as failures).
+    pub errors: u64,
+}
+
+/// The one pass that pools trial outcomes: every trial key counted once (its first record), into
+/// each of the groups `groups(record)` names.
+pub fn pool_trials<K: Ord>(
+    trials: &[TrialRecord],
+    mut groups: impl FnMut(&TrialRecord) -> Vec<K>,
+) -> BTreeMap<K, Counts> {
+    let mut out: BTreeMap<K, Counts> = BTreeMap::new();
+    let mut seen = HashSet::new();
+    for t in trials.iter().filter(|t| seen.insert(t.key())) {
+        for k in groups(t) {
+            let c = out.entry(k).or_default();
+            c.successes += u64::from(t.success);
+            c.trials += 1;
+            c.errors += u64::from(t.error.is_some());
+        }
+    }
+    out
+}
+
 /// Builds `summary.json` from trial records, counting each (method, seed, task, embodiment,
 /// trial) once. Cells are sorted by method, seed, task, embodiment.
 pub fn build_summary(trials: &[TrialRecord]) -> Summary {
-    type CellKey = (String, u64, String, String);
-    let mut cells: BTreeMap<CellKey, SummaryCell> = BTreeMap::new();
-    for t in dedup_trials(trials) {
-        let k = (
+    let pooled = pool_trials(trials, |t| {
+        vec![(
             t.method.clone(),
             t.seed,
             t.task.clone(),
             t.embodiment.clone(),
-        );
-        let c = cells.entry(k).or_insert_with(|| SummaryCell {
-            method: t.method.clone(),
-            seed: t.seed,
-            task: t.task.clone(),
-            embodiment: t.embodiment.clone(),
-            split: t.split,
-            trials: 0,
-            successes: 0,
-            rate: 0.0,
-            errors: 0,
-        });
-        c.trials += 1;
-        c.successes += u64::from(t.success);
-        c.errors += u64::from(t.error.is_some());
-    }
-    let cells = cells
-        .into_values()
-        .map(|mut c| {
-            c.rate = c.successes as f64 / c.trials as f64;
-            c
+            t.split,
+        )]
+    });
+    let cells = pooled
+        .into_iter()
+        .map(|((method, seed, task, embodiment, split), c)| SummaryCell {
+            method,
+            seed,
+            task,
+            embodiment,
+            split,
+            trials: c.trials,
+            successes: c.successes,
+            rate: c.successes as f64 / c.trials as f64,
+            errors: c.errors,
         })
         .collect();
     Summary { cells }
@@ -346,9 +366,57 @@ pub fn build_summary(trials: &[TrialRecord]) -> Summary {
 
 /// Rebuilds `summary.json` from `trials.jsonl`, atomically.
 pub fn write_summary(run_dir: &Path) -> Result<Summary> {
-    let s = build_summary(&read_trials(run_dir)?);
+    write_summary_of(run_dir, &read_trials(run_dir)?)
+}
+
+/// Writes `summary.json` of these trial records, atomically.
+pub fn write_summary_of(run_dir: &Path, trials: &[TrialRecord]) -> Result<Summary> {
+    let s = build_summary(trials);
     write_json(&run_dir.join(SUMMARY_FILE), &s)?;
     Ok(s)
+}
+
+/// A run's trial log in memory: read from `trials.jsonl` once, then every finished trial is
+/// appended to the file (synced) and to the records here, so a run never re-reads its log.
+#[derive(Debug, Clone)]
+pub struct TrialLog {
+    dir: PathBuf,
+    records: Vec<TrialRecord>,
+    done: HashSet<TrialKey>,
+}
+
+impl TrialLog {
+    /// The log of `run_dir` (empty when there is none yet).
+    pub fn open(run_dir: &Path) -> Result<TrialLog> {
+        let records = read_trials(run_dir)?;
+        Ok(TrialLog {
+            dir: run_dir.to_path_buf(),
+            done: done_keys(&records),
+            records,
+        })
+    }
+
+    /// Every record, in the order logged (duplicates included, as in the file).
+    pub fn records(&self) -> &[TrialRecord] {
+        &self.records
+    }
+
+    /// The keys already logged (what a resumed run skips).
+    pub fn done(&self) -> &HashSet<TrialKey> {
+        &self.done
+    }
+
+    pub fn into_records(self) -> Vec<TrialRecord> {
+        self.records
+    }
+
+    /// Appends one finished trial to the file and to the log.
+    pub fn append(&mut self, rec: TrialRecord) -> Result<()> {
+        append_trial(&self.dir, &rec)?;
+        self.done.insert(rec.key());
+        self.records.push(rec);
+        Ok(())
+    }
 }
 
 /// Writes any serialisable value as pretty JSON, atomically.

@@ -37,7 +37,7 @@ pub struct PairInfo {
     pub suite: String,
     pub task: String,
     pub robot: String,
-    pub split: String,
+    pub split: crate::results::Split,
 }
 
 /// Which control path steps a robosuite task: the native Rust control step (default) or
