@@ -252,14 +252,66 @@ pub fn append_trials(run_dir: &Path, recs: &[TrialRecord]) -> Result<()> {
         line.push_str(&serde_json::to_string(rec).map_err(|e| json_err(&path, e))?);
         line.push('\n');
     }
+    append_lines(&path, line.as_bytes())
+}
+
+/// The file a torn tail of `path` is moved to (`trials.jsonl` → `trials.jsonl.torn`).
+pub fn torn_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".torn");
+    path.with_file_name(name)
+}
+
+/// Appends whole lines (`bytes` ends with a newline) to an append-only log, synced. A torn tail
+/// left by a kill or a full disk (bytes after the last newline) is first moved aside to
+/// [`torn_path`] and cut off, so the new lines never land on a fragment and every line stays whole.
+pub fn append_lines(path: &Path, bytes: &[u8]) -> Result<()> {
+    use std::io::{Read, Seek, SeekFrom};
+    let io = |e| BenchError::io(path, e);
     let mut f = std::fs::OpenOptions::new()
         .create(true)
+        .read(true)
         .append(true)
-        .open(&path)
-        .map_err(|e| BenchError::io(&path, e))?;
-    f.write_all(line.as_bytes())
-        .map_err(|e| BenchError::io(&path, e))?;
-    f.sync_data().map_err(|e| BenchError::io(&path, e))
+        .open(path)
+        .map_err(io)?;
+    let len = f.metadata().map_err(io)?.len();
+    if len > 0 {
+        let mut last = [0u8; 1];
+        f.seek(SeekFrom::Start(len - 1)).map_err(io)?;
+        f.read_exact(&mut last).map_err(io)?;
+        if last[0] != b'\n' {
+            // Find the start of the torn line, reading backwards in blocks.
+            let mut end = len;
+            let mut cut = 0;
+            let mut buf = vec![0u8; 64 * 1024];
+            'outer: while end > 0 {
+                let start = end.saturating_sub(buf.len() as u64);
+                let n = (end - start) as usize;
+                f.seek(SeekFrom::Start(start)).map_err(io)?;
+                f.read_exact(&mut buf[..n]).map_err(io)?;
+                if let Some(i) = buf[..n].iter().rposition(|&b| b == b'\n') {
+                    cut = start + i as u64 + 1;
+                    break 'outer;
+                }
+                end = start;
+            }
+            let mut tail = Vec::with_capacity((len - cut) as usize);
+            f.seek(SeekFrom::Start(cut)).map_err(io)?;
+            f.read_to_end(&mut tail).map_err(io)?;
+            tail.push(b'\n');
+            let torn = torn_path(path);
+            let mut t = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(&torn)
+                .map_err(|e| BenchError::io(&torn, e))?;
+            t.write_all(&tail).map_err(|e| BenchError::io(&torn, e))?;
+            t.sync_data().map_err(|e| BenchError::io(&torn, e))?;
+            f.set_len(cut).map_err(io)?;
+        }
+    }
+    f.write_all(bytes).map_err(io)?;
+    f.sync_data().map_err(io)
 }
 
 /// Reads `trials.jsonl`. A last line cut short by a kill (no trailing newline, not valid JSON) is
@@ -650,6 +702,48 @@ mod tests {
         assert!((c.rate - 0.5).abs() < 1e-15);
         let back: Summary = read_json(&d.path().join(SUMMARY_FILE)).unwrap();
         assert_eq!(back, s);
+    }
+
+    #[test]
+    fn an_append_after_a_torn_tail_moves_the_fragment_aside_and_keeps_every_line_whole() {
+        let d = tempfile::tempdir().unwrap();
+        let mut log = TrialLog::open(d.path()).unwrap();
+        log.append(rec("uniform", 0, 0, true)).unwrap();
+        log.append(rec("uniform", 0, 1, false)).unwrap();
+        // A real short write: the first 20 bytes of a record, as a kill or a full disk leaves it.
+        let p = d.path().join(TRIALS_FILE);
+        let whole = serde_json::to_string(&rec("uniform", 0, 2, true)).unwrap();
+        let mut f = std::fs::OpenOptions::new().append(true).open(&p).unwrap();
+        f.write_all(&whole.as_bytes()[..20]).unwrap();
+        drop(f);
+        // The next run reads the log (fragment skipped) and appends through the real code.
+        let mut log = TrialLog::open(d.path()).unwrap();
+        assert_eq!(log.records().len(), 2);
+        log.append(rec("uniform", 0, 2, true)).unwrap();
+        log.append(rec("uniform", 0, 3, true)).unwrap();
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert!(text.ends_with('\n'));
+        let trials: Vec<u64> = text
+            .lines()
+            .map(|l| serde_json::from_str::<TrialRecord>(l).unwrap().trial)
+            .collect();
+        assert_eq!(trials, [0, 1, 2, 3]);
+        assert_eq!(
+            std::fs::read_to_string(torn_path(&p)).unwrap(),
+            format!("{}\n", &whole[..20])
+        );
+        // Report/regress read it without error.
+        assert_eq!(read_trials(d.path()).unwrap().len(), 4);
+    }
+
+    #[test]
+    fn a_torn_first_line_is_moved_aside_too() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join(TRIALS_FILE);
+        std::fs::write(&p, b"{\"meth").unwrap();
+        append_trial(d.path(), &rec("uniform", 0, 0, true)).unwrap();
+        assert_eq!(read_trials(d.path()).unwrap().len(), 1);
+        assert_eq!(std::fs::read(torn_path(&p)).unwrap(), b"{\"meth\n");
     }
 
     #[test]
