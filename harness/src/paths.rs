@@ -119,9 +119,126 @@ pub fn git_rev(root: &Path) -> String {
     }
 }
 
+/// The lock file of a run folder.
+pub const LOCK_FILE: &str = ".lock";
+
+/// An exclusive `flock` on `DIR/.lock`, held while the value lives. The kernel drops it when the
+/// holder exits however it dies (kill -9 included), so a lock left by a dead process is simply
+/// taken over; the file only carries the holder's pid for the message.
+#[derive(Debug)]
+pub struct DirLock {
+    _file: std::fs::File,
+    path: PathBuf,
+}
+
+impl DirLock {
+    /// Takes the lock of `dir` (created if missing) or refuses at once with a one-line error
+    /// naming the folder and the pid holding it.
+    pub fn acquire(dir: &Path) -> Result<DirLock> {
+        use std::io::{Read, Seek, Write};
+        use std::os::unix::io::AsRawFd;
+        std::fs::create_dir_all(dir).map_err(|e| BenchError::io(dir, e))?;
+        let path = dir.join(LOCK_FILE);
+        let io = |e| BenchError::io(&path, e);
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .read(true)
+            .write(true)
+            .open(&path)
+            .map_err(io)?;
+        // SAFETY: flock on a descriptor this function owns.
+        let rc = unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+        if rc != 0 {
+            let err = std::io::Error::last_os_error();
+            if err.kind() != std::io::ErrorKind::WouldBlock {
+                return Err(io(err));
+            }
+            let mut pid = String::new();
+            let _ = f.read_to_string(&mut pid);
+            let pid = pid.trim();
+            let by = if pid.is_empty() {
+                String::new()
+            } else {
+                format!(" (pid {pid})")
+            };
+            return Err(BenchError::invalid(
+                "--out",
+                format!(
+                    "{} is in use by another bench process{by}; wait for it to finish or pass another --out",
+                    dir.display()
+                ),
+            ));
+        }
+        f.set_len(0).map_err(io)?;
+        f.rewind().map_err(io)?;
+        writeln!(f, "{}", std::process::id()).map_err(io)?;
+        Ok(DirLock { _file: f, path })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_second_lock_on_a_run_folder_is_refused_naming_the_holder() {
+        let d = tempfile::tempdir().unwrap();
+        let held = DirLock::acquire(d.path()).unwrap();
+        // A second open file description contends exactly as another process would.
+        let e = DirLock::acquire(d.path()).unwrap_err().to_string();
+        assert!(e.contains("in use by another bench process"), "{e}");
+        assert!(e.contains(&format!("pid {}", std::process::id())), "{e}");
+        assert!(!e.contains('\n'));
+        drop(held);
+        // Freed at once, except for the instant another test's fork holds a copy of the
+        // descriptor before its exec closes it (O_CLOEXEC).
+        let t0 = std::time::Instant::now();
+        while let Err(e) = DirLock::acquire(d.path()) {
+            assert!(t0.elapsed().as_secs() < 5, "lock not freed: {e}");
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+    }
+
+    #[test]
+    fn a_lock_held_by_another_process_refuses_and_is_taken_over_once_it_dies() {
+        let d = tempfile::tempdir().unwrap();
+        let lock = d.path().join(LOCK_FILE);
+        std::fs::write(&lock, "999999\n").unwrap();
+        // A real second process holds the flock (util-linux flock), then is killed.
+        let mut child = std::process::Command::new("flock")
+            .arg("-o")
+            .arg(&lock)
+            .args(["sleep", "30"])
+            .spawn()
+            .expect("flock(1) available");
+        let t0 = std::time::Instant::now();
+        loop {
+            match DirLock::acquire(d.path()) {
+                Err(e) => {
+                    assert!(e.to_string().contains("in use"), "{e}");
+                    break;
+                }
+                Ok(l) => {
+                    drop(l);
+                    assert!(t0.elapsed().as_secs() < 10, "child never took the lock");
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                }
+            }
+        }
+        child.kill().unwrap();
+        child.wait().unwrap();
+        // The holder died without cleaning up: its lock file stays but the lock is free.
+        let l = DirLock::acquire(d.path()).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(l.path()).unwrap().trim(),
+            std::process::id().to_string()
+        );
+    }
 
     #[test]
     fn write_atomic_replaces_whole_file() {

@@ -118,3 +118,43 @@ fn stop_early_needs_two_methods_and_a_valid_level() {
     assert_ne!(code, 0);
     assert!(one_line_error(&err).contains("--stop-alpha"), "{err}");
 }
+
+#[test]
+fn a_second_run_on_a_locked_folder_refuses_in_one_line_and_writes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    std::fs::create_dir_all(&out).unwrap();
+    // Another process holds the run folder's lock (as a running `bench run` does).
+    let lock = out.join(".lock");
+    std::fs::write(&lock, "4242\n").unwrap();
+    let mut holder = Command::new("flock")
+        .arg("-o")
+        .arg(&lock)
+        .args(["sleep", "120"])
+        .spawn()
+        .expect("flock(1) available");
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let (code, err) = bench(
+        &[
+            "run",
+            "--method",
+            "uniform",
+            "--preset",
+            "smoke",
+            "--workers",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    holder.kill().unwrap();
+    holder.wait().unwrap();
+    assert_ne!(code, 0);
+    let line = one_line_error(&err);
+    assert!(
+        line.contains("in use by another bench process") && line.contains(out.to_str().unwrap()),
+        "{line}"
+    );
+    assert!(!out.join("run.json").exists(), "nothing written");
+}

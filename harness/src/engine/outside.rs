@@ -122,6 +122,8 @@ pub fn evaluate_outside(
     plan: &EvalPlan,
 ) -> Result<OutsideReport> {
     std::fs::create_dir_all(&req.out).map_err(|e| BenchError::io(&req.out, e))?;
+    // One process per run folder; held until this function returns.
+    let _lock = crate::paths::DirLock::acquire(&req.out)?;
     let meta = RunMeta {
         preset: req.preset.clone(),
         methods: vec![req.name.clone()],

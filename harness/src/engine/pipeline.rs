@@ -30,6 +30,8 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
     let preset = &req.preset;
     let info = |line: String| cx.reporter.report(Event::Info(line));
     std::fs::create_dir_all(&req.out).map_err(|e| BenchError::io(&req.out, e))?;
+    // One process per run folder; held until this function returns.
+    let _lock = crate::paths::DirLock::acquire(&req.out)?;
     let meta = RunMeta {
         preset: preset.name.clone(),
         methods: req.methods.clone(),
