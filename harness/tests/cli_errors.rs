@@ -158,3 +158,32 @@ fn a_second_run_on_a_locked_folder_refuses_in_one_line_and_writes_nothing() {
     );
     assert!(!out.join("run.json").exists(), "nothing written");
 }
+
+#[test]
+fn a_huge_seed_count_is_refused_at_once_with_the_plan_size_and_nothing_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let t0 = std::time::Instant::now();
+    let (code, err) = bench(
+        &[
+            "run",
+            "--method",
+            "uniform",
+            "--preset",
+            "smoke",
+            "--seeds",
+            "100000000",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert_ne!(code, 0);
+    let line = one_line_error(&err);
+    assert!(
+        line.contains("--seeds/--trials") && line.contains("200000000 trials"),
+        "{line}"
+    );
+    assert!(t0.elapsed().as_secs() < 10, "refused at once");
+    assert!(!out.exists(), "nothing written");
+}

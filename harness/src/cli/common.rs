@@ -129,3 +129,77 @@ pub fn median(xs: &[f64]) -> f64 {
         (v[n / 2 - 1] + v[n / 2]) / 2.0
     }
 }
+
+/// Plans of more trials than this need `--yes`.
+pub const CONFIRM_TRIALS: u64 = 1_000_000;
+/// Plans of more trials than this, or more trainings than [`MAX_TRAININGS`], are refused.
+pub const MAX_TRIALS: u64 = 20_000_000;
+/// Trainings (methods x seeds) above this need `--yes`; above ten times it they are refused.
+pub const CONFIRM_TRAININGS: u64 = 1_000;
+pub const MAX_TRAININGS: u64 = 10 * CONFIRM_TRAININGS;
+
+/// The trial plan `methods x seeds x trials x pairs` (`pairs` None: not known yet, counted as
+/// 1), refused with its size when it is too large (or large and not confirmed with `--yes`).
+pub fn check_plan_size(
+    methods: u64,
+    seeds: u64,
+    trials: u64,
+    pairs: Option<u64>,
+    yes: bool,
+) -> Result<u64> {
+    let trainings = methods.saturating_mul(seeds);
+    let total = trainings
+        .saturating_mul(trials)
+        .saturating_mul(pairs.unwrap_or(1));
+    let shape = match pairs {
+        Some(p) => format!(
+            "{total} trials ({methods} methods x {seeds} seeds x {trials} trials x {p} task-robot pairs)"
+        ),
+        None => format!(
+            "at least {total} trials ({methods} methods x {seeds} seeds x {trials} trials)"
+        ),
+    };
+    let refuse = |why: String| Err(BenchError::invalid("--seeds/--trials", why));
+    if total > MAX_TRIALS || trainings > MAX_TRAININGS {
+        return refuse(format!(
+            "the plan is {shape}, {trainings} trainings; the limit is {MAX_TRIALS} trials and {MAX_TRAININGS} trainings"
+        ));
+    }
+    if !yes && (total > CONFIRM_TRIALS || trainings > CONFIRM_TRAININGS) {
+        return refuse(format!(
+            "the plan is {shape}, {trainings} trainings; pass --yes to run more than {CONFIRM_TRIALS} trials or {CONFIRM_TRAININGS} trainings"
+        ));
+    }
+    Ok(total)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plan_size_is_the_product_and_large_plans_need_yes() {
+        // 7 methods x 5 seeds x 100 trials x 35 pairs: the paper preset's plan, accepted.
+        assert_eq!(
+            check_plan_size(7, 5, 100, Some(35), false).unwrap(),
+            122_500
+        );
+        let e = check_plan_size(1, 100, 100, Some(200), false)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("2000000 trials") && e.contains("--yes"), "{e}");
+        assert_eq!(
+            check_plan_size(1, 100, 100, Some(200), true).unwrap(),
+            2_000_000
+        );
+        let e = check_plan_size(1, 100_000_000, 2, None, true)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("at least 200000000 trials"), "{e}");
+        assert!(check_plan_size(2, u64::MAX, u64::MAX, Some(3), true).is_err());
+        let e = check_plan_size(2, 600, 1, Some(1), false)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("1200 trainings"), "{e}");
+    }
+}

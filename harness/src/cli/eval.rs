@@ -52,6 +52,9 @@ pub struct Args {
     /// Rerun recordings of the first N trials per cell, or `all` (default: the preset's).
     #[arg(long)]
     pub record: Option<String>,
+    /// Run a very large plan (over a million trials).
+    #[arg(long)]
+    pub yes: bool,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -62,6 +65,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         preset.controller = c;
     }
     let trials = args.trials.unwrap_or(preset.trials);
+    common::check_plan_size(1, 1, trials, None, args.yes)?;
     let record = match args.record.as_deref() {
         None => preset.record,
         Some("all") => u64::MAX,
@@ -103,6 +107,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let root = common::root_with_python()?;
     outside::check_policy(&policy)?;
     let plan = run_cmd::eval_plan(&preset, args.tasks.as_deref(), args.embodiments.as_deref())?;
+    common::check_plan_size(1, 1, trials, Some(plan.pairs.len() as u64), args.yes)?;
     let out = args
         .out
         .clone()

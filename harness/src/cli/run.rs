@@ -51,6 +51,9 @@ pub struct Args {
     /// Trial indices per cell in each --stop-early round.
     #[arg(long, default_value_t = 10, value_parser = common::at_least_one::<u64>)]
     pub stop_round: u64,
+    /// Run a very large plan (over a million trials or a thousand trainings).
+    #[arg(long)]
+    pub yes: bool,
 }
 
 pub fn parse_methods(arg: &str) -> anyhow::Result<Vec<String>> {
@@ -104,8 +107,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         None
     };
+    let n_methods = methods.len() as u64;
+    // Refused before anything starts or is written; again once the cells are known.
+    common::check_plan_size(n_methods, seeds, trials, None, args.yes)?;
     let root = common::root_with_python()?;
     let plan = eval_plan(&preset, args.tasks.as_deref(), args.embodiments.as_deref())?;
+    let planned = common::check_plan_size(
+        n_methods,
+        seeds,
+        trials,
+        Some(plan.pairs.len() as u64),
+        args.yes,
+    )?;
+    eprintln!("plan: {planned} trials");
     let out = args
         .out
         .clone()
