@@ -61,6 +61,7 @@ fn make_run(
                             ret: 1.0,
                             wall_s: 0.01,
                             error: None,
+                            fault: None,
                         });
                     }
                 }

@@ -144,5 +144,5 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     run_cmd::print_table(&rep.trials, std::slice::from_ref(&name), &plan.tasks);
     println!("results in {}", out.display());
-    Ok(())
+    crate::engine::fault_summary(&rep.trials)
 }

@@ -160,6 +160,7 @@ mod tests {
             ret: 0.0,
             wall_s: 0.0,
             error: None,
+            fault: None,
         }
     }
 

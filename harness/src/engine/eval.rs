@@ -176,17 +176,24 @@ pub fn write_episode_blueprint(record_dir: &std::path::Path) -> Result<()> {
     })
 }
 
-/// The log line of one finished unit; a unit whose worker failed twice is a failed trial with
-/// the reason.
+/// The log line of one finished unit; a unit that returned no outcome (its worker failed twice,
+/// its recording could not be written, an I/O error) is a faulted trial with the reason: not an
+/// outcome, redone on rerun.
 pub fn trial_record(unit: &EvalUnit, outcome: executor::UnitResult<EpisodeOutcome>) -> TrialRecord {
-    let o = outcome.unwrap_or_else(|e| EpisodeOutcome {
-        success: false,
-        steps: 0,
-        ret: 0.0,
-        progress: 0.0,
-        wall_s: 0.0,
-        error: Some(format!("worker: {e}")),
-    });
+    let (o, fault) = match outcome {
+        Ok(o) => (o, None),
+        Err(e) => (
+            EpisodeOutcome {
+                success: false,
+                steps: 0,
+                ret: 0.0,
+                progress: 0.0,
+                wall_s: 0.0,
+                error: None,
+            },
+            Some(format!("worker: {e}")),
+        ),
+    };
     TrialRecord {
         method: unit.key.method.clone(),
         seed: unit.key.seed,
@@ -200,6 +207,7 @@ pub fn trial_record(unit: &EvalUnit, outcome: executor::UnitResult<EpisodeOutcom
         ret: o.ret,
         wall_s: o.wall_s,
         error: o.error,
+        fault,
     }
 }
 

@@ -161,6 +161,7 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         )));
     }
     results::write_summary_of(&req.out, &all)?;
+    fault_summary(&all)?;
     Ok(RunOutcome {
         trials: all,
         ran,
@@ -201,4 +202,23 @@ fn stop_early_rounds(
     };
     results::write_json(&req.out.join(early_stop::FILE), &state)?;
     Ok((ran, state))
+}
+
+/// Fails (after the summary is written) when trials hit infrastructure errors and still have no
+/// outcome: one line with their count and the first reason; a rerun redoes them.
+pub fn fault_summary(all: &[TrialRecord]) -> anyhow::Result<()> {
+    let faults = results::open_faults(all);
+    if let Some(first) = faults.first() {
+        anyhow::bail!(format!(
+                "{} trials hit infrastructure errors and were not counted (rerun the same command to redo them); first, {} seed {} {} {} trial {}: {}",
+                faults.len(),
+                first.method,
+                first.seed,
+                first.task,
+                first.embodiment,
+                first.trial,
+                first.fault.as_deref().unwrap_or("")
+        ));
+    }
+    Ok(())
 }

@@ -314,23 +314,41 @@ fn a_rerun_resumes_without_redoing_anything() {
 }
 
 #[test]
-fn a_failing_trial_is_logged_as_a_failure_with_its_reason() {
+fn a_trial_whose_unit_failed_is_a_fault_not_a_failure_and_a_rerun_redoes_it() {
     let f = fixture(&["uniform"], 2);
+    // As when a recording hits a full disk: the episode unit returns an error, no outcome.
     let exec = FakeExecutor::failing(|u| {
-        (u.kind == "episode" && u.payload["env"]["robot"] == "UR5e").then(|| "boom".to_string())
+        (u.kind == "episode" && u.payload["env"]["robot"] == "UR5e")
+            .then(|| "recording: No space left on device (os error 28)".to_string())
     });
-    let rec = Recorder::default();
-    let out = run_with(&f, &exec, &rec).unwrap();
-    let bad: Vec<&TrialRecord> = out.trials.iter().filter(|t| t.error.is_some()).collect();
-    assert_eq!(bad.len(), 2);
-    assert!(bad.iter().all(|t| !t.success && t.embodiment == "UR5e"));
-    assert_eq!(bad[0].error.as_deref(), Some("worker: boom"));
-    let w = rec.warnings();
-    assert_eq!(w.len(), 1);
+    let e = run_with(&f, &exec, &Recorder::default()).unwrap_err();
+    let line = crate::errors::one_line(&e);
     assert!(
-        w[0].starts_with("2 of 4 trials ended with an error"),
-        "{w:?}"
+        line.starts_with("2 trials hit infrastructure errors and were not counted")
+            && line.contains("No space left on device"),
+        "{line}"
     );
+    let all = results::read_trials(&f.req.out).unwrap();
+    let faulted: Vec<&TrialRecord> = all.iter().filter(|t| t.fault.is_some()).collect();
+    assert_eq!(faulted.len(), 2);
+    assert!(faulted
+        .iter()
+        .all(|t| t.embodiment == "UR5e" && t.error.is_none()));
+    // The summary holds only the outcomes: the two seen trials.
+    let summary: results::Summary =
+        results::read_json(&f.req.out.join(results::SUMMARY_FILE)).unwrap();
+    assert_eq!(summary.cells.iter().map(|c| c.trials).sum::<u64>(), 2);
+    assert!(summary.cells.iter().all(|c| c.embodiment != "UR5e"));
+    // The report's run folder lists them apart.
+    let folder = results::RunFolder::load(&f.req.out).unwrap();
+    assert_eq!((folder.trials.len(), folder.faults.len()), (2, 2));
+    // Space freed: the same command redoes exactly the two, and the run succeeds.
+    let exec = FakeExecutor::new();
+    let out = run_with(&f, &exec, &Recorder::default()).unwrap();
+    assert_eq!(exec.count("episode"), 2);
+    assert_eq!((out.ran, out.logged_before), (2, 2));
+    let folder = results::RunFolder::load(&f.req.out).unwrap();
+    assert_eq!((folder.trials.len(), folder.faults.len()), (4, 0));
 }
 
 #[test]

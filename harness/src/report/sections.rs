@@ -714,10 +714,36 @@ pub fn runs(all: &[RunFolder]) -> Section {
                 m.git_rev,
                 m.command,
                 r.trials.len()
-            )
+            ) + &faults_note(&r.faults)
         })
         .collect();
     let mut s = Section::default();
     s.push_list(&items);
     s
+}
+
+/// The runs list's note of faulted trials (infrastructure errors, in no rate), listed apart.
+fn faults_note(faults: &[crate::results::TrialRecord]) -> String {
+    if faults.is_empty() {
+        return String::new();
+    }
+    let list: Vec<String> = faults
+        .iter()
+        .map(|t| {
+            format!(
+                "{} seed {} {} {} trial {}: {}",
+                t.method,
+                t.seed,
+                t.task,
+                t.embodiment,
+                t.trial,
+                t.fault.as_deref().unwrap_or("")
+            )
+        })
+        .collect();
+    format!(
+        "; {} trials with infrastructure errors, not counted in any rate (rerun the run's command to redo them): {}",
+        faults.len(),
+        list.join("; ")
+    )
 }

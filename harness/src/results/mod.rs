@@ -107,6 +107,11 @@ pub struct TrialRecord {
     pub wall_s: f64,
     /// Why the episode failed abnormally (simulator error, NaN action...); counted as a failure.
     pub error: Option<String>,
+    /// An infrastructure error (a worker lost twice, a recording or file that could not be
+    /// written): the trial is not an outcome. It counts in no rate, a rerun redoes it, and the
+    /// report lists it apart. Absent from the line when there is none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fault: Option<String>,
 }
 
 /// The identity of a trial: a resumed run skips keys already logged; summaries count each once.
@@ -344,17 +349,32 @@ pub fn read_trials(run_dir: &Path) -> Result<Vec<TrialRecord>> {
     Ok(out)
 }
 
-/// The keys already logged, for resuming a run.
+/// The keys already logged with an outcome, for resuming a run (a faulted trial is not done).
 pub fn done_keys(trials: &[TrialRecord]) -> HashSet<TrialKey> {
-    trials.iter().map(TrialRecord::key).collect()
+    trials
+        .iter()
+        .filter(|t| t.fault.is_none())
+        .map(TrialRecord::key)
+        .collect()
 }
 
-/// Keeps the first record of every key, in order.
+/// Keeps the first outcome record of every key, in order; faulted records are left out.
 pub fn dedup_trials(trials: &[TrialRecord]) -> Vec<TrialRecord> {
     let mut seen = HashSet::new();
     trials
         .iter()
-        .filter(|t| seen.insert(t.key()))
+        .filter(|t| t.fault.is_none() && seen.insert(t.key()))
+        .cloned()
+        .collect()
+}
+
+/// The faulted trials still without an outcome (the first fault of each key), in order.
+pub fn open_faults(trials: &[TrialRecord]) -> Vec<TrialRecord> {
+    let done = done_keys(trials);
+    let mut seen = HashSet::new();
+    trials
+        .iter()
+        .filter(|t| t.fault.is_some() && !done.contains(&t.key()) && seen.insert(t.key()))
         .cloned()
         .collect()
 }
@@ -368,15 +388,18 @@ pub struct Counts {
     pub errors: u64,
 }
 
-/// The one pass that pools trial outcomes: every trial key counted once (its first record), into
-/// each of the groups `groups(record)` names.
+/// The one pass that pools trial outcomes: every trial key counted once (its first outcome
+/// record; faulted records are not outcomes), into each of the groups `groups(record)` names.
 pub fn pool_trials<K: Ord>(
     trials: &[TrialRecord],
     mut groups: impl FnMut(&TrialRecord) -> Vec<K>,
 ) -> BTreeMap<K, Counts> {
     let mut out: BTreeMap<K, Counts> = BTreeMap::new();
     let mut seen = HashSet::new();
-    for t in trials.iter().filter(|t| seen.insert(t.key())) {
+    for t in trials
+        .iter()
+        .filter(|t| t.fault.is_none() && seen.insert(t.key()))
+    {
         for k in groups(t) {
             let c = out.entry(k).or_default();
             c.successes += u64::from(t.success);
@@ -462,10 +485,12 @@ impl TrialLog {
         self.records
     }
 
-    /// Appends one finished trial to the file and to the log.
+    /// Appends one finished trial to the file and to the log (a faulted one is not done).
     pub fn append(&mut self, rec: TrialRecord) -> Result<()> {
         append_trial(&self.dir, &rec)?;
-        self.done.insert(rec.key());
+        if rec.fault.is_none() {
+            self.done.insert(rec.key());
+        }
         self.records.push(rec);
         Ok(())
     }
@@ -561,8 +586,10 @@ fn json_err(path: &Path, e: serde_json::Error) -> BenchError {
 pub struct RunFolder {
     pub dir: PathBuf,
     pub meta: RunMeta,
-    /// De-duplicated trial records.
+    /// De-duplicated trial records with an outcome.
     pub trials: Vec<TrialRecord>,
+    /// Trials that hit an infrastructure error and have no outcome yet ([`open_faults`]).
+    pub faults: Vec<TrialRecord>,
     pub quality: Option<Vec<QualityRow>>,
     pub scaling: Option<Scaling>,
     /// (method, seed) → weights rows, for every weights file present.
@@ -585,7 +612,9 @@ impl RunFolder {
                 format!("{} has no {TRIALS_FILE}", dir.display()),
             ));
         }
-        let trials = dedup_trials(&read_trials(dir)?);
+        let all = read_trials(dir)?;
+        let trials = dedup_trials(&all);
+        let faults = open_faults(&all);
         let q = dir.join(QUALITY_FILE);
         let quality = if q.is_file() {
             Some(read_json(&q)?)
@@ -627,6 +656,7 @@ impl RunFolder {
             dir: dir.to_path_buf(),
             meta,
             trials,
+            faults,
             quality,
             scaling,
             weights,
@@ -652,6 +682,7 @@ mod tests {
             ret: 1.5,
             wall_s: 0.25,
             error: None,
+            fault: None,
         }
     }
 
@@ -734,6 +765,33 @@ mod tests {
         );
         // Report/regress read it without error.
         assert_eq!(read_trials(d.path()).unwrap().len(), 4);
+    }
+
+    #[test]
+    fn a_faulted_trial_is_no_outcome_is_redone_and_then_counts_once() {
+        let d = tempfile::tempdir().unwrap();
+        let mut log = TrialLog::open(d.path()).unwrap();
+        log.append(rec("uniform", 0, 0, true)).unwrap();
+        let mut f = rec("uniform", 0, 1, false);
+        f.fault = Some("worker: recording: No space left on device (os error 28)".into());
+        log.append(f).unwrap();
+        // Not done: a rerun plans it again; it is in no rate; it is listed apart.
+        assert_eq!(log.done().len(), 1);
+        let log = TrialLog::open(d.path()).unwrap();
+        assert_eq!(log.done().len(), 1);
+        let s = build_summary(log.records());
+        assert_eq!((s.cells[0].trials, s.cells[0].successes), (1, 1));
+        assert_eq!(open_faults(log.records()).len(), 1);
+        // The rerun's outcome closes the fault and is the one counted.
+        append_trial(d.path(), &rec("uniform", 0, 1, false)).unwrap();
+        let all = read_trials(d.path()).unwrap();
+        assert!(open_faults(&all).is_empty());
+        assert_eq!(done_keys(&all).len(), 2);
+        let s = build_summary(&all);
+        assert_eq!((s.cells[0].trials, s.cells[0].successes), (2, 1));
+        // A normal line has no `fault` key (the format is unchanged for them).
+        let text = std::fs::read_to_string(d.path().join(TRIALS_FILE)).unwrap();
+        assert_eq!(text.matches("\"fault\"").count(), 1);
     }
 
     #[test]
