@@ -99,14 +99,42 @@ pub fn load(name_or_path: &str) -> Result<Preset> {
     };
     let preset: Preset = toml::from_str(&text).map_err(|e| BenchError::Config {
         path: origin.clone().into(),
-        reason: e.message().to_string(),
+        reason: toml_reason(&text, &e),
     })?;
     preset.validate(&origin)?;
     Ok(preset)
 }
 
+/// Proxy models of the quality step (`policies/quality.py`).
+pub const QUALITY_MODELS: [&str; 2] = ["transformer", "mlp"];
+
+/// A TOML error on one line: its line number and the line itself (which names the key), then
+/// the parser's message.
+fn toml_reason(text: &str, e: &toml::de::Error) -> String {
+    let msg = e.message().replace('\n', " ");
+    match e.span() {
+        Some(span) => {
+            let start = span.start.min(text.len());
+            let line = text[..start].matches('\n').count() + 1;
+            let src = text.lines().nth(line - 1).unwrap_or("").trim();
+            format!("line {line} (`{src}`): {msg}")
+        }
+        None => msg,
+    }
+}
+
 impl Preset {
     fn validate(&self, origin: &str) -> Result<()> {
+        if !QUALITY_MODELS.contains(&self.quality.model.as_str()) {
+            return Err(BenchError::Config {
+                path: origin.into(),
+                reason: format!(
+                    "quality.model '{}' is unknown (known: {})",
+                    self.quality.model,
+                    QUALITY_MODELS.join(", ")
+                ),
+            });
+        }
         let bad = |what: &str| BenchError::Config {
             path: origin.into(),
             reason: format!("{what} must be at least 1"),
@@ -194,5 +222,41 @@ mod tests {
         assert!(e.contains("trials"), "{e}");
         std::fs::write(&p, "name = 3").unwrap();
         assert!(load(p.to_str().unwrap()).is_err());
+    }
+
+    #[test]
+    fn an_unknown_quality_model_is_refused_with_the_known_names() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("p.toml");
+        let text = include_str!("../presets/smoke.toml");
+        let start = text.find("[quality]").unwrap();
+        let model = start + text[start..].find("model = ").unwrap();
+        let end = model + text[model..].find('\n').unwrap();
+        let bad = format!("{}model = \"nosuchproxy\"{}", &text[..model], &text[end..]);
+        std::fs::write(&p, bad).unwrap();
+        let e = load(p.to_str().unwrap()).unwrap_err().to_string();
+        assert!(
+            e.contains("quality.model 'nosuchproxy'") && e.contains("transformer, mlp"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_toml_error_names_its_line_and_key() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("p.toml");
+        let text = include_str!("../presets/smoke.toml").replace("trials = 2", "trials = \"two\"");
+        let line = text
+            .lines()
+            .position(|l| l.starts_with("trials = "))
+            .unwrap()
+            + 1;
+        std::fs::write(&p, &text).unwrap();
+        let e = load(p.to_str().unwrap()).unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("line {line} (`trials = \"two\"`)")),
+            "{e}"
+        );
+        assert!(!e.contains('\n'), "{e}");
     }
 }

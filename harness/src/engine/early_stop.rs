@@ -78,7 +78,8 @@ impl EarlyStopState {
 pub fn paired_outcomes(trials: &[TrialRecord], a: &str, b: &str) -> Vec<(bool, bool)> {
     type Key<'t> = (u64, u64, &'t str, &'t str);
     let mut by_key: BTreeMap<Key, (Option<bool>, Option<bool>)> = BTreeMap::new();
-    for t in trials {
+    // Faulted records are no outcome.
+    for t in trials.iter().filter(|t| t.fault.is_none()) {
         let side = if t.method == a {
             0
         } else if t.method == b {
