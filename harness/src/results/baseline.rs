@@ -55,6 +55,12 @@ impl Baseline {
                 ),
             });
         }
+        if !b.groups.iter().any(|g| g.task.is_none()) {
+            return Err(BenchError::Config {
+                path: path.to_path_buf(),
+                reason: "the baseline has no method x split groups, so it gates nothing; rebuild it with `bench regress --update RUN_DIR`".into(),
+            });
+        }
         if b.groups
             .iter()
             .any(|g| g.successes > g.trials || g.trials == 0)
@@ -100,4 +106,45 @@ pub fn group_counts(trials: &[TrialRecord]) -> Vec<BaselineGroup> {
         ))
     });
     groups
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn baseline(groups: Vec<BaselineGroup>) -> Baseline {
+        Baseline {
+            format: BASELINE_FORMAT,
+            command: "bench regress --update r".into(),
+            git_rev: "x".into(),
+            created_unix: 0,
+            source: BaselineSource {
+                run_dir: "r".into(),
+                preset: "smoke".into(),
+                run_command: "bench run".into(),
+                run_git_rev: "x".into(),
+                seeds: vec![0],
+                trials: 2,
+            },
+            groups,
+        }
+    }
+
+    #[test]
+    fn a_baseline_with_no_groups_is_refused() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("b.json");
+        baseline(vec![]).save(&p).unwrap();
+        let e = Baseline::load(&p).unwrap_err().to_string();
+        assert!(e.contains("no method x split groups"), "{e}");
+        let g = BaselineGroup {
+            method: "uniform".into(),
+            split: Split::Seen,
+            task: None,
+            successes: 1,
+            trials: 2,
+        };
+        baseline(vec![g.clone()]).save(&p).unwrap();
+        assert_eq!(Baseline::load(&p).unwrap().groups, vec![g]);
+    }
 }
