@@ -86,3 +86,99 @@ def step_costs(env: Any, seeds: list[int], repeats: int = 3) -> dict[str, Any]:
         "contacts_per_step": ncon / n,
         "solver_iterations_per_step": niter / n,
     }
+
+
+# ---- where the physics time goes, and documented solver settings ---------------------------
+SOLVER_SETTINGS: dict[str, dict[str, float]] = {
+    "as built (robosuite's options)": {},
+    "cone pyramidal": {"cone": 0},
+    "tolerance 1e-6": {"tolerance": 1e-6},
+    "iterations 20": {"iterations": 20},
+    "jacobian sparse": {"jacobian": 1},
+    "solver CG": {"solver": 1},
+}
+
+
+def physics_breakdown(env: Any, seeds: list[int]) -> dict[str, float]:
+    """Share of MuJoCo's ``mjTIMER_STEP`` per pipeline stage over ``substeps`` raw ``mj_step``
+    from every recorded state (MuJoCo's own stage timers, enabled by a time callback)."""
+    states, _ = record(env, seeds)
+    m, d = env.sim.model._model, env.sim.data._data
+    substeps = int(env.env.control_timestep / env.env.model_timestep)
+    mujoco.set_mjcb_time(time.perf_counter)
+    try:
+        total = np.zeros(len(d.timer))
+        for s in states:
+            mujoco.mj_setState(m, d, s, _STATE)
+            before = np.array([t.duration for t in d.timer])
+            for _ in range(substeps):
+                mujoco.mj_step(m, d)
+            total += np.array([t.duration for t in d.timer]) - before
+    finally:
+        mujoco.set_mjcb_time(None)
+    step = total[int(mujoco.mjtTimer.mjTIMER_STEP)]
+    return {mujoco.mjtTimer(i).name: float(total[i] / step) for i in range(len(total))}
+
+
+def solver_settings(env: Any, seeds: list[int], repeats: int = 5) -> dict[str, dict[str, float]]:
+    """Raw physics per control step from the same recorded states under each of
+    ``SOLVER_SETTINGS`` (MuJoCo ``<option>`` attributes), order rotating, medians."""
+    states, _ = record(env, seeds)
+    m, d = env.sim.model._model, env.sim.data._data
+    substeps = int(env.env.control_timestep / env.env.model_timestep)
+    fields = ("cone", "tolerance", "iterations", "jacobian", "solver")
+    base = {f: getattr(m.opt, f) for f in fields}
+    names = list(SOLVER_SETTINGS)
+    secs: dict[str, list[float]] = {k: [] for k in names}
+    iters: dict[str, float] = {}
+    try:
+        for r in range(repeats):
+            for i in range(len(names)):
+                name = names[(r + i) % len(names)]
+                for f, v in base.items():
+                    setattr(m.opt, f, v)
+                for f, v in SOLVER_SETTINGS[name].items():
+                    setattr(m.opt, f, v)
+                total, it = 0.0, 0
+                for s in states:
+                    mujoco.mj_setState(m, d, s, _STATE)
+                    t = time.perf_counter()
+                    native_control.raw_steps(env.env, substeps)
+                    total += time.perf_counter() - t
+                    it += int(d.solver_niter[0])
+                secs[name].append(total / len(states))
+                iters[name] = it / len(states)
+    finally:
+        for f, v in base.items():
+            setattr(m.opt, f, v)
+    return {k: {"ms_per_control_step": 1e3 * statistics.median(secs[k]),
+                "solver_iterations_per_step": iters[k]} for k in names}
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    from envs import registry
+
+    ap = argparse.ArgumentParser(description="Where a robosuite task's physics time goes.")
+    ap.add_argument("--task", default="pour")
+    ap.add_argument("--robot", default="Panda")
+    ap.add_argument("--episodes", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args(argv)
+    env = registry.make("robosuite", args.task, args.robot)
+    seeds = [1000 + e for e in range(args.episodes)]
+    shares = physics_breakdown(env, seeds)
+    print(f"{args.task}/{args.robot}: share of mj_step time by MuJoCo stage timer")
+    for k, v in sorted(shares.items(), key=lambda kv: -kv[1])[:10]:
+        print(f"  {k:28s} {100 * v:5.1f}%")
+    print("raw physics per control step under documented solver settings (medians):")
+    for k, v in solver_settings(env, seeds, args.repeats).items():
+        print(f"  {k:32s} {v['ms_per_control_step']:7.3f} ms, "
+              f"{v['solver_iterations_per_step']:.1f} solver iterations per mj_step")
+    env.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -146,3 +146,21 @@ def test_version_mismatch_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_unknown_controller_is_refused() -> None:
     with pytest.raises(ValueError, match="unknown controller 'osc'"):
         registry.make("robosuite", "stack", "Panda", controller="osc")
+
+
+def test_step_costs_measure_the_three_paths_on_recorded_states() -> None:
+    from envs import perf_control
+
+    env = registry.make("robosuite", "stack", "Panda", controller="native", horizon=6)
+    try:
+        states, actions = perf_control.record(env, [3])
+        assert len(states) == len(actions) == 6
+        out = perf_control.step_costs(env, [3], repeats=1)
+        shares = perf_control.physics_breakdown(env, [3])
+    finally:
+        env.close()
+    assert out["control_steps"] == 6 and out["substeps"] == 25
+    assert set(out["seconds_per_step"]) == {"raw", "native", "robosuite"}
+    assert all(0 < v < 10 for v in out["seconds_per_step"].values())
+    assert shares["mjTIMER_STEP"] == pytest.approx(1.0)
+    assert 0 < shares["mjTIMER_POS_COLLISION"] < 1
