@@ -2,7 +2,8 @@
 
 Rust owns the schedule: at every step it decides how many samples each dataset contributes and
 which (local) frame indices they are, and calls ``Trainer.step``; every Δ steps it calls
-``Trainer.alignment`` (or ``per_group_gradients``) for G_k = cos(g_k, g). Python does the tensors.
+``Trainer.gradient_gram`` (the inner products of the per-tier gradients, and of the held-out
+split's for the held-out target), from which Rust forms G_k. Python does the tensors.
 
 Index spaces:
 
@@ -198,8 +199,10 @@ class Trainer:
 
     # -- gradients and alignment ------------------------------------------------------------
 
-    def _flat_grad(self, rows: torch.Tensor) -> tuple[torch.Tensor, float]:
-        loss = self.model.loss(self._batch(rows))
+    def _flat_grad(
+        self, rows: torch.Tensor, data: FrameData | None = None
+    ) -> tuple[torch.Tensor, float]:
+        loss = self.model.loss(self._batch(rows, data))
         grads = torch.autograd.grad(loss, self.params, allow_unused=True)
         flat = torch.cat([
             (g if g is not None else torch.zeros_like(p)).reshape(-1)
@@ -240,6 +243,33 @@ class Trainer:
         norms = torch.linalg.vector_norm(g64, dim=1) * torch.linalg.vector_norm(full)
         cos = torch.where(norms > 0, dots / torch.where(norms > 0, norms, 1.0), 0.0)
         return cos.numpy(), losses
+
+    def frame_count(self, paths: list[str]) -> int:
+        """Frames of the datasets at ``paths`` (the index space of ``gradient_gram``'s held-out
+        indices), loaded under this trainer's normaliser."""
+        return int(self.eval_data(list(paths)).n_rows)
+
+    def gradient_gram(
+        self,
+        indices_per_group: list[np.ndarray],
+        heldout: tuple[list[str], np.ndarray] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(M, losses): M, flattened row-major in float64, is the Gram matrix <g_i, g_j> of the
+        groups' mean-loss gradients (``per_group_gradients``), with one more row and column when
+        ``heldout = (paths, indices)`` gives frames of held-out datasets (indices into their
+        concatenated frames, ``frame_count``): the gradient of their mean loss. Every alignment
+        target (Eq. 7's mixture, leave-one-out, held-out) is a function of M. Does not step."""
+        grads, losses = self._group_grads(indices_per_group)
+        if heldout is not None:
+            paths, idx = heldout
+            data = self.eval_data(list(paths))
+            t = torch.as_tensor(np.asarray(idx, np.int64))
+            if t.numel() == 0 or int(t.min()) < 0 or int(t.max()) >= data.n_rows:
+                raise PolicyError(f"held-out indices must lie in 0..{data.n_rows - 1}")
+            flat, _ = self._flat_grad(t, data)
+            grads = torch.cat([grads, flat[None, :]])
+        g64 = grads.to(torch.float64)
+        return (g64 @ g64.T).reshape(-1).numpy(), losses
 
     # -- evaluation -------------------------------------------------------------------------
 

@@ -76,6 +76,10 @@ pub struct StrategyPreset {
     /// ([`crate::theory::check::PAPER_BETA`]).
     #[serde(default)]
     pub beta: Option<f64>,
+    /// `pyramidmix-anchored`'s factor c (w*/c <= w <= c w*); absent = 2
+    /// ([`crate::mixture::ANCHOR_FACTOR_DEFAULT`]).
+    #[serde(default)]
+    pub anchor_factor: Option<f64>,
 }
 
 pub fn names() -> Vec<&'static str> {
@@ -123,6 +127,14 @@ impl Preset {
         if self.quality.steps == 0 || self.quality.seeds == 0 {
             return Err(bad("quality.steps and quality.seeds"));
         }
+        if let Some(c) = self.strategy.anchor_factor {
+            if !c.is_finite() || c < 1.0 {
+                return Err(BenchError::Config {
+                    path: origin.into(),
+                    reason: format!("strategy.anchor_factor = {c}; must be finite and >= 1"),
+                });
+            }
+        }
         Ok(())
     }
 
@@ -149,6 +161,29 @@ impl Preset {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_anchor_factor_below_one_is_refused_by_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = EMBEDDED.iter().find(|(n, _)| *n == "smoke").unwrap().1;
+        let p = dir.path().join("p.toml");
+        std::fs::write(
+            &p,
+            text.replace("eta = 0.1", "eta = 0.1\nanchor_factor = 0.5"),
+        )
+        .unwrap();
+        let e = load(p.to_str().unwrap()).unwrap_err().to_string();
+        assert!(e.contains("strategy.anchor_factor = 0.5"), "{e}");
+        std::fs::write(
+            &p,
+            text.replace("eta = 0.1", "eta = 0.1\nanchor_factor = 3"),
+        )
+        .unwrap();
+        assert_eq!(
+            load(p.to_str().unwrap()).unwrap().strategy.anchor_factor,
+            Some(3.0)
+        );
+    }
 
     #[test]
     fn every_embedded_preset_loads() {

@@ -69,6 +69,9 @@ fn registry_has_every_strategy() {
         "delta-long",
         "k-2",
         "k-5",
+        "pyramidmix-heldout-align",
+        "pyramidmix-loo",
+        "pyramidmix-anchored",
         "exact-optimum",
         "remix-dro",
     ] {
@@ -345,5 +348,167 @@ fn exact_optimum_respects_epoch_caps() {
         .unwrap();
     for (a, b) in m.tier_weights.iter().zip([0.0, 1.0, 0.0]) {
         assert!((a - b).abs() < 1e-9, "{:?}", m.tier_weights);
+    }
+}
+
+/// Three datasets in three tiers (q 3, 2, 1), one per tier.
+fn three_tiers() -> MixtureInput {
+    MixtureInput::new(vec![
+        ds("a", 3.0, 10, &["panda"]),
+        ds("b", 2.0, 10, &["sawyer"]),
+        ds("c", 1.0, 10, &["ur5"]),
+    ])
+}
+
+/// One update of `method` from tier weights `w` with G_k from the Gram matrix of g1 = (1, 0),
+/// g2 = (0, 1), g3 = (1, 1) and g_val = (0, 1), under the strategy's own alignment target.
+fn update_on_hand_gradients(method: &str, w: [f64; 3]) -> (Vec<f64>, Vec<f64>) {
+    use pyramidbench::theory::online::{alignments, Gram};
+    let mut s = registry::build(method, &StrategyConfig::default()).unwrap();
+    let init = s.initial_weights(&three_tiers()).unwrap();
+    let current = init.with_tier_weights(w.to_vec());
+    let gram = Gram::from_vectors(
+        &[vec![1.0, 0.0], vec![0.0, 1.0], vec![1.0, 1.0]],
+        Some(&[0.0, 1.0]),
+    )
+    .unwrap();
+    let g = alignments(&gram, &w, s.alignment_target()).unwrap();
+    let signal = TrainingSignal {
+        step: 50,
+        tier_alignment: Some(g.clone()),
+        ..Default::default()
+    };
+    (s.update(&current, &signal).unwrap().tier_weights, g)
+}
+
+fn assert_close(got: &[f64], want: &[f64], tol: f64) {
+    assert_eq!(got.len(), want.len());
+    for (a, b) in got.iter().zip(want) {
+        assert!((a - b).abs() <= tol, "{got:?} vs {want:?}");
+    }
+}
+
+#[test]
+fn alignment_variants_update_on_hand_computed_gradients() {
+    use pyramidbench::mixture::AlignmentTarget;
+    let w = [0.5, 0.25, 0.25];
+    // Eq. (7): g = (0.75, 0.5): G = (0.832050, 0.554700, 0.980581); w e^{0.1 G} normalised.
+    let (full, g) = update_on_hand_gradients("pyramidmix", w);
+    assert_close(&g, &[0.832_050_294, 0.554_700_196, 0.980_580_676], 1e-8);
+    let u: Vec<f64> = w.iter().zip(&g).map(|(w, g)| w * (0.1 * g).exp()).collect();
+    let s: f64 = u.iter().sum();
+    assert_close(&full, &u.iter().map(|x| x / s).collect::<Vec<_>>(), 1e-12);
+    // Held-out: G = cos(g_k, g_val) = (0, 1, 1/sqrt 2); (0.5, 0.25 e^0.1, 0.25 e^0.0707107)/sum
+    // = (0.478647, 0.264494, 0.256859).
+    let (ho, g) = update_on_hand_gradients("pyramidmix-heldout-align", w);
+    assert_close(&g, &[0.0, 1.0, std::f64::consts::FRAC_1_SQRT_2], 1e-12);
+    assert_close(&ho, &[0.478_647_353, 0.264_493_567, 0.256_859_080], 1e-8);
+    // Leave-one-out: G = (0.447214, 0.316228, 0.948683) -> (0.495244, 0.244400, 0.260356).
+    let (loo, g) = update_on_hand_gradients("pyramidmix-loo", w);
+    assert_close(&g, &[0.447_213_595, 0.316_227_766, 0.948_683_298], 1e-8);
+    assert_close(&loo, &[0.495_244_116, 0.244_399_710, 0.260_356_174], 1e-8);
+    let cfg = StrategyConfig::default();
+    for (name, t) in [
+        ("pyramidmix", AlignmentTarget::Mixture),
+        ("pyramidmix-heldout-align", AlignmentTarget::HeldOut),
+        ("pyramidmix-loo", AlignmentTarget::LeaveOneOut),
+        ("pyramidmix-anchored", AlignmentTarget::Mixture),
+        ("remix-dro", AlignmentTarget::Mixture),
+    ] {
+        assert_eq!(
+            registry::build(name, &cfg).unwrap().alignment_target(),
+            t,
+            "{name}"
+        );
+    }
+}
+
+#[test]
+fn anchored_update_stays_on_its_box_by_hand() {
+    // w* = (0.5, 0.3, 0.2), c = 2: bounds [0.25, 1], [0.15, 0.6], [0.1, 0.4]. From the corner
+    // w = (0.25, 0.35, 0.4) with G = (-1, 0, 1), Eq. (7) gives (0.222149, 0.343718, 0.434133),
+    // outside the box on Tiers 1 and 3; the projection clips them to 0.25 and 0.4 and scales
+    // the free Tier 2 to the rest, 0.35: the weights do not move.
+    let mut s = registry::build("pyramidmix-anchored", &StrategyConfig::default()).unwrap();
+    let init = s.initial_weights(&three_tiers()).unwrap();
+    assert_eq!(init.anchor.as_deref(), Some(init.tier_weights.as_slice()));
+    let mut current = init.with_tier_weights(vec![0.25, 0.35, 0.4]);
+    current.anchor = Some(vec![0.5, 0.3, 0.2]);
+    let signal = TrainingSignal {
+        step: 50,
+        tier_alignment: Some(vec![-1.0, 0.0, 1.0]),
+        ..Default::default()
+    };
+    let next = s.update(&current, &signal).unwrap();
+    assert_close(&next.tier_weights, &[0.25, 0.35, 0.4], 1e-12);
+    assert_eq!(
+        next.anchor, current.anchor,
+        "the anchor travels with the mixture"
+    );
+    let free = registry::build("pyramidmix", &StrategyConfig::default())
+        .unwrap()
+        .update(&current, &signal)
+        .unwrap();
+    assert_close(
+        &free.tier_weights,
+        &[0.222_148_977, 0.343_717_625, 0.434_133_398],
+        1e-8,
+    );
+    // c from the config: c = 1 pins the weights to w*.
+    let cfg = StrategyConfig {
+        anchor_factor: 1.0,
+        ..StrategyConfig::default()
+    };
+    let mut pinned = registry::build("pyramidmix-anchored", &cfg).unwrap();
+    let next = pinned.update(&current, &signal).unwrap();
+    assert_close(&next.tier_weights, &[0.5, 0.3, 0.2], 1e-12);
+    let bad = StrategyConfig {
+        anchor_factor: 0.9,
+        ..StrategyConfig::default()
+    };
+    let e = registry::build("pyramidmix-anchored", &bad)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("anchor-factor"), "{e}");
+}
+
+#[test]
+fn anchored_weights_stay_within_the_factor_under_random_alignments() {
+    // Property: from its own init on random corpora, any sequence of updates keeps every tier
+    // within [w*/c, c w*] and on the simplex.
+    let mut r = ChaCha8Rng::seed_from_u64(20);
+    for c in [1.2, 2.0, 5.0] {
+        let cfg = StrategyConfig {
+            anchor_factor: c,
+            ..StrategyConfig::default()
+        };
+        for _ in 0..20 {
+            let n = r.gen_range(3..12);
+            let input = random_input(&mut r, n);
+            let mut s = registry::build("pyramidmix-anchored", &cfg).unwrap();
+            let mut m = s.initial_weights(&input).unwrap();
+            let star = m.tier_weights.clone();
+            for step in 0..60 {
+                let g: Vec<f64> = (0..star.len()).map(|_| r.gen_range(-1.0..1.0)).collect();
+                m = s
+                    .update(
+                        &m,
+                        &TrainingSignal {
+                            step,
+                            tier_alignment: Some(g),
+                            ..Default::default()
+                        },
+                    )
+                    .unwrap();
+                check_mixture(&m);
+                for (w, a) in m.tier_weights.iter().zip(&star) {
+                    assert!(
+                        *w >= a / c - 1e-12 && *w <= (a * c).min(1.0) + 1e-12,
+                        "{w} {a} {c}"
+                    );
+                }
+            }
+        }
     }
 }

@@ -73,6 +73,7 @@ fn job(datasets: &[TrainDataset], out: &Path) -> TrainJob {
         checkpoint_every: 10,
         log_every: 1,
         heldout_paths: Vec::new(),
+        validation_paths: Vec::new(),
     }
 }
 
@@ -147,4 +148,63 @@ fn heldout_paths_give_a_heldout_loss_or_an_error() {
     let mut err = None;
     pool.run(vec![j], |_, r| err = r.err()).unwrap();
     assert!(err.expect("an error").contains("heldout_loss"));
+}
+
+#[test]
+fn alignment_variants_train_and_log_their_alignments() {
+    use pyramidbench::results::{read_weights, WeightKind};
+    let tmp = tempfile::tempdir().unwrap();
+    let data = synthetic_datasets(&tmp.path().join("data"));
+    let p = pool(&tmp.path().join("logs"));
+    // The "clean" synthetic dataset stands in for the clean held-out split.
+    let validation = vec![data[0].path.clone()];
+    for method in [
+        "pyramidmix-heldout-align",
+        "pyramidmix-loo",
+        "pyramidmix-anchored",
+    ] {
+        let mut j = job(&data, &tmp.path().join(method));
+        j.method = method.into();
+        j.steps = 30;
+        j.validation_paths = validation.clone();
+        let out = run(&p, j);
+        assert!(out.updates > 0, "{method} updates online");
+        let rows = read_weights(Path::new(&out.weights_csv)).unwrap();
+        let at = |kind: WeightKind| rows.iter().filter(|r| r.kind == kind).count();
+        // One G_k and one |g_k| per tier per update.
+        assert_eq!(
+            at(WeightKind::Alignment),
+            3 * out.updates as usize,
+            "{method}"
+        );
+        assert_eq!(
+            at(WeightKind::GradNorm),
+            3 * out.updates as usize,
+            "{method}"
+        );
+        assert!(rows
+            .iter()
+            .filter(|r| r.kind == WeightKind::GradNorm)
+            .all(|r| r.value.is_finite() && r.value > 0.0));
+        assert!(rows
+            .iter()
+            .filter(|r| r.kind == WeightKind::Alignment)
+            .all(|r| (-1.0..=1.0).contains(&r.value)));
+        if method == "pyramidmix-anchored" {
+            for (w, a) in out.final_tier_weights.iter().zip(&out.initial_tier_weights) {
+                assert!(
+                    *w >= a / 2.0 - 1e-12 && *w <= a * 2.0 + 1e-12,
+                    "{w} vs w* {a}"
+                );
+            }
+        }
+    }
+    // The held-out target without a held-out split is an error naming what is missing.
+    let mut j = job(&data, &tmp.path().join("no-validation"));
+    j.method = "pyramidmix-heldout-align".into();
+    j.steps = 30;
+    let mut err = None;
+    p.run(vec![j], |_, r| err = r.err()).unwrap();
+    let e = err.expect("an error");
+    assert!(e.contains("validation_paths"), "{e}");
 }

@@ -87,6 +87,40 @@ def test_alignment_against_independent_computation(corpus: dict[str, str], cfg: 
     assert tr.step_count == 5
 
 
+def test_gradient_gram_against_manual_gradients(corpus: dict[str, str]) -> None:
+    paths = [corpus["clean"], corpus["clean2"], corpus["noisy"]]
+    tr = Trainer(MLP, paths, tiers=[1, 2, 3])
+    for d in _draws(tr, 3, 0):
+        tr.step(d)
+    rng = np.random.default_rng(2)
+    idx = [rng.integers(0, n, 48) for n in tr.group_sizes()]
+    manual = [_manual_grad(tr.model, tr, g, idx[g]).double() for g in range(3)]
+    m, losses = tr.gradient_gram(idx)
+    ref = torch.stack(manual) @ torch.stack(manual).T
+    np.testing.assert_allclose(m.reshape(3, 3), ref.numpy(), rtol=1e-5)
+    assert losses.shape == (3,)
+    # With a held-out split: one more row, the gradient of the mean loss on those frames.
+    held = [corpus["clean"]]
+    n = tr.frame_count(held)
+    hidx = rng.integers(0, n, 40)
+    m4, _ = tr.gradient_gram(idx, (held, hidx))
+    data = tr.eval_data(held)
+    mm = copy.deepcopy(tr.model)
+    mm.zero_grad()
+    mm.loss(data.batch(torch.from_numpy(hidx), tr.cfg.history, tr.cfg.chunk)).backward()
+    gv = torch.cat([p.grad.reshape(-1) for p in mm.parameters()]).double()
+    full = torch.stack([*manual, gv])
+    np.testing.assert_allclose(m4.reshape(4, 4), (full @ full.T).numpy(), rtol=1e-5)
+    # The Eq. (7) cosines from the Gram matrix are the ones alignment() returns.
+    w = np.array([0.5, 0.3, 0.2])
+    g_eq7, _ = tr.alignment(idx, w)
+    mat = m.reshape(3, 3)
+    cos = (mat @ w) / np.sqrt(np.diag(mat) * (w @ mat @ w))
+    np.testing.assert_allclose(cos, g_eq7, atol=1e-9)
+    with pytest.raises(PolicyError, match="held-out indices"):
+        tr.gradient_gram(idx, (held, np.array([n])))
+
+
 def test_identical_groups_align_perfectly(corpus: dict[str, str]) -> None:
     tr = Trainer(MLP, [corpus["clean"], corpus["clean"]], tiers=[2, 1])
     idx = np.arange(0, 100, 3)

@@ -1,5 +1,5 @@
-//! `bench theory fit|check|scaling`: the scaling-law fit, the closed forms vs the exact loss, and
-//! the measured data-scaling law of a preset's corpus.
+//! `bench theory fit|check|scaling|online`: the scaling-law fit, the closed forms vs the exact loss,
+//! the measured data-scaling law of a preset's corpus, and Eq. (7) on synthetic gradients.
 use crate::cli::weights::parse_list;
 use crate::errors::BenchError;
 use crate::theory::{check, fit};
@@ -21,6 +21,42 @@ pub enum TheoryCommand {
     /// Train at several corpus sizes N, fit held-out loss L = A·N^-beta + L_inf; the measured
     /// beta becomes the strategies' default.
     Scaling(ScalingArgs),
+    /// Eq. (7) (or an alternative alignment target) on synthetic per-tier gradients: the
+    /// trajectory, the tier it collapses onto, and a sweep over eta, updates and similarity.
+    Online(OnlineArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct OnlineArgs {
+    /// Per-tier gradient norms |g_k| (synthetic: an assumption, not a measurement).
+    #[arg(long, default_value = "1,1,1")]
+    pub norms: String,
+    /// Cosine between every pair of tier gradients.
+    #[arg(long, default_value_t = 0.3)]
+    pub cosine: f64,
+    /// Starting tier weights (default: the default preset's Eq. 2 start on a fresh machine,
+    /// issue 20).
+    #[arg(long, default_value = "0.41,0.33,0.26")]
+    pub init: String,
+    #[arg(long, default_value_t = 0.1)]
+    pub eta: f64,
+    /// Number of updates (the default preset makes 99: every 1% of 5,000 steps).
+    #[arg(long, default_value_t = 99)]
+    pub updates: usize,
+    /// mixture (Eq. 7), heldout or loo.
+    #[arg(long, default_value = "mixture")]
+    pub target: String,
+    /// cos(g_k, g_val) per tier, for --target heldout.
+    #[arg(long)]
+    pub heldout_cosine: Option<String>,
+    /// Keep the weights within this factor of the start (the anchored variant).
+    #[arg(long)]
+    pub anchor: Option<f64>,
+    /// Print every N-th update of the trajectory.
+    #[arg(long, default_value_t = 11, value_parser = crate::cli::common::at_least_one::<usize>)]
+    pub every: usize,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -379,5 +415,137 @@ pub fn run(args: Args) -> Result<()> {
         TheoryCommand::Fit(a) => run_fit(a),
         TheoryCommand::Check(a) => run_check(a),
         TheoryCommand::Scaling(a) => run_scaling(a),
+        TheoryCommand::Online(a) => run_online(a),
     }
+}
+
+/// The sweep's grid: eta, pairwise cosine, and the update counts reported.
+const SWEEP_ETAS: [f64; 4] = [0.01, 0.03, 0.1, 0.3];
+const SWEEP_COSINES: [f64; 5] = [0.0, 0.3, 0.6, 0.9, 0.99];
+const SWEEP_UPDATES: [usize; 3] = [99, 500, 5000];
+
+fn run_online(a: OnlineArgs) -> Result<()> {
+    use crate::theory::online::{self, AlignmentTarget, Gram, SimSpec};
+    let norms: Vec<f64> = parse_list("--norms", &a.norms)?;
+    let init: Vec<f64> = parse_list("--init", &a.init)?;
+    let target: AlignmentTarget = a.target.parse()?;
+    let heldout = a
+        .heldout_cosine
+        .as_deref()
+        .map(|s| parse_list::<f64>("--heldout-cosine", s))
+        .transpose()?;
+    if target == AlignmentTarget::HeldOut && heldout.is_none() {
+        return Err(BenchError::invalid("--heldout-cosine", "--target heldout needs it").into());
+    }
+    if init.len() != norms.len() {
+        return Err(BenchError::invalid(
+            "--init",
+            format!("{} weights for {} norms", init.len(), norms.len()),
+        )
+        .into());
+    }
+    let gram = Gram::equicorrelated(&norms, a.cosine, heldout.as_deref())?;
+    let spec = SimSpec {
+        gram: gram.clone(),
+        init: init.clone(),
+        eta: a.eta,
+        updates: a.updates,
+        target,
+        anchor: a.anchor,
+    };
+    let tr = online::simulate(&spec).context("theory online")?;
+    let cells = online::sweep(
+        &norms,
+        &init,
+        &SWEEP_ETAS,
+        &SWEEP_COSINES,
+        &SWEEP_UPDATES,
+        target,
+    )
+    .context("theory online sweep")?;
+    if a.json {
+        let v = serde_json::json!({"trajectory": tr, "sweep": cells});
+        println!("{}", serde_json::to_string(&v)?);
+        return Ok(());
+    }
+    println!(
+        "== {} on synthetic gradients: |g| = [{}], pairwise cosine {}, eta {}, {} updates{}",
+        match target {
+            AlignmentTarget::Mixture => "Eq. (7), G_k = cos(g_k, sum_j w_j g_j)",
+            AlignmentTarget::HeldOut => "held-out target, G_k = cos(g_k, g_val)",
+            AlignmentTarget::LeaveOneOut => "leave-one-out, G_k = cos(g_k, sum_{j!=k} w_j g_j)",
+        },
+        fmt_w(&norms),
+        a.cosine,
+        a.eta,
+        a.updates,
+        a.anchor
+            .map(|c| format!(", anchored within a factor {c} of the start"))
+            .unwrap_or_default()
+    );
+    let mut rows = Vec::new();
+    for t in (0..=a.updates).filter(|t| t % a.every == 0 || *t == a.updates) {
+        let g = tr
+            .alignments
+            .get(t)
+            .map(|g| fmt_w(g))
+            .unwrap_or_else(|| "-".into());
+        rows.push(vec![t.to_string(), fmt_w(&tr.weights[t]), g]);
+    }
+    println!(
+        "{}",
+        crate::cli::common::markdown_table(&["update", "w(t)", "G_k(t)"], &rows)
+    );
+    let end = &tr.weights[a.updates];
+    println!(
+        "end: Tier {} leads with w = {:.4}; {}",
+        tr.leader + 1,
+        end[tr.leader],
+        match tr.collapsed_at {
+            Some(t) => format!(
+                "collapsed (a tier above {}) at update {t}",
+                online::COLLAPSE
+            ),
+            None => format!("no tier above {}", online::COLLAPSE),
+        }
+    );
+    if target == AlignmentTarget::Mixture && a.anchor.is_none() {
+        let wn: Vec<f64> = norms.iter().zip(&init).map(|(n, w)| n * w).collect();
+        println!(
+            "hand-derived (equal cosines < 1): Eq. (7) runs to argmax_k w_k(0)|g_k| = Tier {} \
+             (w_k(0)|g_k| = [{}]); one step moves log(w_i/w_j) by eta (1 - c)(w_i|g_i| - w_j|g_j|)/|g|",
+            online::predicted_leader(&gram, &init) + 1,
+            fmt_w(&wn)
+        );
+    }
+    println!(
+        "== sweep ({}, same norms and start): max tier weight after {} updates; first update with a tier above {}",
+        target.as_str(),
+        SWEEP_UPDATES
+            .iter()
+            .map(|u| u.to_string())
+            .collect::<Vec<_>>()
+            .join(" / "),
+        online::COLLAPSE
+    );
+    let mut header = vec!["eta".to_string(), "cosine".to_string()];
+    header.extend(SWEEP_UPDATES.iter().map(|u| format!("max w @ {u}")));
+    header.push(format!(
+        "collapse (<= {})",
+        SWEEP_UPDATES[SWEEP_UPDATES.len() - 1]
+    ));
+    header.push("leader".into());
+    let h: Vec<&str> = header.iter().map(String::as_str).collect();
+    let rows: Vec<Vec<String>> = cells
+        .iter()
+        .map(|c| {
+            let mut r = vec![c.eta.to_string(), c.cosine.to_string()];
+            r.extend(c.max_weight.iter().map(|w| format!("{w:.3}")));
+            r.push(c.collapsed_at.map_or("none".into(), |t| t.to_string()));
+            r.push(format!("Tier {}", c.leader + 1));
+            r
+        })
+        .collect();
+    println!("{}", crate::cli::common::markdown_table(&h, &rows));
+    Ok(())
 }

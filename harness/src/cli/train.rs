@@ -52,6 +52,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         std::iter::once(args.seed),
         &strategy,
         &table.datasets,
+        &prepared.heldout,
         &vocab,
         |m, s| {
             let folder = format!("{m}-seed{s}");

@@ -164,6 +164,10 @@ pub fn strategy_config(preset: &Preset, beta: f64) -> StrategyConfig {
         k: preset.strategy.k,
         eta: preset.strategy.eta,
         min_coverage: preset.strategy.min_coverage,
+        anchor_factor: preset
+            .strategy
+            .anchor_factor
+            .unwrap_or(crate::mixture::ANCHOR_FACTOR_DEFAULT),
         ..StrategyConfig::default()
     }
 }
@@ -260,7 +264,7 @@ pub fn record_training(
             WeightKind::WeightDataset => {
                 datasets.entry(r.index).or_insert_with(|| r.name.clone());
             }
-            WeightKind::Loss => {}
+            WeightKind::Loss | WeightKind::GradNorm => {}
         }
     }
     let tier_pos: BTreeMap<u64, usize> = tiers.keys().enumerate().map(|(i, k)| (*k, i)).collect();
@@ -292,6 +296,7 @@ pub fn record_training(
                 WeightKind::WeightTier => wt[tier_pos[&r.index]] = r.value,
                 WeightKind::WeightDataset => wd[ds_pos[&r.index]] = r.value,
                 WeightKind::Alignment => g[tier_pos[&r.index]] = r.value,
+                WeightKind::GradNorm => {}
             }
         }
         if wt.iter().all(|x| x.is_finite()) {

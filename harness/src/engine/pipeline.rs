@@ -84,6 +84,7 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         0..req.seeds,
         &strategy,
         &table.datasets,
+        &prepared.heldout,
         &vocab,
         |m, s| req.out.join("policies").join(format!("{m}-seed{s}")),
     );

@@ -230,6 +230,7 @@ pub fn uniform_job(
         checkpoint_every: preset.train.checkpoint_every,
         log_every: preset.train.log_every,
         heldout_paths: Vec::new(),
+        validation_paths: Vec::new(),
     }
 }
 

@@ -21,13 +21,16 @@ pub fn train_dataset(d: &Dataset, quality: f64) -> TrainDataset {
 }
 
 /// The training unit of (method, seed) on scored datasets (an unscored one gets q = NaN, which
-/// every strategy refuses with the dataset's name).
+/// every strategy refuses with the dataset's name). `validation` is the clean held-out split
+/// (the quality scores' one), whose gradient `pyramidmix-heldout-align` aligns with.
+#[allow(clippy::too_many_arguments)]
 pub fn train_job(
     preset: &Preset,
     method: &str,
     seed: u64,
     strategy: &StrategyConfig,
     datasets: &[Dataset],
+    validation: &[String],
     task_vocab: &[String],
     out_dir: &Path,
 ) -> TrainJob {
@@ -47,16 +50,19 @@ pub fn train_job(
         checkpoint_every: preset.train.checkpoint_every,
         log_every: preset.train.log_every,
         heldout_paths: Vec::new(),
+        validation_paths: validation.to_vec(),
     }
 }
 
 /// One job per (method, seed), method-major, each in the folder `out_dir(method, seed)`.
+#[allow(clippy::too_many_arguments)]
 pub fn train_jobs(
     preset: &Preset,
     methods: &[String],
     seeds: impl Iterator<Item = u64> + Clone,
     strategy: &StrategyConfig,
     datasets: &[Dataset],
+    validation: &[String],
     task_vocab: &[String],
     out_dir: impl Fn(&str, u64) -> PathBuf,
 ) -> Vec<TrainJob> {
@@ -69,6 +75,7 @@ pub fn train_jobs(
                 s,
                 strategy,
                 datasets,
+                validation,
                 task_vocab,
                 &out_dir(m, s),
             ));

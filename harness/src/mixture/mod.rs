@@ -20,6 +20,7 @@ mod remix_dro;
 mod temperature;
 mod uniform;
 
+pub use crate::theory::online::AlignmentTarget;
 pub use registry::{Build, Entry, Override};
 pub use tiers::Tiering;
 
@@ -121,8 +122,42 @@ pub(crate) const ENTRIES: &[Entry] = &[
         table2: true,
         build: Build::PyramidMix(&[Override::K(5)]),
     },
+    Entry {
+        name: "pyramidmix-heldout-align",
+        label: "PyramidMix (held-out align)",
+        about: "pyramidmix with G_k = cos(g_k, g_val), g_val the gradient of the clean held-out split (DoGE-style)",
+        table1: false,
+        table2: false,
+        build: Build::PyramidMix(&[Override::Target(AlignmentTarget::HeldOut)]),
+    },
+    Entry {
+        name: "pyramidmix-loo",
+        label: "PyramidMix (leave-one-out)",
+        about: "pyramidmix with G_k = cos(g_k, sum_{j!=k} w_j g_j): a tier cannot align with itself",
+        table1: false,
+        table2: false,
+        build: Build::PyramidMix(&[Override::Target(AlignmentTarget::LeaveOneOut)]),
+    },
+    Entry {
+        name: "pyramidmix-anchored",
+        label: "PyramidMix (anchored)",
+        about: "pyramidmix with the tier weights kept within a factor c (anchor_factor, default 2) of its Eq. (2) init w*",
+        table1: false,
+        table2: false,
+        build: Build::PyramidMix(&[Override::Anchored]),
+    },
     exact_optimum::ENTRY,
     remix_dro::ENTRY,
+];
+
+/// The alignment-target comparison of issue 20 (the report's block of it): the static start,
+/// Eq. (7) as written and the three variants, in this order.
+pub const ALIGNMENT_COMPARISON: &[&str] = &[
+    "pyramidmix-static",
+    "pyramidmix",
+    "pyramidmix-heldout-align",
+    "pyramidmix-loo",
+    "pyramidmix-anchored",
 ];
 
 /// One source dataset.
@@ -254,6 +289,17 @@ pub struct StrategyConfig {
     pub dro_step: f64,
     /// `remix-dro` mixing with uniform after each step (DoReMi's 1e-3).
     pub dro_smoothing: f64,
+    /// `pyramidmix-anchored`: the tier weights stay within this factor c of the initialisation
+    /// w* (w*/c <= w <= c w*); c = 1 is the static method. Old job files lack it: the default.
+    #[serde(default = "default_anchor_factor")]
+    pub anchor_factor: f64,
+}
+
+/// The documented default of [`StrategyConfig::anchor_factor`].
+pub const ANCHOR_FACTOR_DEFAULT: f64 = 2.0;
+
+fn default_anchor_factor() -> f64 {
+    ANCHOR_FACTOR_DEFAULT
 }
 
 impl Default for StrategyConfig {
@@ -269,6 +315,7 @@ impl Default for StrategyConfig {
             split: SplitRule::Uniform,
             dro_step: 1.0,
             dro_smoothing: 1e-3,
+            anchor_factor: ANCHOR_FACTOR_DEFAULT,
         }
     }
 }
@@ -322,6 +369,12 @@ impl StrategyConfig {
                 format!("{}; must be finite and >= 0", self.dro_step),
             ));
         }
+        if !self.anchor_factor.is_finite() || self.anchor_factor < 1.0 {
+            return Err(BenchError::invalid(
+                "anchor-factor",
+                format!("{}; must be finite and >= 1", self.anchor_factor),
+            ));
+        }
         if !(0.0..=1.0).contains(&self.dro_smoothing) {
             return Err(BenchError::invalid(
                 "dro-smoothing",
@@ -347,6 +400,10 @@ pub struct Mixture {
     pub alpha: Option<f64>,
     /// Coverage multiplier μ of Eq. (2); None where no coverage constraint is used.
     pub mu: Option<f64>,
+    /// Tier weights w* an anchored online update stays near (`pyramidmix-anchored`: its
+    /// initialisation); None for every other strategy.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub anchor: Option<Vec<f64>>,
 }
 
 impl Mixture {
@@ -373,6 +430,7 @@ impl Mixture {
             within_tier,
             alpha,
             mu,
+            anchor: None,
         }
     }
 
@@ -417,19 +475,22 @@ impl Mixture {
             within_tier,
             alpha,
             mu,
+            anchor: None,
         })
     }
 
-    /// Same within-tier shares, new tier weights.
+    /// Same within-tier shares (and anchor), new tier weights.
     pub fn with_tier_weights(&self, tier_weights: Vec<f64>) -> Mixture {
-        Mixture::from_tiers(
+        let mut m = Mixture::from_tiers(
             &self.strategy,
             self.tiering.clone(),
             tier_weights,
             self.within_tier.clone(),
             self.alpha,
             self.mu,
-        )
+        );
+        m.anchor.clone_from(&self.anchor);
+        m
     }
 }
 
@@ -438,7 +499,8 @@ impl Mixture {
 pub struct TrainingSignal {
     /// Training step at which the signal was taken.
     pub step: u64,
-    /// G_k = ⟨ĝ_k, ĝ⟩ per tier (length K, index 0 = Tier 1), for Eq. (7).
+    /// G_k per tier (length K, index 0 = Tier 1) under the strategy's
+    /// [`Strategy::alignment_target`]: cos(g_k, Σ_j w_j g_j) for Eq. (7).
     pub tier_alignment: Option<Vec<f64>>,
     /// Per-dataset training loss (input order), for `remix-dro`.
     pub dataset_losses: Option<Vec<f64>>,
@@ -456,6 +518,11 @@ pub trait Strategy: Send {
     fn update_interval(&self, total_steps: u64) -> Option<u64>;
     /// One online update; static strategies return `current` unchanged.
     fn update(&mut self, current: &Mixture, signal: &TrainingSignal) -> Result<Mixture>;
+    /// What the G_k of [`TrainingSignal::tier_alignment`] align each tier's gradient with
+    /// (Eq. 7's mixture gradient unless a strategy says otherwise).
+    fn alignment_target(&self) -> AlignmentTarget {
+        AlignmentTarget::Mixture
+    }
 }
 
 /// Δ as a fraction of the run: max(1, round(total × fraction)); None for a 0-step run.

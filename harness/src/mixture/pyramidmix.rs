@@ -8,6 +8,7 @@ use super::{
 };
 use crate::errors::Result;
 use crate::theory::closed_form::{alpha_star, coverage_weights, eq7_step, power_weights, rho};
+use crate::theory::online::{project_to_anchor, AlignmentTarget};
 
 pub(crate) const ENTRY: Entry = Entry {
     name: "pyramidmix",
@@ -35,6 +36,11 @@ pub enum Override {
     Delta(f64),
     /// No online update.
     Static,
+    /// G_k aligned with this target instead of Eq. (7)'s mixture gradient.
+    Target(AlignmentTarget),
+    /// After each Eq. (7) step, the KL projection onto w*/c <= w <= c w* (w* the
+    /// initialisation, c = [`StrategyConfig::anchor_factor`]).
+    Anchored,
 }
 
 impl PyramidMix {
@@ -54,6 +60,8 @@ impl PyramidMix {
                 Override::UniformInit => s.init = Init::UniformDatasets,
                 Override::Delta(d) => s.delta = Some(d),
                 Override::Static => s.delta = None,
+                Override::Target(t) => s.target = t,
+                Override::Anchored => s.anchor = Some(cfg.anchor_factor),
             }
         }
         s
@@ -90,6 +98,10 @@ pub(crate) struct PyramidMix {
     pub eta: f64,
     pub min_coverage: Option<f64>,
     pub split: SplitRule,
+    /// What G_k aligns each tier with (Eq. 7: the mixture gradient).
+    pub target: AlignmentTarget,
+    /// Anchor factor c: weights kept within [w*/c, c w*] of the initialisation; None = free.
+    pub anchor: Option<f64>,
 }
 
 impl PyramidMix {
@@ -106,6 +118,8 @@ impl PyramidMix {
             eta: cfg.eta,
             min_coverage: cfg.min_coverage,
             split: cfg.split,
+            target: AlignmentTarget::Mixture,
+            anchor: None,
         }
     }
 }
@@ -142,14 +156,11 @@ impl Strategy for PyramidMix {
         };
         let tw = expand(&tiering, &ne, &w);
         let within = within_tier_shares(input, &tiering, self.split, self.name)?;
-        Ok(Mixture::from_tiers(
-            self.name,
-            tiering,
-            tw,
-            within,
-            Some(alpha),
-            mu,
-        ))
+        let mut m = Mixture::from_tiers(self.name, tiering, tw, within, Some(alpha), mu);
+        if self.anchor.is_some() {
+            m.anchor = Some(m.tier_weights.clone());
+        }
+        Ok(m)
     }
 
     fn update_interval(&self, total_steps: u64) -> Option<u64> {
@@ -169,7 +180,20 @@ impl Strategy for PyramidMix {
                 ),
             )
         })?;
-        let w = eq7_step(&current.tier_weights, g, self.eta)?;
+        let mut w = eq7_step(&current.tier_weights, g, self.eta)?;
+        if let Some(c) = self.anchor {
+            let anchor = current.anchor.as_deref().ok_or_else(|| {
+                crate::errors::BenchError::invalid(
+                    "mixture",
+                    format!("{}: the current mixture carries no anchor w*", self.name),
+                )
+            })?;
+            w = project_to_anchor(&w, anchor, c)?;
+        }
         Ok(current.with_tier_weights(w))
+    }
+
+    fn alignment_target(&self) -> AlignmentTarget {
+        self.target
     }
 }

@@ -174,6 +174,9 @@ pub enum WeightKind {
     WeightDataset,
     /// G_k(t), the gradient alignment of tier k.
     Alignment,
+    /// |g_k(t)|, the norm of tier k's gradient at an online update (Eq. 7 favours the tier
+    /// with the largest w_k |g_k|; docs/theory.md).
+    GradNorm,
     /// The training loss.
     Loss,
 }
@@ -184,6 +187,7 @@ impl WeightKind {
             WeightKind::WeightTier => "weight_tier",
             WeightKind::WeightDataset => "weight_dataset",
             WeightKind::Alignment => "alignment",
+            WeightKind::GradNorm => "grad_norm",
             WeightKind::Loss => "loss",
         }
     }
@@ -193,6 +197,7 @@ impl WeightKind {
             "weight_tier" => Some(WeightKind::WeightTier),
             "weight_dataset" => Some(WeightKind::WeightDataset),
             "alignment" => Some(WeightKind::Alignment),
+            "grad_norm" => Some(WeightKind::GradNorm),
             "loss" => Some(WeightKind::Loss),
             _ => None,
         }

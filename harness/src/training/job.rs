@@ -3,9 +3,12 @@
 //! resumes exactly (batches depend only on (seed, step), never on earlier steps).
 use super::sampler::{batch_counts, draw_indices, step_rng};
 use crate::errors::{BenchError, Result};
-use crate::mixture::{registry, Dataset, Mixture, MixtureInput, StrategyConfig, TrainingSignal};
+use crate::mixture::{
+    registry, AlignmentTarget, Dataset, Mixture, MixtureInput, StrategyConfig, TrainingSignal,
+};
 use crate::python::{import, py_err};
 use crate::results::{read_weights, write_weights, WeightKind, WeightRow};
+use crate::theory::online::{alignments, Gram};
 use crate::workers::{Job, WorkerContext};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
@@ -46,6 +49,11 @@ pub struct TrainJob {
     /// own split (`heldout_fraction`), if any.
     #[serde(default)]
     pub heldout_paths: Vec<String>,
+    /// The clean held-out split (the datasets quality scores are measured on): the gradient of
+    /// its loss is the alignment target of `pyramidmix-heldout-align`, taken at the same Δ
+    /// steps from `alignment_batch` of its frames. Other strategies do not read it.
+    #[serde(default)]
+    pub validation_paths: Vec<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -379,7 +387,9 @@ fn checkpoint(
     crate::paths::write_atomic(&job.state_path(), &bytes)
 }
 
-/// Eq. (7) (or remix-dro's) update: G_k from 128-sample mini-batches per non-empty tier.
+/// Eq. (7) (or remix-dro's) update: the Gram matrix of the per-tier gradients from
+/// `alignment_batch`-sample mini-batches per non-empty tier (plus the held-out split's gradient
+/// for the held-out target); G_k under the strategy's alignment target comes from it.
 #[allow(clippy::too_many_arguments)]
 fn online_update(
     py: Python<'_>,
@@ -403,21 +413,40 @@ fn online_update(
             ))
             .map_err(|e| py_err(py, "alignment indices", e))?;
     }
-    let w: Vec<f64> = nonempty.iter().map(|&t| mixture.tier_weights[t]).collect();
-    let (g, _losses): (Vec<f64>, Vec<f64>) = trainer
-        .call_method1("alignment", (groups, w))
+    // The clean held-out split's gradient, for the held-out target only (one more gradient).
+    let target = strategy.alignment_target();
+    let validation = if target == AlignmentTarget::HeldOut {
+        if job.validation_paths.is_empty() {
+            return Err(BenchError::invalid(
+                "validation_paths",
+                format!(
+                    "{} aligns with the clean held-out split's gradient, but the job names no held-out datasets",
+                    job.method
+                ),
+            ));
+        }
+        let frames: usize = trainer
+            .call_method1("frame_count", (job.validation_paths.clone(),))
+            .and_then(|v| v.extract())
+            .map_err(|e| py_err(py, "trainer.frame_count (held-out split)", e))?;
+        let idx = np_indices(py, draw_indices(frames, job.alignment_batch, &mut rng));
+        Some((job.validation_paths.clone(), idx))
+    } else {
+        None
+    };
+    let with_heldout = validation.is_some();
+    let flat: Vec<f64> = trainer
+        .call_method1("gradient_gram", (groups, validation))
         .and_then(|v| {
-            let a = v
-                .get_item(0)?
+            Ok(v.get_item(0)?
                 .extract::<numpy::PyReadonlyArray1<f64>>()?
-                .to_vec()?;
-            let b = v
-                .get_item(1)?
-                .extract::<numpy::PyReadonlyArray1<f64>>()?
-                .to_vec()?;
-            Ok((a, b))
+                .to_vec()?)
         })
-        .map_err(|e| py_err(py, "trainer.alignment", e))?;
+        .map_err(|e| py_err(py, "trainer.gradient_gram", e))?;
+    let gram = Gram::from_flat(nonempty.len(), &flat, with_heldout)?;
+    let w: Vec<f64> = nonempty.iter().map(|&t| mixture.tier_weights[t]).collect();
+    let g = alignments(&gram, &w, target)?;
+    let norms = gram.norms();
     let mut tier_alignment = vec![0.0; mixture.tier_weights.len()];
     for (j, &t) in nonempty.iter().enumerate() {
         tier_alignment[t] = g[j];
@@ -427,6 +456,13 @@ fn online_update(
             index: t as u64 + 1,
             name: format!("tier{}", t + 1),
             value: g[j],
+        });
+        rows.push(WeightRow {
+            step,
+            kind: WeightKind::GradNorm,
+            index: t as u64 + 1,
+            name: format!("tier{}", t + 1),
+            value: norms[j],
         });
     }
     // Per-dataset losses for remix-dro (reference: the proxy policy's loss, 1/q).
