@@ -184,6 +184,7 @@ fn report_renders_every_section_into_one_self_contained_html() {
         "Paper vs ours",
         "detectable",
         "Δ vs full",
+        "No collapse",
     ] {
         assert!(md.contains(s), "markdown lacks {s}");
         assert!(html.contains(s), "html lacks {s}");
@@ -318,4 +319,89 @@ fn regress_fails_on_a_worse_run_and_passes_on_an_honest_rerun() {
         only.to_str().unwrap(),
     ]);
     assert!(!ok && text.contains("--alpha"), "{text}");
+}
+
+#[test]
+fn report_flags_a_collapse_and_compares_the_alignment_targets() {
+    let d = tempfile::tempdir().unwrap();
+    let (run, out) = (d.path().join("run"), d.path().join("out"));
+    let methods: Vec<(&str, f64)> = pyramidbench::mixture::ALIGNMENT_COMPARISON
+        .iter()
+        .map(|m| (*m, 0.5))
+        .collect();
+    make_run(&run, &methods, 2, 10, 3, None);
+    // pyramidmix seed 0 runs onto Tier 3, as measured in issue 20: 0.41/0.33/0.26 → 0.005/0.027/0.968.
+    let mut rows = Vec::new();
+    for (step, w) in [(0u64, [0.41, 0.33, 0.26]), (1000, [0.005, 0.027, 0.968])] {
+        for (k, v) in w.iter().enumerate() {
+            rows.push(WeightRow {
+                step,
+                kind: WeightKind::WeightTier,
+                index: k as u64 + 1,
+                name: format!("tier{}", k + 1),
+                value: *v,
+            });
+        }
+    }
+    write_weights(&weights_path(&run, "pyramidmix", 0), &rows).unwrap();
+    // Held-out losses base and base + 0.02 over the two seeds: mean base + 0.01, std 0.0141.
+    for (i, (m, _)) in methods.iter().enumerate() {
+        for seed in 0..2u64 {
+            let p = run.join("policies").join(format!("{m}-seed{seed}"));
+            std::fs::create_dir_all(&p).unwrap();
+            let loss = 0.4 + 0.1 * i as f64 + 0.02 * seed as f64;
+            write_json(
+                &p.join("train.json"),
+                &serde_json::json!({"heldout_loss": loss}),
+            )
+            .unwrap();
+        }
+    }
+    let (ok, text) = bench(&[
+        "report",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{text}");
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("**Collapse**"), "{md}");
+    assert!(md.contains("- pyramidmix seed 0: Tier 3 at 0.968"), "{md}");
+    assert!(
+        !md.contains("pyramidmix seed 1: Tier"),
+        "seed 1 ends at 0.6 / 0.3 / 0.1"
+    );
+    assert!(md.contains("Alignment targets (issue 20)"), "{md}");
+    let block = &md[md.find("Alignment targets (issue 20)").unwrap()..];
+    let row = |label: &str| {
+        block
+            .lines()
+            .find(|l| l.starts_with(&format!("| {label} |")))
+            .unwrap_or_else(|| panic!("no row {label}"))
+            .to_string()
+    };
+    // Static: 0.41 ± 0.0141, both seeds at 0.6 / 0.3 / 0.1, no collapse.
+    let st = row("PyramidMix (static)");
+    assert!(
+        st.contains("0.4100 ± 0.0141") && st.contains("0.600 / 0.300 / 0.100"),
+        "{st}"
+    );
+    assert!(st.contains("0 of 2"), "{st}");
+    // Full: mean of (0.005, 0.6) = 0.3025 -> 0.302 or 0.303; one of two seeds collapsed.
+    let full = row("PyramidMix (full)");
+    assert!(
+        full.contains("0.5100 ± 0.0141") && full.contains("1 of 2"),
+        "{full}"
+    );
+    assert!(
+        full.contains("/ 0.534"),
+        "Tier 3: (0.968 + 0.1) / 2 = 0.534: {full}"
+    );
+    for l in [
+        "PyramidMix (held-out align)",
+        "PyramidMix (leave-one-out)",
+        "PyramidMix (anchored)",
+    ] {
+        row(l);
+    }
 }

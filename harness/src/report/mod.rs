@@ -154,7 +154,14 @@ pub fn build(runs: &[RunFolder]) -> Result<Report> {
         ("table1", t1),
         ("table1_tests", t1_tests),
         ("table1_detail", t1_detail),
-        ("table2", sections::table2(&a)),
+        ("table2", {
+            let mut t2 = sections::table2(&a);
+            if let Some(b) = sections::alignment_targets(&a, &primary) {
+                t2.md.push_str(&b.md);
+                t2.html.push_str(&b.html);
+            }
+            t2
+        }),
         (
             "quality",
             sections::quality(quality.as_ref().map(|(d, q)| (d.as_str(), q.as_slice()))),

@@ -5,9 +5,10 @@ use super::table::{Cell, Table};
 use crate::mixture::registry;
 use crate::results::{QualityRow, RunFolder, Split, WeightKind, WeightRow};
 use crate::stats::aggregate::{Analysis, SeedStats};
-use crate::stats::describe::mean;
+use crate::stats::describe::{mean, sample_std};
 use crate::stats::power::{mde_proportions, mde_seeds};
 use crate::stats::welch::{mark, welch, WelchOutcome};
+use crate::theory::online::COLLAPSE;
 use std::collections::BTreeMap;
 
 /// The paper's five tasks, in its column order.
@@ -424,7 +425,160 @@ pub fn weights(runs: &[&RunFolder], methods: &[String]) -> Section {
         }
         s.push_table(&t);
     }
+    let found = collapses(runs);
+    if found.is_empty() {
+        s.push_text(&format!(
+            "No collapse: no run ended training with a tier weight above {COLLAPSE}."
+        ));
+    } else {
+        s.push_text(&format!(
+            "**Collapse** (a tier above {COLLAPSE} at the end of training: the online update ran \
+             the mixture onto one tier; docs/theory.md, Eq. 7):"
+        ));
+        let items: Vec<String> = found
+            .iter()
+            .map(|(m, seed, tier, w)| format!("{m} seed {seed}: Tier {tier} at {w:.3}"))
+            .collect();
+        s.push_list(&items);
+    }
     s
+}
+
+/// The tier weights at the last logged step of one weights log, by tier index.
+fn final_tier_weights(rows: &[WeightRow]) -> Vec<(u64, f64)> {
+    let tiers = rows.iter().filter(|r| r.kind == WeightKind::WeightTier);
+    let Some(last) = tiers.clone().map(|r| r.step).max() else {
+        return Vec::new();
+    };
+    let mut v: Vec<(u64, f64)> = tiers
+        .filter(|r| r.step == last)
+        .map(|r| (r.index, r.value))
+        .collect();
+    v.sort_by_key(|x| x.0);
+    v
+}
+
+/// Every (method, seed, tier, weight) whose training ended with a tier above [`COLLAPSE`].
+pub fn collapses(runs: &[&RunFolder]) -> Vec<(String, u64, u64, f64)> {
+    let mut out = Vec::new();
+    for r in runs {
+        for ((m, seed), rows) in &r.weights {
+            if let Some(&(tier, w)) = final_tier_weights(rows)
+                .iter()
+                .filter(|x| x.1 > COLLAPSE)
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+            {
+                out.push((m.clone(), *seed, tier, w));
+            }
+        }
+    }
+    out
+}
+
+/// Issue 20's block: the static start, Eq. (7) and the alignment variants side by side (held-out
+/// loss, final tier weights, collapses, success); None when no variant ran.
+pub fn alignment_targets(a: &Analysis, runs: &[&RunFolder]) -> Option<Section> {
+    let present = |m: &str| {
+        a.methods.iter().any(|x| x == m)
+            || runs.iter().any(|r| {
+                r.weights.keys().any(|(x, _)| x == m) || r.meta.methods.iter().any(|x| x == m)
+            })
+    };
+    let variants = &crate::mixture::ALIGNMENT_COMPARISON[2..];
+    if !variants.iter().any(|m| present(m)) {
+        return None;
+    }
+    const STATIC: &str = "pyramidmix-static";
+    let mut t = Table::new(
+        format!(
+            "Alignment targets (issue 20): held-out loss of the trained policy (mean ± std over seeds), tier weights at the end of training (mean over seeds), seeds ending with a tier above {COLLAPSE}, success rate (%) averaged over tasks; Δ vs PyramidMix (static) in percentage points, Welch p vs static."
+        ),
+        &[
+            "Method",
+            "Held-out loss",
+            "Final tier weights",
+            "Collapsed",
+            "Unseen avg",
+            "Δ vs static (unseen)",
+            "p vs static (unseen)",
+            "Seen avg",
+            "Δ vs static (seen)",
+            "p vs static (seen)",
+        ],
+    );
+    for &m in crate::mixture::ALIGNMENT_COMPARISON {
+        if !present(m) {
+            continue;
+        }
+        let losses: Vec<f64> = runs
+            .iter()
+            .flat_map(|r| r.heldout_loss.iter())
+            .filter(|((x, _), _)| x == m)
+            .map(|(_, v)| *v)
+            .collect();
+        let loss = match (mean(&losses), sample_std(&losses)) {
+            (Some(mu), Some(sd)) => format!("{mu:.4} ± {sd:.4}"),
+            (Some(mu), None) => format!("{mu:.4} (1 seed)"),
+            _ => "—".into(),
+        };
+        let finals: Vec<Vec<(u64, f64)>> = runs
+            .iter()
+            .flat_map(|r| r.weights.iter())
+            .filter(|((x, _), _)| x == m)
+            .map(|(_, rows)| final_tier_weights(rows))
+            .filter(|v| !v.is_empty())
+            .collect();
+        let mut per_tier: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+        for v in &finals {
+            for (k, w) in v {
+                per_tier.entry(*k).or_default().push(*w);
+            }
+        }
+        let weights = if per_tier.is_empty() {
+            "—".to_string()
+        } else {
+            per_tier
+                .values()
+                .map(|v| format!("{:.3}", mean(v).unwrap_or(f64::NAN)))
+                .collect::<Vec<_>>()
+                .join(" / ")
+        };
+        let collapsed = finals
+            .iter()
+            .filter(|v| v.iter().any(|x| x.1 > COLLAPSE))
+            .count();
+        let mut row = vec![
+            Cell::new(label(m)),
+            Cell::new(loss),
+            Cell::new(weights),
+            Cell::new(format!("{collapsed} of {}", finals.len())),
+        ];
+        for split in [Split::Unseen, Split::Seen] {
+            let Some(avg) = a.average(m, split) else {
+                row.extend([Cell::new("—"), Cell::new("—"), Cell::new("—")]);
+                continue;
+            };
+            row.push(Cell::new(mean_std(&avg.stats)));
+            match a.average(STATIC, split) {
+                Some(st) if m != STATIC => {
+                    row.push(Cell::new(format!(
+                        "{:+.1}",
+                        100.0 * (avg.stats.mean - st.stats.mean)
+                    )));
+                    row.push(Cell::new(welch_text(&Some(welch(
+                        &avg.stats.values(),
+                        &st.stats.values(),
+                    )))));
+                }
+                Some(_) => row.extend([Cell::new("—"), Cell::new("—")]),
+                None => row.extend([Cell::new("no static run"), Cell::new("—")]),
+            }
+        }
+        t.push(row);
+    }
+    let mut s = Section::default();
+    s.push_table(&t);
+    Some(s)
 }
 
 /// The design of the run and the smallest gaps it could resolve.

@@ -237,6 +237,9 @@ pub struct Scaling {
 pub const WEIGHTS_HEADER: &str = "step,kind,index,name,value";
 
 /// The weights file of one training run.
+/// Where `bench run` trains each (method, seed): `policies/<method>-seed<s>/`.
+pub const POLICIES_DIR: &str = "policies";
+
 pub fn weights_path(run_dir: &Path, method: &str, seed: u64) -> PathBuf {
     run_dir
         .join(WEIGHTS_DIR)
@@ -520,6 +523,9 @@ pub struct RunFolder {
     pub scaling: Option<Scaling>,
     /// (method, seed) → weights rows, for every weights file present.
     pub weights: BTreeMap<(String, u64), Vec<WeightRow>>,
+    /// (method, seed) → the trained policy's held-out loss, from `policies/<method>-seed<s>/
+    /// train.json` where one is present and has one.
+    pub heldout_loss: BTreeMap<(String, u64), f64>,
 }
 
 impl RunFolder {
@@ -576,6 +582,22 @@ impl RunFolder {
                 weights.insert((method.to_string(), seed), read_weights(&p)?);
             }
         }
+        let mut heldout_loss = BTreeMap::new();
+        for m in &meta.methods {
+            for &seed in &meta.seeds {
+                let p = dir
+                    .join(POLICIES_DIR)
+                    .join(format!("{m}-seed{seed}"))
+                    .join("train.json");
+                if !p.is_file() {
+                    continue;
+                }
+                let v: serde_json::Value = read_json(&p)?;
+                if let Some(h) = v.get("heldout_loss").and_then(serde_json::Value::as_f64) {
+                    heldout_loss.insert((m.clone(), seed), h);
+                }
+            }
+        }
         Ok(RunFolder {
             dir: dir.to_path_buf(),
             meta,
@@ -583,6 +605,7 @@ impl RunFolder {
             quality,
             scaling,
             weights,
+            heldout_loss,
         })
     }
 }
