@@ -247,3 +247,37 @@ fn the_anchor_bounds_every_step_whatever_the_gradients() {
     }
     assert!(tr.collapsed_at.is_none());
 }
+
+#[test]
+fn leave_one_out_matches_its_hand_derived_form() {
+    // Equal pairwise cosine c: G_k = c S / sqrt(c S^2 + (1 - c) Q), S and Q the sum and the sum
+    // of squares of w_j |g_j| over j != k. With c > 0 the tier whose complement is most evenly
+    // spread aligns best -- from (0.8, 0.1, 0.1) that is Tier 1, so K = 3 still runs to a vertex.
+    let norms = [1.0, 1.3, 1.8];
+    let w = [0.5, 0.2, 0.3];
+    for c in [0.1, 0.3, 0.8] {
+        let g = Gram::equicorrelated(&norms, c, None).unwrap();
+        let got = alignments(&g, &w, AlignmentTarget::LeaveOneOut).unwrap();
+        for k in 0..3 {
+            let others: Vec<f64> = (0..3)
+                .filter(|&j| j != k)
+                .map(|j| w[j] * norms[j])
+                .collect();
+            let s: f64 = others.iter().sum();
+            let q: f64 = others.iter().map(|x| x * x).sum();
+            let want = c * s / (c * s * s + (1.0 - c) * q).sqrt();
+            assert!(close(got[k], want, 1e-12), "c {c} k {k}: {got:?}");
+        }
+    }
+    let tr = simulate(&SimSpec {
+        gram: Gram::equicorrelated(&[1.0; 3], 0.3, None).unwrap(),
+        init: vec![0.8, 0.1, 0.1],
+        eta: 0.1,
+        updates: 2000,
+        target: AlignmentTarget::LeaveOneOut,
+        anchor: None,
+    })
+    .unwrap();
+    assert_eq!(tr.leader, 0);
+    assert!(tr.collapsed_at.is_some());
+}

@@ -461,6 +461,8 @@ fn run_online(a: OnlineArgs) -> Result<()> {
         &SWEEP_COSINES,
         &SWEEP_UPDATES,
         target,
+        heldout.as_deref(),
+        a.anchor,
     )
     .context("theory online sweep")?;
     if a.json {
@@ -547,5 +549,11 @@ fn run_online(a: OnlineArgs) -> Result<()> {
         })
         .collect();
     println!("{}", crate::cli::common::markdown_table(&h, &rows));
+    let left = SWEEP_ETAS.len() * SWEEP_COSINES.len() - cells.len();
+    if left > 0 {
+        println!(
+            "({left} cells left out: no vectors have those pairwise cosines together with --heldout-cosine)"
+        );
+    }
     Ok(())
 }

@@ -86,7 +86,11 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         &table.datasets,
         &prepared.heldout,
         &vocab,
-        |m, s| req.out.join(results::POLICIES_DIR).join(format!("{m}-seed{s}")),
+        |m, s| {
+            req.out
+                .join(results::POLICIES_DIR)
+                .join(format!("{m}-seed{s}"))
+        },
     );
     let t = Instant::now();
     let outs = train_all(cx, &jobs).context("training")?;

@@ -430,8 +430,11 @@ pub struct SweepCell {
     pub leader: usize,
 }
 
-/// Eq. (7) over a grid of η and pairwise cosine, with the max weight after each update count
-/// in `checkpoints` (ascending) and the first collapse within the largest.
+/// The online update over a grid of η and pairwise cosine, with the max weight after each update
+/// count in `checkpoints` and the first collapse within the largest. `heldout`: cos(g_k, g_val)
+/// per tier, for the held-out target; a cell where no vectors have those cosines together with
+/// the pairwise one is left out (the caller sees fewer cells).
+#[allow(clippy::too_many_arguments)]
 pub fn sweep(
     norms: &[f64],
     init: &[f64],
@@ -439,18 +442,23 @@ pub fn sweep(
     cosines: &[f64],
     checkpoints: &[usize],
     target: AlignmentTarget,
+    heldout: Option<&[f64]>,
+    anchor: Option<f64>,
 ) -> Result<Vec<SweepCell>> {
     let last = checkpoints.iter().copied().max().unwrap_or(0);
     let mut out = Vec::new();
     for &eta in etas {
         for &c in cosines {
+            if heldout.is_some() && Gram::equicorrelated(norms, c, heldout).is_err() {
+                continue;
+            }
             let tr = simulate(&SimSpec {
-                gram: Gram::equicorrelated(norms, c, None)?,
+                gram: Gram::equicorrelated(norms, c, heldout)?,
                 init: init.to_vec(),
                 eta,
                 updates: last,
                 target,
-                anchor: None,
+                anchor,
             })?;
             out.push(SweepCell {
                 eta,
