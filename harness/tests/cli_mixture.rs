@@ -161,3 +161,56 @@ fn theory_fit_json_keys() {
     }
     assert!((v["beta"].as_f64().unwrap() - 0.38).abs() < 1e-3);
 }
+
+#[test]
+fn alignment_variants_run_by_name_with_their_target_and_bounds() {
+    let json = |m: &str, extra: &[&str]| {
+        let mut a = vec!["weights", "--method", m, "--quality", "3,2,1", "--json"];
+        a.extend_from_slice(extra);
+        let (ok, out, err) = bench(&a);
+        assert!(ok, "{m}: {err}");
+        serde_json::from_str::<serde_json::Value>(&out).unwrap()
+    };
+    assert_eq!(json("pyramidmix", &[])["alignment_target"], "mixture");
+    assert_eq!(
+        json("pyramidmix-heldout-align", &[])["alignment_target"],
+        "held-out"
+    );
+    assert_eq!(
+        json("pyramidmix-loo", &[])["alignment_target"],
+        "leave-one-out"
+    );
+    assert!(json("pyramidmix-static", &[])["alignment_target"].is_null());
+    // Anchored: the bounds are w*/c and c w* of its own (Eq. 6 here) start.
+    let v = json("pyramidmix-anchored", &["--anchor-factor", "1.5"]);
+    let w: Vec<f64> = serde_json::from_value(v["tier_weights"].clone()).unwrap();
+    let lo: Vec<f64> = serde_json::from_value(v["anchor_bounds"]["low"].clone()).unwrap();
+    let hi: Vec<f64> = serde_json::from_value(v["anchor_bounds"]["high"].clone()).unwrap();
+    for k in 0..3 {
+        assert!((lo[k] - w[k] / 1.5).abs() < 1e-12 && (hi[k] - w[k] * 1.5).abs() < 1e-12);
+    }
+    let (ok, _, err) = bench(&[
+        "weights",
+        "--method",
+        "pyramidmix-anchored",
+        "--quality",
+        "3,2,1",
+        "--anchor-factor",
+        "0.5",
+    ]);
+    assert!(!ok && err.contains("anchor-factor"), "{err}");
+}
+
+#[test]
+fn theory_online_shows_the_collapse_and_refuses_bad_cosines() {
+    let (ok, out, err) = bench(&["theory", "online", "--norms", "1,1.3,1.8"]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("runs to argmax_k w_k(0)|g_k| = Tier 3"),
+        "{out}"
+    );
+    let (ok, _, err) = bench(&["theory", "online", "--cosine=-0.9"]);
+    assert!(!ok && err.contains("positive semi-definite"), "{err}");
+    let (ok, _, err) = bench(&["theory", "online", "--target", "heldout"]);
+    assert!(!ok && err.contains("--heldout-cosine"), "{err}");
+}

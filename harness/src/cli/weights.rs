@@ -58,6 +58,9 @@ pub struct Args {
     /// exact-optimum: trajectories drawn over training (default: the corpus size).
     #[arg(long)]
     pub draws: Option<u64>,
+    /// pyramidmix-anchored: the tier weights stay within this factor c of the initialisation.
+    #[arg(long, default_value_t = crate::mixture::ANCHOR_FACTOR_DEFAULT)]
+    pub anchor_factor: f64,
     /// octo-size-weighted: name=weight,... (others 1.0).
     #[arg(long)]
     pub hand_weights: Option<String>,
@@ -127,6 +130,7 @@ pub fn build_input(args: &Args) -> Result<(MixtureInput, StrategyConfig, bool), 
         min_coverage: args.min_coverage,
         max_epochs: args.max_epochs,
         split: args.split.parse::<SplitRule>()?,
+        anchor_factor: args.anchor_factor,
         ..StrategyConfig::default()
     };
     if let Some(h) = &args.hand_weights {
@@ -212,6 +216,14 @@ pub fn run(args: Args) -> Result<()> {
             "tier_diversity": mix.tiering.diversity,
             "update_interval_per_500k_steps": interval,
         });
+        let mut v = v;
+        if interval.is_some() {
+            v["alignment_target"] = serde_json::json!(strategy.alignment_target());
+        }
+        if let Some(a) = &mix.anchor {
+            let (lo, hi) = crate::theory::online::anchor_bounds(a, cfg.anchor_factor);
+            v["anchor_bounds"] = serde_json::json!({"low": lo, "high": hi});
+        }
         println!("{v}");
         return Ok(());
     }
@@ -225,6 +237,33 @@ pub fn run(args: Args) -> Result<()> {
             .map(|i| i.to_string())
             .unwrap_or_else(|| "never (static)".into())
     );
+    if interval.is_some() {
+        println!(
+            "online update: G_k = {}",
+            match strategy.alignment_target() {
+                crate::mixture::AlignmentTarget::Mixture => "cos(g_k, sum_j w_j g_j) (Eq. 7)",
+                crate::mixture::AlignmentTarget::HeldOut =>
+                    "cos(g_k, g_val), g_val the clean held-out split's gradient",
+                crate::mixture::AlignmentTarget::LeaveOneOut =>
+                    "cos(g_k, sum_{j!=k} w_j g_j) (leave-one-out)",
+            }
+        );
+    }
+    if let Some(a) = &mix.anchor {
+        let (lo, hi) = crate::theory::online::anchor_bounds(a, cfg.anchor_factor);
+        println!(
+            "anchored: every update keeps w*/c <= w <= c w*, c = {}: low [{}], high [{}]",
+            cfg.anchor_factor,
+            lo.iter()
+                .map(|x| format!("{x:.6}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            hi.iter()
+                .map(|x| format!("{x:.6}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     println!("tier  members  q_k        D_k  weight");
     for t in 0..mix.tiering.k {
         println!(
