@@ -105,26 +105,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None
     };
     let root = common::root_with_python()?;
-    let tasks_arg = args
-        .tasks
-        .clone()
-        .or_else(|| (!preset.tasks.is_empty()).then(|| preset.tasks.join(",")));
-    let (robots_arg, per_split) = preset.robot_selection(args.embodiments.as_deref());
-    let pairs = common::filter_pairs(
-        common::registry_pairs(None)?,
-        Some(&preset.suite),
-        tasks_arg.as_deref(),
-        robots_arg.as_deref(),
-    )?;
-    let mut plan = EvalPlan::new(pairs, per_split);
-    plan.task_text = engine::task_texts()?;
-    plan.control = preset.controller;
-    if plan.pairs.is_empty() {
-        anyhow::bail!(BenchError::invalid(
-            "--tasks/--embodiments",
-            "no (task, robot) pair left to evaluate"
-        ));
-    }
+    let plan = eval_plan(&preset, args.tasks.as_deref(), args.embodiments.as_deref())?;
     let out = args
         .out
         .clone()
@@ -150,6 +131,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         t_all.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// The (task, robot) cells a run of `preset` evaluates (`--tasks`, `--embodiments` override the
+/// preset's), with the task strings and control path; the interpreter must be started.
+pub fn eval_plan(
+    preset: &crate::presets::Preset,
+    tasks: Option<&str>,
+    embodiments: Option<&str>,
+) -> anyhow::Result<EvalPlan> {
+    let tasks_arg = tasks
+        .map(str::to_string)
+        .or_else(|| (!preset.tasks.is_empty()).then(|| preset.tasks.join(",")));
+    let (robots_arg, per_split) = preset.robot_selection(embodiments);
+    let pairs = common::filter_pairs(
+        common::registry_pairs(None)?,
+        Some(&preset.suite),
+        tasks_arg.as_deref(),
+        robots_arg.as_deref(),
+    )?;
+    let mut plan = EvalPlan::new(pairs, per_split);
+    plan.task_text = engine::task_texts()?;
+    plan.control = preset.controller;
+    if plan.pairs.is_empty() {
+        anyhow::bail!(BenchError::invalid(
+            "--tasks/--embodiments",
+            "no (task, robot) pair left to evaluate"
+        ));
+    }
+    Ok(plan)
 }
 
 /// Table 1 (seen / unseen) for what ran.

@@ -82,47 +82,98 @@ pub fn eval_units(
     record: u64,
     record_dir: &std::path::Path,
 ) -> Vec<EvalUnit> {
-    let mut out = Vec::new();
-    for p in &plan.pairs {
-        for t in 0..trials {
-            let key = TrialKey {
-                method: method.into(),
-                seed,
-                task: p.task.clone(),
-                embodiment: p.robot.clone(),
-                trial: t,
-            };
-            if done.contains(&key) {
-                continue;
-            }
-            out.push(EvalUnit {
-                key,
-                split: p.split,
-                job: EpisodeJob {
-                    env: EnvSpec::new(&p.suite, &p.task, &p.robot).with_control(plan.control),
-                    seed: crate::seed::trial_seed(seed, method, &p.task, &p.robot, t),
-                    controller: ControllerSpec::Policy {
-                        path: policy_path.into(),
-                        task_text: plan.task_text.get(&p.task).cloned(),
+    let cells = TrialCells {
+        method,
+        seed_method: method,
+        seed,
+        trials,
+        max_steps,
+        record,
+        record_dir,
+    };
+    cells.units(plan, done, |p| ControllerSpec::Policy {
+        path: policy_path.into(),
+        task_text: plan.task_text.get(&p.task).cloned(),
+    })
+}
+
+/// The trials of one (method, seed) over a plan's cells: trial `t` of cell (task, robot) gets
+/// `trial_seed(seed, seed_method, task, robot, t)` (`seed_method` is the method itself in
+/// `bench run`; `bench eval --seeds-of M` borrows strategy M's trials) and the first `record`
+/// trials of each cell are recorded.
+#[derive(Debug, Clone, Copy)]
+pub struct TrialCells<'a> {
+    pub method: &'a str,
+    pub seed_method: &'a str,
+    pub seed: u64,
+    pub trials: u64,
+    pub max_steps: Option<u64>,
+    pub record: u64,
+    pub record_dir: &'a std::path::Path,
+}
+
+impl TrialCells<'_> {
+    /// The units not yet in `done`, the controller of each cell from `controller`.
+    pub fn units(
+        &self,
+        plan: &EvalPlan,
+        done: &HashSet<TrialKey>,
+        controller: impl Fn(&PairInfo) -> ControllerSpec,
+    ) -> Vec<EvalUnit> {
+        let (method, seed) = (self.method, self.seed);
+        let mut out = Vec::new();
+        for p in &plan.pairs {
+            for t in 0..self.trials {
+                let key = TrialKey {
+                    method: method.into(),
+                    seed,
+                    task: p.task.clone(),
+                    embodiment: p.robot.clone(),
+                    trial: t,
+                };
+                if done.contains(&key) {
+                    continue;
+                }
+                out.push(EvalUnit {
+                    key,
+                    split: p.split,
+                    job: EpisodeJob {
+                        env: EnvSpec::new(&p.suite, &p.task, &p.robot).with_control(plan.control),
+                        seed: crate::seed::trial_seed(seed, self.seed_method, &p.task, &p.robot, t),
+                        controller: controller(p),
+                        max_steps: self.max_steps,
+                        record: (t < self.record).then(|| RecordSpec {
+                            path: self
+                                .record_dir
+                                .join(format!(
+                                    "{method}-seed{seed}-{}-{}-trial{t}.rrd",
+                                    p.task, p.robot
+                                ))
+                                .to_string_lossy()
+                                .into_owned(),
+                            method: method.into(),
+                            seed,
+                            trial: t,
+                        }),
                     },
-                    max_steps,
-                    record: (t < record).then(|| RecordSpec {
-                        path: record_dir
-                            .join(format!(
-                                "{method}-seed{seed}-{}-{}-trial{t}.rrd",
-                                p.task, p.robot
-                            ))
-                            .to_string_lossy()
-                            .into_owned(),
-                        method: method.into(),
-                        seed,
-                        trial: t,
-                    }),
-                },
-            });
+                });
+            }
         }
+        out
     }
-    out
+}
+
+/// The episode recordings' viewer layout, `recordings/episode.rbl` (`envs.recording_blueprint`;
+/// open a trial with `rerun TRIAL.rrd episode.rbl`).
+pub fn write_episode_blueprint(record_dir: &std::path::Path) -> Result<()> {
+    use pyo3::prelude::*;
+    let path = record_dir.join("episode.rbl");
+    Python::attach(|py| {
+        crate::python::import(py, "envs.recording_blueprint")?
+            .call_method1("save", (path.to_string_lossy().as_ref(),))
+            .map(|_| ())
+            .map_err(|e| crate::python::py_err(py, "envs.recording_blueprint.save", e))
+    })
 }
 
 /// The log line of one finished unit; a unit whose worker failed twice is a failed trial with
@@ -245,5 +296,39 @@ mod tests {
         let again = eval_units(&p, "uniform", 0, "/p.pt", 3, Some(50), &done, 1, dir);
         let seeds: Vec<u64> = units.iter().map(|u| u.job.seed).collect();
         assert_eq!(seeds, again.iter().map(|u| u.job.seed).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn borrowed_trial_seeds_are_the_other_methods_and_labels_stay_ours() {
+        let p = plan();
+        let dir = std::path::Path::new("/tmp/rec");
+        let theirs = eval_units(&p, "uniform", 2, "/p.pt", 2, None, &HashSet::new(), 0, dir);
+        let cells = TrialCells {
+            method: "mine",
+            seed_method: "uniform",
+            seed: 2,
+            trials: 2,
+            max_steps: None,
+            record: 1,
+            record_dir: dir,
+        };
+        let ours = cells.units(&p, &HashSet::new(), |_| ControllerSpec::Expert {
+            params: serde_json::Value::Null,
+        });
+        assert_eq!(ours.len(), theirs.len());
+        for (a, b) in ours.iter().zip(&theirs) {
+            assert_eq!(a.job.seed, b.job.seed);
+            assert_eq!(a.key.method, "mine");
+            assert_eq!(
+                (&a.key.task, &a.key.embodiment, a.key.trial),
+                (&b.key.task, &b.key.embodiment, b.key.trial)
+            );
+        }
+        let rec = ours[0].job.record.as_ref().expect("trial 0 recorded");
+        assert!(
+            rec.path.ends_with("mine-seed2-stack-Panda-trial0.rrd"),
+            "{}",
+            rec.path
+        );
     }
 }

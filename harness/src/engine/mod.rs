@@ -16,6 +16,7 @@
 pub mod early_stop;
 mod eval;
 mod expert;
+pub mod outside;
 mod pipeline;
 mod prepare;
 pub mod scaling;
@@ -23,7 +24,10 @@ pub mod scaling;
 mod tests;
 mod train;
 
-pub use eval::{eval_units, run_trials, task_texts, trial_record, EvalPlan, EvalUnit};
+pub use eval::{
+    eval_units, run_trials, task_texts, trial_record, write_episode_blueprint, EvalPlan, EvalUnit,
+    TrialCells,
+};
 pub use expert::{expert_check, CheckRow};
 pub use pipeline::{run, RunOutcome};
 pub use prepare::{prepare_corpus, quality_table, Prepared};

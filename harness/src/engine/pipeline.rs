@@ -129,6 +129,9 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
             &req.out.join("recordings"),
         ));
     }
+    if req.record > 0 && !units.is_empty() {
+        super::write_episode_blueprint(&req.out.join("recordings"))?;
+    }
     let t = Instant::now();
     let planned = units.len();
     progress::started(cx.reporter, Stage::Trials, planned);
