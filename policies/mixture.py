@@ -14,10 +14,10 @@ Every number comes from ``bench weights ... --json`` (the Rust strategies of
 
 ``weights(method, quality, ...)`` is the one-shot call. Keyword arguments map to the flags of
 ``bench weights`` (``sizes``, ``diversity``, ``names``, ``level``, ``beta``, ``temperature``,
-``min_coverage``, ``k``, ``eta``, ``split``, ``max_epochs``, ``draws``); see ``bench weights
---help``. The binary is ``$PYRAMIDBENCH_BENCH``, else ``<project>/target/release/bench``, else
-``bench`` on ``PATH``. A training loop with a torch ``WeightedRandomSampler`` is in
-``policies/README.md``.
+``min_coverage``, ``k``, ``eta``, ``split``, ``max_epochs``, ``draws``, ``anchor_factor``);
+see ``bench weights --help``. The binary is ``$PYRAMIDBENCH_BENCH``, else
+``<project>/target/release/bench``, else ``bench`` on ``PATH``. A training loop with a torch
+``WeightedRandomSampler`` is in ``policies/README.md``.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 _FLAGS = ("sizes", "diversity", "names", "level", "beta", "temperature", "min_coverage", "k",
-          "eta", "split", "max_epochs", "draws")
+          "eta", "split", "max_epochs", "draws", "anchor_factor")
 
 
 class BenchWeightsError(RuntimeError):
@@ -79,7 +79,8 @@ def weights_args(method: str, quality: Sequence[float], *,
     if tier_weights is not None:
         args += ["--tier-weights", _fmt([float(w) for w in tier_weights])]
     if alignment is not None:
-        args += ["--alignment", _fmt([float(g) for g in alignment])]
+        # ``--alignment=...``: a list that starts with a negative cosine is not a flag.
+        args += [f"--alignment={_fmt([float(g) for g in alignment])}"]
     return [*args, "--json"]
 
 

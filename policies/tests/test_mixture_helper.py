@@ -67,3 +67,18 @@ def test_static_strategies_keep_their_weights_and_bad_input_is_named() -> None:
         mixture.weights("nosuch", [1.0])
     with pytest.raises(TypeError, match="colour"):
         mixture.weights("uniform", [1.0], colour=1)
+
+
+def test_anchored_update_stays_within_its_factor() -> None:
+    mix = mixture.Mixture("pyramidmix-anchored", [3.0, 2.0, 1.0], anchor_factor=1.5)
+    w_star = np.array(mix.tier_weights)
+    low = np.array(mix.state["anchor_bounds"]["low"])
+    high = np.array(mix.state["anchor_bounds"]["high"])
+    np.testing.assert_allclose(low, w_star / 1.5, rtol=1e-12)
+    np.testing.assert_allclose(high, w_star * 1.5, rtol=1e-12)
+    for _ in range(30):  # Eq. (7) alone would run to Tier 3 under these alignments
+        w = np.array(mix.update([-1.0, -1.0, 1.0]))
+        tiers = np.array(mix.tier_weights)
+        assert np.all(tiers >= low - 1e-12) and np.all(tiers <= high + 1e-12)
+        assert abs(w.sum() - 1.0) < 1e-12
+    np.testing.assert_allclose(mix.tier_weights[2], high[2], rtol=1e-12)
