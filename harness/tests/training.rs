@@ -208,3 +208,21 @@ fn alignment_variants_train_and_log_their_alignments() {
     let e = err.expect("an error");
     assert!(e.contains("validation_paths"), "{e}");
 }
+
+#[test]
+fn scheduler_state_floats_round_trip_exactly() {
+    // A resumed run reads its tier weights back from JSON: every f64 must parse to the very
+    // value written (serde_json's float_roundtrip), or the resume drifts by an ulp.
+    let w = 0.094_578_088_354_444_05_f64;
+    let back: f64 = serde_json::from_str(&serde_json::to_string(&w).unwrap()).unwrap();
+    assert_eq!(back.to_bits(), w.to_bits());
+    let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+    for _ in 0..200_000 {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        let v = (x >> 11) as f64 / (1u64 << 53) as f64;
+        let back: f64 = serde_json::from_str(&serde_json::to_string(&v).unwrap()).unwrap();
+        assert_eq!(back.to_bits(), v.to_bits(), "{v}");
+    }
+}
