@@ -60,6 +60,7 @@ fn make_run(
                             steps: 100,
                             ret: 1.0,
                             wall_s: 0.01,
+                            progress: 0.5,
                             error: None,
                             fault: None,
                         });

@@ -160,6 +160,7 @@ mod tests {
             steps: 1,
             ret: 0.0,
             wall_s: 0.0,
+            progress: if success { 1.0 } else { 0.0 },
             error: None,
             fault: None,
         }

@@ -206,6 +206,7 @@ pub fn trial_record(unit: &EvalUnit, outcome: executor::UnitResult<EpisodeOutcom
         steps: o.steps,
         ret: o.ret,
         wall_s: o.wall_s,
+        progress: o.progress,
         error: o.error,
         fault,
     }

@@ -5,6 +5,7 @@
 //! - [`figures`]: scaling fit, α* vs ρ, w(t) / G_k(t) / loss over training, success vs datasets.
 //! - [`svg`]: the small SVG plotter; [`table`]: tables as Markdown and HTML.
 //! - [`template`]: `reports/templates/*.tmpl` rendering; [`paper`]: `reports/paper_reference.toml`.
+pub mod failures;
 pub mod figures;
 pub mod paper;
 pub mod sections;
@@ -21,13 +22,14 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The placeholders both templates may use.
-pub const PLACEHOLDERS: [&str; 13] = [
+pub const PLACEHOLDERS: [&str; 14] = [
     "title",
     "runs",
     "design",
     "table1",
     "table1_tests",
     "table1_detail",
+    "failures",
     "table2",
     "quality",
     "weights",
@@ -154,6 +156,7 @@ pub fn build(runs: &[RunFolder]) -> Result<Report> {
         ("table1", t1),
         ("table1_tests", t1_tests),
         ("table1_detail", t1_detail),
+        ("failures", failures::section(&trials, &a.methods, &a.tasks)),
         ("table2", {
             let mut t2 = sections::table2(&a);
             if let Some(b) = sections::alignment_targets(&a, &primary) {

@@ -105,6 +105,10 @@ pub struct TrialRecord {
     #[serde(rename = "return")]
     pub ret: f64,
     pub wall_s: f64,
+    /// The best task stage the episode reached (0..1, 1 = success: the task's `progress`, see
+    /// envs/README.md); 0 in logs written before it was recorded.
+    #[serde(default)]
+    pub progress: f64,
     /// Why the episode failed abnormally (simulator error, NaN action...); counted as a failure.
     pub error: Option<String>,
     /// An infrastructure error (a worker lost twice, a recording or file that could not be
@@ -709,6 +713,7 @@ mod tests {
             steps: 10,
             ret: 1.5,
             wall_s: 0.25,
+            progress: if success { 1.0 } else { 0.0 },
             error: None,
             fault: None,
         }
@@ -725,6 +730,7 @@ mod tests {
                 "embodiment",
                 "error",
                 "method",
+                "progress",
                 "return",
                 "seed",
                 "split",

@@ -273,6 +273,7 @@ mod tests {
                 steps: 1,
                 ret: 0.0,
                 wall_s: 0.0,
+                progress: if i < succ { 1.0 } else { 0.25 },
                 error: None,
                 fault: None,
             })
