@@ -7,6 +7,8 @@ from typing import Any
 
 from policies.errors import PolicyError
 
+EXECUTIONS = ("first", "temporal_ensemble")
+
 
 @dataclass
 class TrainConfig:
@@ -36,6 +38,15 @@ class TrainConfig:
     # ones. Normalisation statistics still come from the whole datasets.
     max_episodes_per_dataset: int | list[int] | None = None
     subset_seed: int = 0
+    # Observation noise augmentation: Gaussian noise of this std (in normalised units) added to
+    # every training batch's observations (not to evaluation or loss-measurement batches).
+    obs_noise: float = 0.0
+    # How the evaluation policy executes a predicted action chunk (chunk > 1): "first" runs the
+    # first action of each new chunk (receding horizon); "temporal_ensemble" runs, at step t, the
+    # weighted mean of every still-overlapping chunk's prediction for t, weights exp(-m * i) with
+    # i = 0 for the oldest prediction (ACT, Zhao et al. 2023), m = ensemble_decay.
+    execution: str = "first"
+    ensemble_decay: float = 0.01
 
     @staticmethod
     def from_dict(d: dict[str, Any] | None) -> TrainConfig:
@@ -65,6 +76,12 @@ class TrainConfig:
             raise bad("min_lr_ratio", "expected 0..1")
         if not 0.0 <= self.heldout_fraction < 1.0:
             raise bad("heldout_fraction", "expected 0 <= f < 1")
+        if self.execution not in EXECUTIONS:
+            raise bad("execution", f"expected one of {', '.join(EXECUTIONS)}")
+        if not self.ensemble_decay >= 0:
+            raise bad("ensemble_decay", "expected >= 0")
+        if not self.obs_noise >= 0:
+            raise bad("obs_noise", "expected >= 0")
         if self.weight_decay < 0 or self.grad_clip < 0:
             raise bad("weight_decay" if self.weight_decay < 0 else "grad_clip", "expected >= 0")
         caps = self.max_episodes_per_dataset

@@ -8,8 +8,11 @@ normaliser and the task vocabulary. ``load_policy(path)`` gives a ``Policy``:
   sets the task (a string of the vocabulary; needed when the vocabulary has several) and the
   embodiment (selects the normaliser row; an unknown robot uses the pooled statistics).
 * ``act(obs) -> np.ndarray`` float64 [A] in [-1, 1], ``obs`` = ``{"state": float[S], ...}`` (the
-  envs observation dict) or the state array. With action chunking the first action of the
-  predicted chunk is executed (receding horizon).
+  envs observation dict) or the state array. With action chunking, ``execution`` (saved with the
+  training config) says what runs: ``"first"``, the first action of the chunk predicted now
+  (receding horizon), or ``"temporal_ensemble"``, the weighted mean of the predictions that every
+  chunk still overlapping this step made for it, weight ``exp(-decay * i)`` with ``i = 0`` the
+  oldest (ACT's temporal ensembling).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ import numpy as np
 import torch
 
 from policies import registry
+from policies.config import EXECUTIONS
 from policies.errors import PolicyError
 from policies.models.base import ModelSpec
 from policies.normalize import Normalizer
@@ -39,8 +43,15 @@ class Policy:
         tasks: list[str],
         task: str | None = None,
         embodiment: str | None = None,
+        execution: str = "first",
+        ensemble_decay: float = 0.01,
     ) -> None:
+        if execution not in EXECUTIONS:
+            raise PolicyError(f"execution {execution!r}: expected one of {', '.join(EXECUTIONS)}")
         self.model = model
+        self.execution = execution
+        self.ensemble_decay = float(ensemble_decay)
+        self._chunks: deque[np.ndarray] = deque(maxlen=spec.chunk)  # newest last
         self.spec = spec
         self.normalizer = normalizer
         self.tasks = list(tasks)
@@ -59,6 +70,7 @@ class Policy:
 
     def reset(self, task: str | None = None, embodiment: str | None = None) -> None:
         self._history.clear()
+        self._chunks.clear()
         self.set_context(task, embodiment)
 
     def act(self, obs: dict[str, np.ndarray] | np.ndarray) -> np.ndarray:
@@ -92,8 +104,19 @@ class Policy:
                 self.model.train()
         a = self.normalizer.denormalize_action(a, rows)[0]
         if a.ndim == 2:
-            a = a[0]
+            a = self._execute(a.astype(np.float64))
         return np.clip(a.astype(np.float64), -1.0, 1.0)
+
+    def _execute(self, chunk: np.ndarray) -> np.ndarray:
+        """The action to run now from the chunk [C, A] just predicted (see the module doc)."""
+        if self.execution == "first":
+            return chunk[0]
+        # The deque holds the last C chunks; the one predicted j steps ago covers now at row j.
+        self._chunks.append(chunk)
+        n = len(self._chunks)
+        preds = np.stack([c[n - 1 - i] for i, c in enumerate(self._chunks)])  # oldest first
+        w = np.exp(-self.ensemble_decay * np.arange(n))
+        return (w[:, None] * preds).sum(axis=0) / w.sum()
 
 
 def _class_path(model: Any) -> str:
@@ -116,6 +139,8 @@ def save_policy(path: str | os.PathLike[str], trainer: Any) -> None:
             "normalizer": trainer.normalizer.to_dict(),
             "tasks": list(trainer.tasks),
             "step": trainer.step_count,
+            "execution": trainer.cfg.execution,
+            "ensemble_decay": trainer.cfg.ensemble_decay,
         },
         path,
     )
@@ -147,4 +172,7 @@ def load_policy(
     model.load_state_dict(d["state_dict"])
     if hasattr(model, "eval"):
         model.eval()
-    return Policy(model, spec, Normalizer.from_dict(d["normalizer"]), d["tasks"], task, embodiment)
+    # Files written before execution modes existed ran the first action of each chunk.
+    return Policy(model, spec, Normalizer.from_dict(d["normalizer"]), d["tasks"], task, embodiment,
+                  execution=str(d.get("execution", "first")),
+                  ensemble_decay=float(d.get("ensemble_decay", 0.01)))

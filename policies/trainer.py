@@ -113,6 +113,7 @@ class Trainer:
             self.optimizer, lambda s: cosine_factor(s, cfg)
         )
         self.rng = np.random.default_rng(self.cfg.seed)
+        self._noise_gen = torch.Generator().manual_seed(self.cfg.seed + 1)
         self.step_count = 0
         self._set_groups(tiers)
         self._policy: Any = None
@@ -178,6 +179,9 @@ class Trainer:
         if rows.numel() == 0:
             raise PolicyError("step: empty batch")
         batch = self._batch(rows)
+        if self.cfg.obs_noise > 0:
+            noise = torch.randn(batch["obs"].shape, generator=self._noise_gen)
+            batch["obs"] = batch["obs"] + self.cfg.obs_noise * noise
         self.optimizer.zero_grad(set_to_none=True)
         loss = self.model.loss(batch)
         loss.backward()
@@ -345,6 +349,7 @@ class Trainer:
                 "scheduler": self.scheduler.state_dict(),
                 "torch_rng": torch.get_rng_state(),
                 "numpy_rng": self.rng.bit_generator.state,
+                "noise_rng": self._noise_gen.get_state(),
             },
             path,
         )
@@ -368,6 +373,8 @@ class Trainer:
         self.scheduler.load_state_dict(ck["scheduler"])
         torch.set_rng_state(ck["torch_rng"])
         self.rng.bit_generator.state = ck["numpy_rng"]
+        if "noise_rng" in ck:  # checkpoints written before obs_noise existed have none
+            self._noise_gen.set_state(ck["noise_rng"])
         self.step_count = int(ck["step"])
 
     # -- evaluation policy ------------------------------------------------------------------
@@ -376,7 +383,8 @@ class Trainer:
         """An evaluation ``policies.export.Policy`` sharing this trainer's model."""
         from policies.export import Policy
 
-        return Policy(self.model, self.spec, self.normalizer, self.tasks)
+        return Policy(self.model, self.spec, self.normalizer, self.tasks,
+                      execution=self.cfg.execution, ensemble_decay=self.cfg.ensemble_decay)
 
     def act(self, obs: dict[str, np.ndarray] | np.ndarray, task: str | None = None,
             embodiment: str | None = None) -> np.ndarray:

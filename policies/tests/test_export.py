@@ -76,3 +76,46 @@ def test_loading_a_policy_sets_one_torch_thread(corpus: dict[str, str], tmp_path
         assert torch.get_num_threads() == 1
     finally:
         torch.set_num_threads(1)
+
+
+def test_temporal_ensemble_averages_overlapping_chunks(
+    corpus: dict[str, str], tmp_path: Path
+) -> None:
+    """execution = "temporal_ensemble": at step t the action is sum_j w_j a_{t-j}[j] / sum_j w_j
+    over the chunks still covering t (j = steps since that chunk was predicted, j < C), with
+    w = exp(-m * i) and i = 0 for the oldest chunk (ACT); checked against the model's own chunk
+    outputs on the training batch, worked out here from that definition."""
+    decay, chunk = 0.3, 3
+    cfg = {**TRANSFORMER, "chunk": chunk, "execution": "temporal_ensemble",
+           "ensemble_decay": decay}
+    tr = _trained(cfg, [corpus["clean"]])
+    tr.export_policy(tmp_path / "p.pt")
+    pol = load_policy(tmp_path / "p.pt")
+    assert pol.execution == "temporal_ensemble" and pol.ensemble_decay == decay
+    raw = read_dataset(corpus["clean"])
+    rows = np.flatnonzero(raw.episode == 1)[:8]
+    task, emb = raw.tasks[raw.task_index[rows[0]]], raw.embodiment[rows[0]]
+    pol.reset(task=task, embodiment=emb)
+    got = np.stack([pol.act({"state": raw.state[r].astype(np.float64)}) for r in rows])
+    tr.model.eval()
+    with torch.no_grad():
+        out = tr.model.act(tr.data.batch(torch.from_numpy(rows), 3, chunk))  # [T, C, A]
+    norm_rows = tr.normalizer.rows([emb] * len(rows))
+    chunks = tr.normalizer.denormalize_action(out, norm_rows)
+    for t in range(len(rows)):
+        js = list(range(min(t, chunk - 1), -1, -1))  # oldest (largest j) first
+        w = np.exp(-decay * np.arange(len(js)))
+        expect = sum(wi * chunks[t - j][j] for wi, j in zip(w, js, strict=True)) / w.sum()
+        np.testing.assert_allclose(got[t], np.clip(expect, -1, 1), atol=1e-5)
+    assert not np.allclose(got[2], np.clip(chunks[2][0], -1, 1), atol=1e-4)  # not "first"
+    # reset() forgets the old chunks: the first action is the fresh chunk's first row again.
+    pol.reset()
+    np.testing.assert_allclose(pol.act(raw.state[rows[0]]), np.clip(chunks[0][0], -1, 1),
+                               atol=1e-5)
+
+
+def test_unknown_execution_mode_is_refused() -> None:
+    from policies.config import TrainConfig
+
+    with pytest.raises(PolicyError, match="execution"):
+        TrainConfig.from_dict({"execution": "all-at-once"})

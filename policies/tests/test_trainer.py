@@ -133,7 +133,8 @@ def test_identical_groups_align_perfectly(corpus: dict[str, str]) -> None:
     np.testing.assert_allclose(G2, [-1.0, -1.0], atol=1e-9)
 
 
-@pytest.mark.parametrize("cfg", [MLP, TRANSFORMER], ids=["mlp", "transformer"])
+@pytest.mark.parametrize("cfg", [MLP, TRANSFORMER, {**MLP, "obs_noise": 0.2}],
+                         ids=["mlp", "transformer", "mlp-obs-noise"])
 def test_resume_is_bitwise_exact(corpus: dict[str, str], cfg: dict, tmp_path: Path) -> None:
     paths = [corpus["clean"], corpus["noisy"]]
     straight = Trainer(cfg, paths)
@@ -210,3 +211,17 @@ def test_episode_subset_keeps_split_and_normaliser(corpus: dict[str, str]) -> No
         Trainer({**MLP, "max_episodes_per_dataset": [1, 1, 1]}, paths)
     with pytest.raises(PolicyError, match="max_episodes_per_dataset"):
         Trainer({**MLP, "max_episodes_per_dataset": 0}, paths)
+
+
+def test_obs_noise_perturbs_training_batches_only(corpus: dict[str, str]) -> None:
+    """obs_noise > 0 changes the training losses (noisy inputs), deterministically per seed, and
+    leaves loss measurement (per_dataset_loss) noise-free."""
+    paths = [corpus["clean"]]
+    plain, noisy, again = (Trainer({**MLP, "obs_noise": n}, paths) for n in (0.0, 0.5, 0.5))
+    draws = _draws(plain, 5, 1)
+    lp = [plain.step(d) for d in draws]
+    ln = [noisy.step(d) for d in draws]
+    assert ln == [again.step(d) for d in draws]
+    assert lp[0] != ln[0]
+    idx = [np.arange(min(50, noisy.data.sizes[0]))]
+    assert np.array_equal(noisy.per_dataset_loss(idx), noisy.per_dataset_loss(idx))
