@@ -40,6 +40,10 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 # the code a dataset's fingerprint covers (relative to the repository root; not tests or docs)
 CODE_GLOBS = ("envs/*.py", "envs/tasks/*.py", "envs/collect/*.py", "embodiments/*.toml",
               "envs/native/src/*.rs")
+# envs/ modules that never touch a demonstration (checks, perf helpers, the gymnasium wrapper,
+# recordings, the reference loop): editing them must not mark every cached corpus stale.
+CODE_EXCLUDE = ("envs/check.py", "envs/gym_env.py", "envs/loop.py", "envs/perf_control.py",
+                "envs/recording.py", "envs/recording_blueprint.py")
 CONTROLLERS = ("native", "robosuite")  # envs.native_control.CONTROLLERS (no simulator import here)
 TASK_TEXT = {
     "pick_place": "pick up the object and place it in the target bin",
@@ -85,7 +89,8 @@ def code_hash(root: Path = REPO_ROOT) -> str:
     excluded). Datasets built by other code are stale: an expert fix must not leave a cached
     corpus of the old expert's demonstrations that still counts as built."""
     h = hashlib.sha256()
-    files = sorted({p for g in CODE_GLOBS for p in root.glob(g) if p.is_file()})
+    skip = {root / x for x in CODE_EXCLUDE}
+    files = sorted({p for g in CODE_GLOBS for p in root.glob(g) if p.is_file() and p not in skip})
     for p in files:
         h.update(p.relative_to(root).as_posix().encode() + b"\0")
         h.update(p.read_bytes() + b"\0")

@@ -17,6 +17,18 @@ A manifest file::
 
 Loading checks every entry and raises ``ManifestError`` (one line naming the entry) on: unknown
 profile, task or robot, a robot from the unseen split, duplicate names, episodes <= 0.
+
+A *derived* manifest has no ``[[dataset]]`` entries of its own: it takes another manifest's,
+with one profile for all and shifted seeds (the ``oracle`` corpus: the same tasks, robots and
+episode counts as the corpus, recorded by the clean expert, on other episodes)::
+
+    [corpus]
+    name = "oracle-default"
+    profiles = "profiles.toml"
+    [corpus.derive]
+    from = "corpus-default.toml"      # relative to this manifest
+    profile = "kinesthetic"           # every derived dataset's profile (from this profiles file)
+    seed_offset = 500000              # added to every dataset seed (>= 1: other episodes)
 """
 
 from __future__ import annotations
@@ -162,6 +174,10 @@ def load_manifest(
         raise ManifestError(str(e)) from None
     unseen = load_unseen(split_path)
     rows = raw.get("dataset")
+    if "derive" in corpus:
+        if rows is not None:
+            raise ManifestError(f"{path.name}: [corpus.derive] and [[dataset]] entries together")
+        rows = _derived_rows(path, corpus["derive"], profiles, split_path)
     if not isinstance(rows, list) or not rows:
         raise ManifestError(f"{path.name}: no [[dataset]] entries")
     entries: list[DatasetEntry] = []
@@ -179,6 +195,39 @@ def load_manifest(
         profiles=profiles,
         unseen=unseen,
     )
+
+
+def _derived_rows(
+    path: Path, derive: Any, profiles: dict[str, Profile], split_path: Path | str | None
+) -> list[dict[str, Any]]:
+    """The ``[[dataset]]`` rows of a derived manifest (see the module doc)."""
+    where = f"{path.name}: [corpus.derive]"
+    if not isinstance(derive, dict):
+        raise ManifestError(f"{where} must be a table")
+    extra = sorted(set(derive) - {"from", "profile", "seed_offset"})
+    if extra:
+        raise ManifestError(f"{where}: unknown key '{extra[0]}'")
+    src = derive.get("from")
+    if not isinstance(src, str) or not src:
+        raise ManifestError(f"{where}: 'from' must name a manifest file")
+    profile = derive.get("profile")
+    if profile not in profiles:
+        raise ManifestError(
+            f"{where}: unknown profile '{profile}' (known: {', '.join(sorted(profiles))})"
+        )
+    offset = derive.get("seed_offset")
+    if isinstance(offset, bool) or not isinstance(offset, int) or offset < 1:
+        raise ManifestError(f"{where}: seed_offset must be a positive integer, got {offset!r}")
+    src_path = (path.parent / src).resolve()
+    if src_path == path.resolve():
+        raise ManifestError(f"{where}: 'from' names this manifest itself")
+    base = load_manifest(src_path, split_path=split_path)
+    return [
+        {"name": e.name, "profile": profile, "embodiments": list(e.embodiments),
+         "tasks": list(e.tasks), "episodes": e.episodes, "seed": e.seed + offset,
+         "suite": e.suite}
+        for e in base.entries
+    ]
 
 
 def _parse_entry(

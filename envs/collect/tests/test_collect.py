@@ -108,7 +108,9 @@ def test_code_hash_covers_the_demonstration_code_only(tmp_path: Path) -> None:
     assert collect_mod.code_hash(tmp_path) == h0  # a pure function of the files
     (tmp_path / "envs/tests/test_x.py").write_text("changed\n")
     (tmp_path / "envs/README.md").write_text("changed\n")
-    assert collect_mod.code_hash(tmp_path) == h0  # tests and docs do not count
+    for rel in collect_mod.CODE_EXCLUDE:  # checks, perf helpers, wrappers, recordings
+        (tmp_path / rel).write_text("changed\n")
+    assert collect_mod.code_hash(tmp_path) == h0  # tests, docs and those do not count
     for rel in ["envs/experts.py", "envs/tasks/stack.py", "embodiments/jaco.toml"]:
         before = collect_mod.code_hash(tmp_path)
         (tmp_path / rel).write_text((tmp_path / rel).read_text() + "x = 1\n")
@@ -116,6 +118,8 @@ def test_code_hash_covers_the_demonstration_code_only(tmp_path: Path) -> None:
     # the real tree: every covered glob matches something (a renamed folder would hash nothing)
     for g in collect_mod.CODE_GLOBS:
         assert list(collect_mod.REPO_ROOT.glob(g)), g
+    for rel in collect_mod.CODE_EXCLUDE:  # an excluded file that was renamed would count again
+        assert (collect_mod.REPO_ROOT / rel).is_file(), rel
 
 
 def test_dataset_built_by_other_code_is_stale_and_rebuilt(

@@ -101,3 +101,46 @@ def test_smoke_corpus_is_tiny(split: Path) -> None:
     # 2 min on one core at ~100 steps/s is 12k steps; env construction needs the rest
     assert sum(estimate_steps(e, m.profile_of(e)) for e in m.entries) <= 3_000
     assert len({m.profile_of(e).intended_tier for e in m.entries}) == 3
+
+
+@pytest.mark.parametrize("name", ["default", "smoke"])
+def test_oracle_manifest_mirrors_its_corpus_with_the_clean_expert(split: Path, name: str) -> None:
+    corpus_dir = Path(__file__).resolve().parents[1] / "corpus"
+    base = load_manifest(name, split_path=split)
+    oracle = load_manifest(corpus_dir / f"oracle-{name}.toml", split_path=split)
+    assert oracle.name == f"oracle-{name}"
+    assert len(oracle.entries) == len(base.entries)
+    for b, o in zip(base.entries, oracle.entries, strict=True):
+        assert (o.name, o.embodiments, o.tasks, o.episodes, o.suite) == (
+            b.name, b.embodiments, b.tasks, b.episodes, b.suite)
+        assert o.profile == "kinesthetic" and o.seed == b.seed + 500000
+    heldout = load_manifest(corpus_dir / f"heldout-{name}.toml", split_path=split)
+    assert {e.profile for e in heldout.entries} == {"kinesthetic"}  # the held-out expert
+
+
+def test_derived_manifest_errors(tmp_path: Path, split: Path) -> None:
+    profiles = Path(__file__).resolve().parents[1] / "corpus" / "profiles.toml"
+    _write(tmp_path, "")  # m.toml, the source
+    def derived(body: str, rows: str = "") -> Path:
+        p = tmp_path / "d.toml"
+        p.write_text(f'[corpus]\nname = "d"\nprofiles = "{profiles}"\n{body}{rows}')
+        return p
+
+    ok = derived('[corpus.derive]\nfrom = "m.toml"\nprofile = "crowd"\nseed_offset = 7\n')
+    (e,) = load_manifest(ok, split_path=split).entries
+    assert (e.name, e.profile, e.seed, e.episodes) == ("a", "crowd", 8, 4)
+    cases = {
+        "seed_offset": '[corpus.derive]\nfrom = "m.toml"\nprofile = "crowd"\nseed_offset = 0\n',
+        "unknown profile": '[corpus.derive]\nfrom = "m.toml"\nprofile = "x"\nseed_offset = 1\n',
+        "unknown key": '[corpus.derive]\nfrom = "m.toml"\nprofile = "crowd"\nseed_offset = 1\n'
+                       'speed = 2\n',
+        "not found": '[corpus.derive]\nfrom = "nope.toml"\nprofile = "crowd"\nseed_offset = 1\n',
+        "itself": '[corpus.derive]\nfrom = "d.toml"\nprofile = "crowd"\nseed_offset = 1\n',
+    }
+    for why, body in cases.items():
+        with pytest.raises(ManifestError, match=why):
+            load_manifest(derived(body), split_path=split)
+    both = derived('[corpus.derive]\nfrom = "m.toml"\nprofile = "crowd"\nseed_offset = 1\n',
+                   '\n[[dataset]]\nname = "z"\n')
+    with pytest.raises(ManifestError, match="together"):
+        load_manifest(both, split_path=split)
