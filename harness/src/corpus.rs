@@ -234,6 +234,37 @@ pub fn read_imports(root: &Path) -> Result<std::collections::BTreeMap<String, St
     })
 }
 
+/// The lock taken around every read-modify-write of `imports.json` (`bench data import|remove`).
+pub fn imports_lock_path(root: &Path) -> PathBuf {
+    crate::paths::cache_dir(root).join(".imports.lock")
+}
+
+/// Replaces `imports.json` atomically (write-then-rename); call with the imports lock held.
+pub fn write_imports(
+    root: &Path,
+    imports: &std::collections::BTreeMap<String, String>,
+) -> Result<()> {
+    let bytes = serde_json::to_vec_pretty(imports).map_err(|e| BenchError::Python {
+        context: "imports.json".into(),
+        message: e.to_string(),
+    })?;
+    crate::paths::write_atomic(&imports_path(root), &bytes)
+}
+
+/// Validates `path` as import `name` as a manifest entry would be (name, no clash with a corpus
+/// dataset, PyramidBench's state/action shapes, seen robots only, finite values; see
+/// `envs/collect/importing/validate.py`); its summary, or a one-line error naming the culprit.
+pub fn check_import(path: &Path, name: &str) -> Result<serde_json::Value> {
+    Python::attach(|py| {
+        pycall(
+            py,
+            "envs.collect.importing.validate",
+            "check_import",
+            &serde_json::json!({"path": path.to_string_lossy(), "name": name}),
+        )
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

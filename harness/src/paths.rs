@@ -181,6 +181,39 @@ impl DirLock {
     }
 }
 
+/// An exclusive `flock` on a file, waited for (short critical sections: read-modify-write of a
+/// small shared file such as `imports.json`). Released when the value drops or the holder dies.
+#[derive(Debug)]
+pub struct FileLock {
+    _file: std::fs::File,
+}
+
+impl FileLock {
+    pub fn wait(path: &Path) -> Result<FileLock> {
+        use std::os::unix::io::AsRawFd;
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(|e| BenchError::io(parent, e))?;
+        }
+        let f = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(path)
+            .map_err(|e| BenchError::io(path, e))?;
+        loop {
+            // SAFETY: flock on a descriptor this function owns.
+            let rc = unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX) };
+            if rc == 0 {
+                return Ok(FileLock { _file: f });
+            }
+            let err = std::io::Error::last_os_error();
+            if err.kind() != std::io::ErrorKind::Interrupted {
+                return Err(BenchError::io(path, err));
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

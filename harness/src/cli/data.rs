@@ -1,4 +1,4 @@
-//! `bench data build|list|inspect|import`: the demonstration corpus.
+//! `bench data build|list|inspect|import|remove`: the demonstration corpus.
 use super::common::{self, markdown_table};
 use crate::corpus;
 use crate::corpus::BuildStatus;
@@ -58,6 +58,8 @@ pub enum DataCommand {
         #[arg(long)]
         name: Option<String>,
     },
+    /// Unregisters an imported dataset (its folder is left as it is).
+    Remove { name: String },
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -82,6 +84,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } => list(&preset, json, controller),
         DataCommand::Inspect { name, preset, json } => inspect(&name, &preset, json),
         DataCommand::Import { path, name } => import(&path, name),
+        DataCommand::Remove { name } => remove(&name),
     }
 }
 
@@ -311,24 +314,63 @@ fn inspect(name: &str, preset: &str, json: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Validates and registers an import; `imports.json` is rewritten atomically under its lock, so
+/// a refused import writes nothing and two concurrent imports both land.
 fn import(path: &Path, name: Option<String>) -> anyhow::Result<()> {
     let root = common::root_with_python()?;
     let abs = path.canonicalize().map_err(|e| BenchError::io(path, e))?;
-    let info = corpus::inspect(&abs, false)
-        .with_context(|| format!("{} is not a usable LeRobot v3.0 dataset", abs.display()))?;
     let name = name.unwrap_or_else(|| {
         abs.file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| "imported".into())
     });
+    let info = corpus::check_import(&abs, &name)?;
+    let _lock = crate::paths::FileLock::wait(&corpus::imports_lock_path(&root))?;
     let mut imports = corpus::read_imports(&root)?;
-    imports.insert(name.clone(), abs.to_string_lossy().into_owned());
-    let bytes = serde_json::to_vec_pretty(&imports)?;
-    crate::paths::write_atomic(&corpus::imports_path(&root), &bytes)?;
+    let abs_s = abs.to_string_lossy().into_owned();
+    if let Some(p) = imports.get(&name) {
+        anyhow::bail!(BenchError::invalid(
+            "--name",
+            format!("'{name}' is already imported (from {p}); bench data remove {name} first, or pass another --name")
+        ));
+    }
+    if let Some((other, _)) = imports.iter().find(|(_, p)| **p == abs_s) {
+        anyhow::bail!(BenchError::invalid(
+            "PATH",
+            format!("{abs_s} is already imported as '{other}'")
+        ));
+    }
+    imports.insert(name.clone(), abs_s);
+    corpus::write_imports(&root, &imports)?;
     println!(
         "imported {name}: {} episodes, {} frames",
         info.get("episodes").cloned().unwrap_or_default(),
         info.get("frames").cloned().unwrap_or_default()
     );
+    Ok(())
+}
+
+/// Undoes `bench data import NAME`: the entry leaves `imports.json` (atomic rewrite under the
+/// imports lock); the dataset folder itself is not touched.
+fn remove(name: &str) -> anyhow::Result<()> {
+    let root = crate::paths::project_root();
+    let _lock = crate::paths::FileLock::wait(&corpus::imports_lock_path(&root))?;
+    let mut imports = corpus::read_imports(&root)?;
+    let Some(path) = imports.remove(name) else {
+        let known: Vec<&str> = imports.keys().map(String::as_str).collect();
+        anyhow::bail!(BenchError::invalid(
+            "NAME",
+            format!(
+                "no imported dataset '{name}' (imported: {})",
+                if known.is_empty() {
+                    "none".to_string()
+                } else {
+                    known.join(", ")
+                }
+            )
+        ));
+    };
+    corpus::write_imports(&root, &imports)?;
+    println!("removed import {name} ({path} left in place)");
     Ok(())
 }
