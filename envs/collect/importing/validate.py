@@ -124,5 +124,7 @@ def check_import(
     for col in data.column_names:
         row = _non_finite(data.column(col))
         if row is not None:
-            raise ImportCheckError(f"{where}: column '{col}' has a NaN or infinite value at row {row}")
+            raise ImportCheckError(
+                f"{where}: column '{col}' has a NaN or infinite value at row {row}"
+            )
     return dict(summary.__dict__)
