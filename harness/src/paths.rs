@@ -5,21 +5,50 @@ use std::path::{Path, PathBuf};
 /// The command that installs or repairs the project's Python environment.
 pub const SETUP_COMMAND: &str = "scripts/setup";
 
-/// The project's root: `PYRAMIDBENCH_ROOT` if set, else the nearest ancestor of the current
-/// directory holding `pyproject.toml` and `harness/`, else the folder the binary was built from.
-pub fn project_root() -> PathBuf {
-    if let Some(r) = std::env::var_os("PYRAMIDBENCH_ROOT") {
-        return PathBuf::from(r);
+/// The project's root: `PYRAMIDBENCH_ROOT` if set (checked to be a checkout), else the nearest
+/// ancestor of the current directory that is one (`pyproject.toml` and `harness/`), else the
+/// checkout the running binary sits in (`<root>/target/release/bench`: the binary itself says
+/// which checkout it belongs to, whatever folder it is started from). Anything else is refused
+/// with a line naming `PYRAMIDBENCH_ROOT`: never a silent fall-back to some other checkout.
+pub fn project_root() -> Result<PathBuf> {
+    let exe = std::env::current_exe().ok();
+    find_root(
+        std::env::var_os("PYRAMIDBENCH_ROOT").map(PathBuf::from),
+        std::env::current_dir().ok(),
+        exe,
+    )
+}
+
+fn find_root(env: Option<PathBuf>, cwd: Option<PathBuf>, exe: Option<PathBuf>) -> Result<PathBuf> {
+    if let Some(r) = env {
+        if is_root(&r) {
+            return Ok(r);
+        }
+        return Err(BenchError::invalid(
+            "PYRAMIDBENCH_ROOT",
+            format!(
+                "{} is not a PyramidBench checkout (no pyproject.toml and harness/)",
+                r.display()
+            ),
+        ));
     }
-    if let Ok(cwd) = std::env::current_dir() {
-        for dir in cwd.ancestors() {
-            if is_root(dir) {
-                return dir.to_path_buf();
-            }
+    for start in [cwd.as_deref(), exe.as_deref().and_then(Path::parent)]
+        .into_iter()
+        .flatten()
+    {
+        if let Some(dir) = start.ancestors().find(|d| is_root(d)) {
+            return Ok(dir.to_path_buf());
         }
     }
-    let built = Path::new(env!("CARGO_MANIFEST_DIR"));
-    built.parent().unwrap_or(built).to_path_buf()
+    Err(BenchError::invalid(
+        "project root",
+        format!(
+            "neither {} nor the folder of the bench binary lies inside a PyramidBench checkout; \
+             run it from one or set PYRAMIDBENCH_ROOT",
+            cwd.map(|c| c.display().to_string())
+                .unwrap_or_else(|| "the current directory".into())
+        ),
+    ))
 }
 
 fn is_root(dir: &Path) -> bool {
@@ -119,6 +148,57 @@ pub fn git_rev(root: &Path) -> String {
     }
 }
 
+/// Whether a process with this pid exists (`kill(pid, 0)`; EPERM counts as alive).
+pub fn pid_alive(pid: i32) -> bool {
+    if pid <= 0 {
+        return false;
+    }
+    // SAFETY: signal 0 only checks for existence.
+    let rc = unsafe { libc::kill(pid, 0) };
+    rc == 0 || std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
+}
+
+/// The writer's pid of a temporary name (`*.tmp-<pid>`, `.NAME.tmp-<pid>`), if it is one.
+fn temp_owner(name: &str) -> Option<i32> {
+    let (_, pid) = name.rsplit_once(".tmp-")?;
+    if pid.is_empty() || !pid.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    pid.parse().ok()
+}
+
+/// Removes the temporary files and folders (`*.tmp-<pid>`) under `dir` (to `depth` levels)
+/// whose writer is dead: what a kill or a full disk left behind. A live writer's, ours
+/// included, stays: it may still rename it. Returns the paths removed.
+pub fn clean_dead_temps(dir: &Path, depth: usize) -> Vec<PathBuf> {
+    let mut removed = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return removed;
+    };
+    for e in entries.flatten() {
+        let path = e.path();
+        let Ok(kind) = e.file_type() else { continue };
+        let name = e.file_name().to_string_lossy().into_owned();
+        if let Some(pid) = temp_owner(&name) {
+            if !pid_alive(pid) {
+                let gone = if kind.is_dir() {
+                    std::fs::remove_dir_all(&path)
+                } else {
+                    std::fs::remove_file(&path)
+                };
+                if gone.is_ok() {
+                    removed.push(path);
+                }
+            }
+            continue;
+        }
+        if kind.is_dir() && depth > 1 {
+            removed.extend(clean_dead_temps(&path, depth - 1));
+        }
+    }
+    removed
+}
+
 /// The lock file of a run folder.
 pub const LOCK_FILE: &str = ".lock";
 
@@ -133,7 +213,8 @@ pub struct DirLock {
 
 impl DirLock {
     /// Takes the lock of `dir` (created if missing) or refuses at once with a one-line error
-    /// naming the folder and the pid holding it.
+    /// naming the folder and the pid holding it; once taken, removes the temporary files of
+    /// dead processes under `dir` ([`clean_dead_temps`]).
     pub fn acquire(dir: &Path) -> Result<DirLock> {
         use std::io::{Read, Seek, Write};
         use std::os::unix::io::AsRawFd;
@@ -173,6 +254,8 @@ impl DirLock {
         f.set_len(0).map_err(io)?;
         f.rewind().map_err(io)?;
         writeln!(f, "{}", std::process::id()).map_err(io)?;
+        // Holding the lock, clean what dead holders left half-written (a kill, a full disk).
+        clean_dead_temps(dir, 4);
         Ok(DirLock { _file: f, path })
     }
 
@@ -271,6 +354,72 @@ mod tests {
             std::fs::read_to_string(l.path()).unwrap().trim(),
             std::process::id().to_string()
         );
+    }
+
+    #[test]
+    fn the_root_is_found_from_the_directory_or_the_binary_or_refused_naming_the_variable() {
+        let d = tempfile::tempdir().unwrap();
+        let ck = d.path().join("ck");
+        std::fs::create_dir_all(ck.join("harness/src")).unwrap();
+        std::fs::create_dir_all(ck.join("target/release")).unwrap();
+        std::fs::write(ck.join("pyproject.toml"), "").unwrap();
+        let outside = d.path().join("elsewhere");
+        std::fs::create_dir_all(&outside).unwrap();
+        let exe_in = ck.join("target/release/bench");
+        let exe_out = outside.join("bench");
+        // From a sub-folder of the checkout.
+        let r = find_root(None, Some(ck.join("harness/src")), Some(exe_out.clone())).unwrap();
+        assert_eq!(r, ck);
+        // From outside, with the binary inside the checkout's target/.
+        let r = find_root(None, Some(outside.clone()), Some(exe_in)).unwrap();
+        assert_eq!(r, ck);
+        // From outside with a binary outside too: refused, naming the variable.
+        let e = find_root(None, Some(outside.clone()), Some(exe_out.clone()))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("PYRAMIDBENCH_ROOT") && e.contains("elsewhere"),
+            "{e}"
+        );
+        // The variable wins, and is checked.
+        assert_eq!(
+            find_root(Some(ck.clone()), Some(outside.clone()), None).unwrap(),
+            ck
+        );
+        let e = find_root(Some(outside.clone()), None, None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("PYRAMIDBENCH_ROOT") && e.contains("not a PyramidBench checkout"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn temps_of_dead_processes_go_and_live_ones_stay() {
+        let d = tempfile::tempdir().unwrap();
+        // A real pid that is dead: a child that has exited and been reaped.
+        let mut c = std::process::Command::new("true").spawn().unwrap();
+        let dead = c.id();
+        c.wait().unwrap();
+        assert!(!pid_alive(dead as i32));
+        let me = std::process::id();
+        let p = d.path();
+        std::fs::create_dir_all(p.join("policies/uniform-seed0")).unwrap();
+        let dead_file = p.join(format!(".summary.json.tmp-{dead}"));
+        let dead_deep = p.join(format!("policies/uniform-seed0/.policy.pt.tmp-{dead}"));
+        let dead_dir = p.join(format!("ds.tmp-{dead}"));
+        let live = p.join(format!(".trials.jsonl.tmp-{me}"));
+        let other = p.join("notes.tmp-abc");
+        for f in [&dead_file, &dead_deep, &live, &other] {
+            std::fs::write(f, b"partial").unwrap();
+        }
+        std::fs::create_dir_all(dead_dir.join("meta")).unwrap();
+        let lock = DirLock::acquire(p).unwrap();
+        assert!(!dead_file.exists() && !dead_deep.exists() && !dead_dir.exists());
+        assert!(live.exists() && other.exists());
+        assert!(p.join("policies/uniform-seed0").is_dir());
+        drop(lock);
     }
 
     #[test]

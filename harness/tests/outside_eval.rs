@@ -81,7 +81,7 @@ fn outside_expert_reproduces_the_expert_controller_on_the_same_trials() {
     assert_eq!(got.len(), 2 * 3, "drawer x (Panda, UR5e) x 3 trials");
 
     // The same trials under the expert controller `bench envs check` uses.
-    let mut opts = PoolOptions::new(pyramidbench::paths::project_root(), 2).unwrap();
+    let mut opts = PoolOptions::new(pyramidbench::paths::project_root().unwrap(), 2).unwrap();
     opts.exe = Some(PathBuf::from(env!("CARGO_BIN_EXE_bench")));
     opts.log_dir = tmp.path().join("logs");
     let pool = Pool::new(opts).unwrap();

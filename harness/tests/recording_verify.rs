@@ -12,7 +12,7 @@ use std::process::{Command, Output};
 use std::sync::Arc;
 
 fn rerun_cli() -> Option<PathBuf> {
-    let venv = pyramidbench::paths::venv_dir(&pyramidbench::paths::project_root());
+    let venv = pyramidbench::paths::venv_dir(&pyramidbench::paths::project_root().unwrap());
     let cli = venv.join("bin").join("rerun");
     if cli.is_file() {
         Some(cli)

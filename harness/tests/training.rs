@@ -7,14 +7,14 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 fn pool(log: &Path) -> Pool {
-    let mut opts = PoolOptions::new(pyramidbench::paths::project_root(), 1).unwrap();
+    let mut opts = PoolOptions::new(pyramidbench::paths::project_root().unwrap(), 1).unwrap();
     opts.exe = Some(PathBuf::from(env!("CARGO_BIN_EXE_bench")));
     opts.log_dir = log.to_path_buf();
     Pool::new(opts).unwrap()
 }
 
 fn synthetic_datasets(dir: &Path) -> Vec<TrainDataset> {
-    let root = pyramidbench::paths::project_root();
+    let root = pyramidbench::paths::project_root().unwrap();
     pyramidbench::python::start(&root).unwrap();
     let specs = [
         ("clean", 0.0, 0.0),

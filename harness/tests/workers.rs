@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 fn root() -> PathBuf {
-    pyramidbench::paths::project_root()
+    pyramidbench::paths::project_root().unwrap()
 }
 
 fn pool(workers: usize, log: &tempfile::TempDir) -> Pool {

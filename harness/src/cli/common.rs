@@ -7,7 +7,9 @@ use std::path::PathBuf;
 
 /// The project root, with the embedded interpreter started.
 pub fn root_with_python() -> Result<PathBuf> {
-    let root = crate::paths::project_root();
+    let root = crate::paths::project_root()?;
+    // Temporary files of dead processes in the caches (a kill or a full disk mid-write).
+    crate::paths::clean_dead_temps(&crate::paths::cache_dir(&root), 4);
     crate::python::start(&root)?;
     Ok(root)
 }

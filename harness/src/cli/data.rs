@@ -353,7 +353,7 @@ fn import(path: &Path, name: Option<String>) -> anyhow::Result<()> {
 /// Undoes `bench data import NAME`: the entry leaves `imports.json` (atomic rewrite under the
 /// imports lock); the dataset folder itself is not touched.
 fn remove(name: &str) -> anyhow::Result<()> {
-    let root = crate::paths::project_root();
+    let root = crate::paths::project_root()?;
     let _lock = crate::paths::FileLock::wait(&corpus::imports_lock_path(&root))?;
     let mut imports = corpus::read_imports(&root)?;
     let Some(path) = imports.remove(name) else {

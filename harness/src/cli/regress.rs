@@ -40,7 +40,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let b = Baseline {
             format: BASELINE_FORMAT,
             command: std::env::args().collect::<Vec<_>>().join(" "),
-            git_rev: crate::paths::git_rev(&crate::paths::project_root()),
+            git_rev: crate::paths::project_root()
+                .map_or_else(|_| "unknown".into(), |r| crate::paths::git_rev(&r)),
             created_unix: std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map(|d| d.as_secs())

@@ -180,6 +180,10 @@ fn spawn(slot: usize, opts: &PoolOptions) -> std::result::Result<Proc, String> {
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::from(err))
+        .env(
+            super::worker::PARENT_PID_ENV,
+            std::process::id().to_string(),
+        )
         .spawn()
         .map_err(|e| format!("cannot start worker: {e}"))?;
     let stdin = child.stdin.take().ok_or("no worker stdin")?;

@@ -6,6 +6,40 @@ use std::io::{BufRead, Write};
 use std::os::fd::FromRawFd;
 use std::path::PathBuf;
 
+/// The pid of the process that started this worker, set by the pool in the worker's environment.
+pub const PARENT_PID_ENV: &str = "PYRAMIDBENCH_PARENT_PID";
+
+/// Ends this worker as soon as the process that started it is gone (a kill -9 of `bench` must
+/// not leave a worker training and writing `policy.pt` on its own). A watch thread compares
+/// `getppid()` with the pool's pid every 200 ms: an orphan is reparented, so the two differ.
+/// (`PR_SET_PDEATHSIG` is no fit here: it fires when the *thread* that forked exits, and the
+/// pool spawns workers from per-batch threads while the workers outlive them.)
+fn exit_with_parent(index: usize) {
+    // SAFETY: getppid has no preconditions.
+    let now = unsafe { libc::getppid() };
+    let parent = std::env::var(PARENT_PID_ENV)
+        .ok()
+        .and_then(|s| s.parse::<i32>().ok())
+        .unwrap_or(now);
+    // Not inherited by whatever this worker starts (still one thread: no concurrent getenv).
+    std::env::remove_var(PARENT_PID_ENV);
+    let watch = move || loop {
+        // SAFETY: as above; _exit skips destructors and atexit handlers of a dying orphan.
+        if unsafe { libc::getppid() } != parent {
+            eprintln!("worker {index}: parent {parent} is gone; exiting");
+            unsafe { libc::_exit(1) };
+        }
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    };
+    if std::thread::Builder::new()
+        .name("parent-watch".into())
+        .spawn(watch)
+        .is_err()
+    {
+        eprintln!("worker {index}: cannot start the parent watch");
+    }
+}
+
 /// Runs the worker loop until stdin closes or a shutdown request arrives.
 pub fn worker_main(root: PathBuf, index: usize) -> Result<()> {
     // The protocol keeps the original stdout; everything else printing to fd 1 (Python, C
@@ -21,6 +55,7 @@ pub fn worker_main(root: PathBuf, index: usize) -> Result<()> {
         }
         fd
     };
+    exit_with_parent(index);
     // SAFETY: proto_fd is a fresh descriptor owned by this File from here on.
     let mut out = std::io::BufWriter::new(unsafe { std::fs::File::from_raw_fd(proto_fd) });
     let send = |out: &mut std::io::BufWriter<std::fs::File>, r: &Reply| -> Result<()> {
