@@ -214,3 +214,28 @@ fn theory_online_shows_the_collapse_and_refuses_bad_cosines() {
     let (ok, _, err) = bench(&["theory", "online", "--target", "heldout"]);
     assert!(!ok && err.contains("--heldout-cosine"), "{err}");
 }
+
+#[test]
+fn theory_fit_on_rising_losses_is_refused_as_at_its_bounds() {
+    // Losses that rise with N: no decreasing power law fits, the best is A = 0 (flat).
+    let (ok, out, err) = bench(&[
+        "theory",
+        "fit",
+        "--points",
+        "1000:1.0,3000:1.1,10000:1.25,30000:1.4",
+        "--bootstrap",
+        "20",
+    ]);
+    assert!(!ok, "a fit at its bounds exited 0: {out}");
+    assert!(
+        out.contains("A     = 0.000000"),
+        "the fit is still shown: {out}"
+    );
+    let last = err.trim().lines().last().unwrap_or("");
+    assert!(
+        last.starts_with("error: ")
+            && last.contains("the fit sits at its bounds")
+            && last.contains("A = 0"),
+        "{err}"
+    );
+}

@@ -182,9 +182,23 @@ fn run_fit(a: FitArgs) -> Result<()> {
         }
     };
     let r = fit::fit_with_bootstrap(&points, a.bootstrap, a.seed).context("theory fit")?;
+    let bounds = fit::bounds_hit(&r.fit);
+    let refuse = || -> Result<()> {
+        if bounds.is_empty() {
+            return Ok(());
+        }
+        Err(BenchError::invalid(
+            "points",
+            format!("the fit sits at its bounds: {}", bounds.join("; ")),
+        )
+        .into())
+    };
+    if r.fit.l_inf <= 0.0 {
+        eprintln!("warning: L_inf = 0 (at its bound): the floor is not identified");
+    }
     if a.json {
         println!("{}", serde_json::to_string(&r)?);
-        return Ok(());
+        return refuse();
     }
     println!(
         "fit L = A*N^-beta + L_inf on {} points (SSE {:.6e})",
@@ -206,7 +220,7 @@ fn run_fit(a: FitArgs) -> Result<()> {
         "  ({} residual-bootstrap resamples, seed {})",
         r.bootstrap, r.seed
     );
-    Ok(())
+    refuse()
 }
 
 fn fmt_w(w: &[f64]) -> String {

@@ -166,19 +166,7 @@ pub fn check_sizes(sizes: &[u64]) -> Result<Vec<u64>> {
 /// Reservations about a fit on `sizes` distinct N, in words (empty = none found).
 pub fn diagnose(fit: &crate::theory::BootstrapFit, sizes: usize) -> Vec<String> {
     let f = &fit.fit;
-    let mut w = Vec::new();
-    if f.beta <= BETA_MIN * 10.0 || f.beta >= BETA_MAX * 0.999 {
-        w.push(format!(
-            "beta = {:.4} sits at the fit's bound [{BETA_MIN}, {BETA_MAX}]: the points do not \
-             determine beta",
-            f.beta
-        ));
-    }
-    if f.a <= 0.0 {
-        w.push(
-            "A = 0: the held-out loss does not fall with N (no power law in these points)".into(),
-        );
-    }
+    let mut w = crate::theory::fit::bounds_hit(f);
     if f.l_inf <= 0.0 {
         w.push("L_inf = 0 (at its bound): the floor is not identified".into());
     }

@@ -149,6 +149,27 @@ pub fn fit_power_law(points: &[(f64, f64)]) -> Result<Fit> {
     })
 }
 
+/// The ways `f` sits at a bound of the fit that leave it without meaning, in words (empty =
+/// none): beta at an end of [BETA_MIN, BETA_MAX] (the points do not determine it) or A = 0 (the
+/// loss does not fall with N: rising or flat losses). `bench theory fit` refuses such a fit
+/// (non-zero exit) and `bench theory scaling` lists them among its reservations.
+pub fn bounds_hit(f: &Fit) -> Vec<String> {
+    let mut w = Vec::new();
+    if f.beta <= BETA_MIN * 10.0 || f.beta >= BETA_MAX * 0.999 {
+        w.push(format!(
+            "beta = {:.4} sits at the fit's bound [{BETA_MIN}, {BETA_MAX}]: the points do not \
+             determine beta",
+            f.beta
+        ));
+    }
+    if f.a <= 0.0 {
+        w.push(
+            "A = 0: the held-out loss does not fall with N (no power law in these points)".into(),
+        );
+    }
+    w
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct BootstrapFit {
     #[serde(flatten)]
