@@ -407,3 +407,47 @@ fn report_flags_a_collapse_and_compares_the_alignment_targets() {
         row(l);
     }
 }
+
+#[test]
+fn report_flags_an_incomplete_run_and_refuses_an_empty_one() {
+    let d = tempfile::tempdir().unwrap();
+    let run = d.path().join("run");
+    make_run(&run, &METHODS[..2], 1, 4, 7, None);
+    let planned = 2 * 5 * 2 * 4; // methods x tasks x robots x trials, one seed
+    let (ok, text) = bench(&["report", run.to_str().unwrap()]);
+    assert!(ok, "{text}");
+    assert!(!text.contains("incomplete"), "{text}");
+    // Keep the first 30 of the 80 logged trials: a run killed part-way.
+    let log = run.join("trials.jsonl");
+    let lines: Vec<String> = std::fs::read_to_string(&log)
+        .unwrap()
+        .lines()
+        .map(String::from)
+        .collect();
+    assert_eq!(lines.len(), planned);
+    std::fs::write(&log, lines[..30].join("\n") + "\n").unwrap();
+    let (ok, text) = bench(&["report", run.to_str().unwrap()]);
+    assert!(ok, "{text}");
+    assert!(
+        text.contains(&format!(
+            "is incomplete: 30 of {planned} planned trials logged"
+        )),
+        "{text}"
+    );
+    // No trial at all: refused in one line, no report written.
+    std::fs::write(&log, "").unwrap();
+    let out = d.path().join("rep");
+    let (ok, text) = bench(&[
+        "report",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!ok, "{text}");
+    let last = text.trim().lines().last().unwrap_or("");
+    assert!(
+        last.starts_with("error: ") && last.contains("is empty: no trial logged of 80 planned"),
+        "{text}"
+    );
+    assert!(!out.exists());
+}

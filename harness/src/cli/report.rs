@@ -1,7 +1,8 @@
 //! `bench report RUN_DIR... [--out DIR]`: writes report.md, a self-contained report.html and
 //! figures/*.svg for a set of run folders.
+use crate::errors::BenchError;
 use crate::report;
-use crate::results::RunFolder;
+use crate::results::{RunFolder, TrialKey};
 use anyhow::Context;
 use std::path::PathBuf;
 
@@ -20,6 +21,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for d in &args.run_dirs {
         runs.push(RunFolder::load(d).with_context(|| format!("reading run {}", d.display()))?);
     }
+    for r in &runs {
+        match completeness(r) {
+            Completeness::Empty { planned } => anyhow::bail!(BenchError::invalid(
+                "RUN_DIR",
+                format!(
+                    "{} is empty: no trial logged of {planned} planned ({} faults); finish it \
+                     with its own command ({}) before reporting",
+                    r.dir.display(),
+                    r.faults.len(),
+                    r.meta.command
+                )
+            )),
+            Completeness::Incomplete { logged, planned } => eprintln!(
+                "warning: {} is incomplete: {logged} of {planned} planned trials logged ({} \
+                 faults); its report covers those only (rerun its command to finish it)",
+                r.dir.display(),
+                r.faults.len()
+            ),
+            Completeness::Complete => {}
+        }
+    }
     let out = args.out.unwrap_or_else(|| args.run_dirs[0].join("report"));
     let r = report::build(&runs)?;
     report::write(&r, &out).with_context(|| format!("writing report to {}", out.display()))?;
@@ -30,4 +52,60 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         r.figures.len()
     );
     Ok(())
+}
+
+#[derive(Debug, PartialEq)]
+enum Completeness {
+    Complete,
+    Incomplete { logged: u64, planned: u64 },
+    Empty { planned: u64 },
+}
+
+/// Whether every planned trial of a run is logged with an outcome. The plan is `run.json`'s
+/// methods x seeds x tasks x (seen + unseen robots) x trials; a run made with `--stop-early`
+/// may stop a cell before its last trial by design, so for it only emptiness counts.
+fn completeness(r: &RunFolder) -> Completeness {
+    let m = &r.meta;
+    let robots: Vec<&String> = m
+        .embodiments
+        .seen
+        .iter()
+        .chain(&m.embodiments.unseen)
+        .collect();
+    let planned =
+        (m.methods.len() * m.seeds.len() * m.tasks.len() * robots.len()) as u64 * m.trials;
+    if r.trials.is_empty() {
+        return Completeness::Empty { planned };
+    }
+    if m.command.contains("--stop-early") {
+        return Completeness::Complete;
+    }
+    let logged: std::collections::BTreeSet<TrialKey> = r.trials.iter().map(|t| t.key()).collect();
+    let mut have = 0u64;
+    for method in &m.methods {
+        for &seed in &m.seeds {
+            for task in &m.tasks {
+                for &robot in &robots {
+                    for trial in 0..m.trials {
+                        let k = TrialKey {
+                            method: method.clone(),
+                            seed,
+                            task: task.clone(),
+                            embodiment: robot.clone(),
+                            trial,
+                        };
+                        have += u64::from(logged.contains(&k));
+                    }
+                }
+            }
+        }
+    }
+    if have < planned {
+        Completeness::Incomplete {
+            logged: have,
+            planned,
+        }
+    } else {
+        Completeness::Complete
+    }
 }
