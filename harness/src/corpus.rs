@@ -82,6 +82,10 @@ pub struct DatasetStatus {
     pub status: BuildStatus,
     #[serde(default)]
     pub estimated_steps: Option<f64>,
+    /// Why a dataset that looks built is stale after all (its files no longer match the sizes
+    /// recorded at build: [`verify_built`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub problem: Option<String>,
 }
 
 /// What collecting one dataset did.
@@ -141,10 +145,102 @@ pub fn status(
             }),
         )
     })?;
-    serde_json::from_value(v).map_err(|e| BenchError::Python {
-        context: "corpus_status".into(),
+    let mut out: Vec<DatasetStatus> =
+        serde_json::from_value(v).map_err(|e| BenchError::Python {
+            context: "corpus_status".into(),
+            message: e.to_string(),
+        })?;
+    verify_built(dest, &mut out);
+    Ok(out)
+}
+
+/// A dataset the Python side calls built counts as built only if its files still match the
+/// sizes recorded when it was built (`<dest>/.files/<name>.json`); a truncated, missing or
+/// resized file makes it `stale` (rebuilt by the next build), with the reason in `problem`.
+/// A dataset built before such records existed gets one now (its first check trusts it).
+pub fn verify_built(dest: &Path, statuses: &mut [DatasetStatus]) {
+    for s in statuses
+        .iter_mut()
+        .filter(|s| s.status == BuildStatus::Built)
+    {
+        match verify_files(dest, &s.name) {
+            Ok(true) => {}
+            Ok(false) => {
+                let _ = record_files(dest, &s.name);
+            }
+            Err(problem) => {
+                s.status = BuildStatus::Stale;
+                s.problem = Some(problem);
+            }
+        }
+    }
+}
+
+fn files_record(dest: &Path, name: &str) -> PathBuf {
+    dest.join(".files").join(format!("{name}.json"))
+}
+
+/// Every file under `dir` (relative path -> size in bytes).
+fn file_sizes(dir: &Path) -> std::io::Result<std::collections::BTreeMap<String, u64>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d)? {
+            let e = e?;
+            let t = e.file_type()?;
+            if t.is_dir() {
+                stack.push(e.path());
+            } else if t.is_file() {
+                let rel = e
+                    .path()
+                    .strip_prefix(dir)
+                    .unwrap_or(&e.path())
+                    .to_path_buf();
+                out.insert(rel.to_string_lossy().into_owned(), e.metadata()?.len());
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Records the sizes of every file of the built dataset `dest/name` (atomic write).
+pub fn record_files(dest: &Path, name: &str) -> Result<()> {
+    let dir = dest.join(name);
+    let sizes = file_sizes(&dir).map_err(|e| BenchError::io(&dir, e))?;
+    let bytes = serde_json::to_vec_pretty(&sizes).map_err(|e| BenchError::Python {
+        context: "files record".into(),
         message: e.to_string(),
-    })
+    })?;
+    crate::paths::write_atomic(&files_record(dest, name), &bytes)
+}
+
+/// `Ok(true)`: the files match their record; `Ok(false)`: no record yet; `Err(why)`: a file
+/// is missing or has another size, or a parquet file is not in the record.
+pub fn verify_files(dest: &Path, name: &str) -> std::result::Result<bool, String> {
+    let rec = files_record(dest, name);
+    let Ok(bytes) = std::fs::read(&rec) else {
+        return Ok(false);
+    };
+    let Ok(want) = serde_json::from_slice::<std::collections::BTreeMap<String, u64>>(&bytes) else {
+        return Ok(false); // an unreadable record is replaced, like a missing one
+    };
+    let have = file_sizes(&dest.join(name)).map_err(|e| format!("unreadable: {e}"))?;
+    for (f, size) in &want {
+        match have.get(f) {
+            None => return Err(format!("{f} is missing")),
+            Some(h) if h != size => return Err(format!("{f} is {h} bytes, {size} when built")),
+            _ => {}
+        }
+    }
+    // A parquet file that was not there is read as data; other extra files (a reader's own
+    // cache) are no corruption.
+    if let Some(f) = have
+        .keys()
+        .find(|f| f.ends_with(".parquet") && !want.contains_key(*f))
+    {
+        return Err(format!("{f} was not there when built"));
+    }
+    Ok(true)
 }
 
 /// Builds every dataset not yet built (all with `force`) through the `control` path, in
@@ -170,7 +266,9 @@ pub fn build(
                     "manifest_path": manifest_arg(root, manifest),
                     "name": n,
                     "dest_root": dest.to_string_lossy(),
-                    "force": force,
+                    // A dataset whose files no longer match their record is rebuilt even
+                    // though the Python side would call it built.
+                    "force": force || verify_files(dest, n).is_err(),
                     "controller": control.as_str(),
                 }),
             )
@@ -187,7 +285,12 @@ pub fn build(
     let mut out = Vec::new();
     for (i, r) in results.into_iter().enumerate() {
         match r {
-            Some(Ok(c)) => out.push(c),
+            Some(Ok(c)) => {
+                if !c.skipped || verify_files(dest, &c.name) != Ok(true) {
+                    record_files(dest, &c.name)?;
+                }
+                out.push(c)
+            }
             Some(Err(e)) => {
                 return Err(BenchError::Worker {
                     worker: 0,
@@ -268,6 +371,67 @@ pub fn check_import(path: &Path, name: &str) -> Result<serde_json::Value> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn built(name: &str) -> DatasetStatus {
+        DatasetStatus {
+            name: name.into(),
+            profile: "teleop".into(),
+            embodiments: vec!["Panda".into()],
+            tasks: vec!["drawer".into()],
+            episodes: 1,
+            seed: 0,
+            suite: "robosuite".into(),
+            intended_tier: None,
+            status: BuildStatus::Built,
+            estimated_steps: None,
+            problem: None,
+        }
+    }
+
+    #[test]
+    fn a_truncated_or_missing_file_makes_a_built_dataset_stale() {
+        let d = tempfile::tempdir().unwrap();
+        let ds = d.path().join("ds");
+        std::fs::create_dir_all(ds.join("data/chunk-000")).unwrap();
+        std::fs::create_dir_all(ds.join("meta")).unwrap();
+        let parquet = ds.join("data/chunk-000/file-000.parquet");
+        std::fs::write(&parquet, vec![7u8; 1000]).unwrap();
+        std::fs::write(ds.join("meta/info.json"), b"{}").unwrap();
+        // First sight: no record yet, it is recorded and stays built.
+        let mut st = vec![built("ds")];
+        verify_built(d.path(), &mut st);
+        assert_eq!(st[0].status, BuildStatus::Built);
+        assert_eq!(verify_files(d.path(), "ds"), Ok(true));
+        // A torn write (disk full) leaves the parquet short: stale, naming the file.
+        std::fs::write(&parquet, vec![7u8; 600]).unwrap();
+        let mut st = vec![built("ds")];
+        verify_built(d.path(), &mut st);
+        assert_eq!(st[0].status, BuildStatus::Stale);
+        let why = st[0].problem.clone().unwrap();
+        assert!(
+            why.contains("file-000.parquet is 600 bytes, 1000 when built"),
+            "{why}"
+        );
+        // Missing and extra files too.
+        std::fs::remove_file(&parquet).unwrap();
+        assert!(verify_files(d.path(), "ds")
+            .unwrap_err()
+            .contains("is missing"));
+        std::fs::write(&parquet, vec![7u8; 1000]).unwrap();
+        std::fs::write(ds.join("meta/notes.txt"), b"x").unwrap();
+        assert_eq!(verify_files(d.path(), "ds"), Ok(true));
+        std::fs::write(ds.join("data/chunk-000/file-001.parquet"), b"x").unwrap();
+        assert!(verify_files(d.path(), "ds")
+            .unwrap_err()
+            .contains("file-001.parquet was not there when built"));
+        // Missing and stale statuses from Python are left as they are.
+        let mut st = vec![DatasetStatus {
+            status: BuildStatus::Missing,
+            ..built("other")
+        }];
+        verify_built(d.path(), &mut st);
+        assert_eq!(st[0].status, BuildStatus::Missing);
+    }
 
     #[test]
     fn manifests_map_to_cache_folders() {

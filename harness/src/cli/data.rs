@@ -243,7 +243,10 @@ fn list(preset: &str, json: bool, controller: Option<ControlPath>) -> anyhow::Re
                 s.embodiments.join(","),
                 s.tasks.join(","),
                 s.episodes.to_string(),
-                s.status.to_string(),
+                match &s.problem {
+                    Some(p) => format!("{} ({p})", s.status),
+                    None => s.status.to_string(),
+                },
             ]
         })
         .chain(imports.iter().map(|(n, p)| {

@@ -176,6 +176,7 @@ impl Catalog for FakeCatalog {
                     BuildStatus::Missing
                 },
                 estimated_steps: None,
+                problem: None,
             })
             .collect())
     }
