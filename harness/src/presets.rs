@@ -20,6 +20,11 @@ pub struct Preset {
     pub heldout: String,
     pub suite: String,
     pub seeds: u64,
+    /// Evaluation seed: every trial's episode derives from (eval_seed, task, robot, trial), the
+    /// same for every method and training seed; another value gives a disjoint set of episodes
+    /// (absent = 0; `--eval-seed` overrides it).
+    #[serde(default)]
+    pub eval_seed: u64,
     pub trials: u64,
     /// Tasks to evaluate; empty = every task of the suite.
     pub tasks: Vec<String>,

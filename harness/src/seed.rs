@@ -1,4 +1,4 @@
-//! Deterministic seeds derived from named parts, e.g. (run seed, method, task, embodiment, trial).
+//! Deterministic seeds derived from named parts, e.g. (evaluation seed, task, embodiment, trial).
 //!
 //! The derivation is SHA-256 over the parts joined with an unambiguous separator, truncated to 63
 //! bits so that every simulator and numpy accepts it. It never depends on the process, the worker
@@ -45,12 +45,14 @@ pub fn derive(parts: &[SeedPart<'_>]) -> u64 {
     u64::from_le_bytes(b) >> 1
 }
 
-/// The seed of one evaluation trial.
-pub fn trial_seed(run_seed: u64, method: &str, task: &str, embodiment: &str, trial: u64) -> u64 {
+/// The seed of one evaluation trial: trial `trial` of cell (task, embodiment) under evaluation
+/// seed `eval_seed`. It depends on nothing else (not the method, not the training seed), so
+/// every method and every training seed meets the same initial states (common evaluation
+/// episodes) and trial `i` of two methods is a true pair; another `eval_seed` gives a fresh set.
+pub fn trial_seed(eval_seed: u64, task: &str, embodiment: &str, trial: u64) -> u64 {
     derive(&[
-        "trial".into(),
-        run_seed.into(),
-        method.into(),
+        "episode".into(),
+        eval_seed.into(),
         task.into(),
         embodiment.into(),
         trial.into(),
@@ -63,11 +65,12 @@ mod tests {
 
     #[test]
     fn same_parts_same_seed_and_parts_matter() {
-        let a = trial_seed(0, "uniform", "stack", "Panda", 3);
-        assert_eq!(a, trial_seed(0, "uniform", "stack", "Panda", 3));
-        assert_ne!(a, trial_seed(0, "uniform", "stack", "Panda", 4));
-        assert_ne!(a, trial_seed(1, "uniform", "stack", "Panda", 3));
-        assert_ne!(a, trial_seed(0, "pyramidmix", "stack", "Panda", 3));
+        let a = trial_seed(0, "stack", "Panda", 3);
+        assert_eq!(a, trial_seed(0, "stack", "Panda", 3));
+        assert_ne!(a, trial_seed(0, "stack", "Panda", 4));
+        assert_ne!(a, trial_seed(1, "stack", "Panda", 3));
+        assert_ne!(a, trial_seed(0, "drawer", "Panda", 3));
+        assert_ne!(a, trial_seed(0, "stack", "UR5e", 3));
         assert!(a < (1u64 << 63));
     }
 

@@ -93,16 +93,10 @@ fn outside_expert_reproduces_the_expert_controller_on_the_same_trials() {
                 t["embodiment"].as_str().unwrap(),
             );
             let seed = t["trial_seed"].as_u64().unwrap();
-            // bench run's derivation: (run seed, method, task, robot, trial)
+            // bench run's episodes: (eval seed, task, robot, trial), whatever the method
             assert_eq!(
                 seed,
-                pyramidbench::seed::trial_seed(
-                    0,
-                    "expert-plugin",
-                    task,
-                    robot,
-                    t["trial"].as_u64().unwrap()
-                )
+                pyramidbench::seed::trial_seed(0, task, robot, t["trial"].as_u64().unwrap())
             );
             EpisodeJob {
                 env: EnvSpec::new("robosuite", task, robot),
@@ -200,5 +194,5 @@ fn a_bad_policy_spec_is_one_line_before_any_trial() {
     }
     let r = bench(&["eval", "--policy", SPEC, "--name", "uniform"]);
     assert!(!r.status.success());
-    assert!(String::from_utf8_lossy(&r.stderr).contains("--seeds-of uniform"));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("is a strategy's name"));
 }

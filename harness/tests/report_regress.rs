@@ -38,6 +38,7 @@ fn make_run(
         git_rev: "test".into(),
         controller: pyramidbench::sim::ControlPath::Native,
         n_datasets,
+        eval_seed: Some(0),
     };
     write_json(&dir.join("run.json"), &meta).unwrap();
     let mut batch = Vec::new();

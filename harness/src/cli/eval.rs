@@ -23,15 +23,17 @@ pub struct Args {
     /// Method label of the trials (default outside-<factory>).
     #[arg(long)]
     pub name: Option<String>,
-    /// Use the trial seeds of this method (e.g. a strategy, for trials paired with its run).
-    #[arg(long)]
-    pub seeds_of: Option<String>,
     /// smoke | default | paper, or a preset TOML file: the cells, trials, step limit, recordings.
     #[arg(long, default_value = "default")]
     pub preset: String,
-    /// Run seed the trial seeds derive from (a `bench run` evaluates seeds 0..N).
+    /// Training-seed label of the trials (a `bench run` has seeds 0..N); it does not change the
+    /// episodes.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Evaluation seed the episodes derive from (default: the preset's `eval_seed`, 0); every
+    /// method of a run with the same evaluation seed meets the same episodes.
+    #[arg(long)]
+    pub eval_seed: Option<u64>,
     /// Trials per task x embodiment (overrides the preset).
     #[arg(long, value_parser = common::at_least_one::<u64>)]
     pub trials: Option<u64>,
@@ -115,9 +117,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let req = OutsideRequest {
         preset: preset.name.clone(),
         policy,
-        seed_method: args.seeds_of.clone().unwrap_or_else(|| name.clone()),
         name: name.clone(),
         seed: args.seed,
+        eval_seed: args.eval_seed.unwrap_or(preset.eval_seed),
         trials,
         max_steps: (preset.max_steps > 0).then_some(preset.max_steps),
         record,

@@ -23,6 +23,10 @@ pub struct Args {
     /// Trials per task x embodiment (overrides the preset).
     #[arg(long, value_parser = common::at_least_one::<u64>)]
     pub trials: Option<u64>,
+    /// Evaluation seed the episodes derive from (overrides the preset's `eval_seed`, 0): every
+    /// method and training seed meets the same episodes; another value gives disjoint ones.
+    #[arg(long)]
+    pub eval_seed: Option<u64>,
     /// Comma list of tasks (default: the preset's, else all).
     #[arg(long)]
     pub tasks: Option<String>,
@@ -124,10 +128,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| root.join("runs").join(&preset.name));
+    let req_preset_eval_seed = preset.eval_seed;
     let req = RunRequest {
         preset,
         methods,
         seeds,
+        eval_seed: args.eval_seed.unwrap_or(req_preset_eval_seed),
         trials,
         out,
         record,

@@ -2,7 +2,8 @@
 //! as soon as the anytime-valid sequential test of [`crate::stats::sequential`] says which one has
 //! the higher success rate.
 //!
-//! A pair is trial i of A and trial i of B on the same training seed, task and embodiment. Pairs
+//! A pair is trial i of A and trial i of B on the same training seed, task and embodiment: the
+//! same episode (common evaluation episodes, `seed::trial_seed`), so a pair is a true pair. Pairs
 //! are fed to the test in one fixed order, (trial, seed, task, embodiment), so the decision is a
 //! function of the outcomes alone: the same run (or a resumed one) decides at the same pair.
 //! Evaluation goes in rounds of `round` trial indices per cell for both methods; after each round

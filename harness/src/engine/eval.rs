@@ -1,5 +1,6 @@
 //! Stage 4: evaluation trials as worker units, seeded from
-//! (run seed, method, task, embodiment, trial index).
+//! (evaluation seed, task, embodiment, trial index) only: every method and training seed is
+//! evaluated on the same episodes (`seed::trial_seed`).
 use super::Context;
 use crate::errors::Result;
 use crate::executor;
@@ -69,12 +70,13 @@ pub struct EvalUnit {
     pub job: EpisodeJob,
 }
 
-/// Trials of one trained policy not yet in `done`.
+/// Trials of one trained policy not yet in `done`, on the episodes of `eval_seed`.
 #[allow(clippy::too_many_arguments)]
 pub fn eval_units(
     plan: &EvalPlan,
     method: &str,
     seed: u64,
+    eval_seed: u64,
     policy_path: &str,
     trials: u64,
     max_steps: Option<u64>,
@@ -84,8 +86,8 @@ pub fn eval_units(
 ) -> Vec<EvalUnit> {
     let cells = TrialCells {
         method,
-        seed_method: method,
         seed,
+        eval_seed,
         trials,
         max_steps,
         record,
@@ -97,15 +99,16 @@ pub fn eval_units(
     })
 }
 
-/// The trials of one (method, seed) over a plan's cells: trial `t` of cell (task, robot) gets
-/// `trial_seed(seed, seed_method, task, robot, t)` (`seed_method` is the method itself in
-/// `bench run`; `bench eval --seeds-of M` borrows strategy M's trials) and the first `record`
-/// trials of each cell are recorded.
+/// The trials of one (method, training seed) over a plan's cells: trial `t` of cell
+/// (task, robot) gets `trial_seed(eval_seed, task, robot, t)`, the same episode for every method
+/// and training seed, and the first `record` trials of each cell are recorded.
 #[derive(Debug, Clone, Copy)]
 pub struct TrialCells<'a> {
     pub method: &'a str,
-    pub seed_method: &'a str,
+    /// The training seed (the trial's identity, not its episode).
     pub seed: u64,
+    /// The evaluation seed the episodes derive from.
+    pub eval_seed: u64,
     pub trials: u64,
     pub max_steps: Option<u64>,
     pub record: u64,
@@ -139,7 +142,7 @@ impl TrialCells<'_> {
                     split: p.split,
                     job: EpisodeJob {
                         env: EnvSpec::new(&p.suite, &p.task, &p.robot).with_control(plan.control),
-                        seed: crate::seed::trial_seed(seed, self.seed_method, &p.task, &p.robot, t),
+                        seed: crate::seed::trial_seed(self.eval_seed, &p.task, &p.robot, t),
                         controller: controller(p),
                         max_steps: self.max_steps,
                         record: (t < self.record).then(|| RecordSpec {
@@ -287,12 +290,12 @@ mod tests {
             trial: 1,
         });
         let dir = std::path::Path::new("/tmp/rec");
-        let units = eval_units(&p, "uniform", 0, "/p.pt", 3, Some(50), &done, 1, dir);
+        let units = eval_units(&p, "uniform", 0, 5, "/p.pt", 3, Some(50), &done, 1, dir);
         assert_eq!(units.len(), 4 * 3 - 1);
         for u in &units {
             assert_eq!(
                 u.job.seed,
-                crate::seed::trial_seed(0, "uniform", &u.key.task, &u.key.embodiment, u.key.trial)
+                crate::seed::trial_seed(5, &u.key.task, &u.key.embodiment, u.key.trial)
             );
             assert_eq!(
                 u.job.record.is_some(),
@@ -301,20 +304,72 @@ mod tests {
             );
             assert_eq!(u.split == Split::Unseen, u.key.embodiment == "UR5e");
         }
-        let again = eval_units(&p, "uniform", 0, "/p.pt", 3, Some(50), &done, 1, dir);
+        let again = eval_units(&p, "uniform", 0, 5, "/p.pt", 3, Some(50), &done, 1, dir);
         let seeds: Vec<u64> = units.iter().map(|u| u.job.seed).collect();
         assert_eq!(seeds, again.iter().map(|u| u.job.seed).collect::<Vec<_>>());
     }
 
+    /// The episode seeds of every (cell, trial) of one method's units.
+    fn episodes(units: &[EvalUnit]) -> Vec<((String, String, u64), u64)> {
+        units
+            .iter()
+            .map(|u| {
+                let k = &u.key;
+                ((k.task.clone(), k.embodiment.clone(), k.trial), u.job.seed)
+            })
+            .collect()
+    }
+
     #[test]
-    fn borrowed_trial_seeds_are_the_other_methods_and_labels_stay_ours() {
+    fn every_method_and_training_seed_meets_the_same_episodes_and_eval_seeds_are_disjoint() {
         let p = plan();
         let dir = std::path::Path::new("/tmp/rec");
-        let theirs = eval_units(&p, "uniform", 2, "/p.pt", 2, None, &HashSet::new(), 0, dir);
+        let none = HashSet::new();
+        let uniform = eval_units(&p, "uniform", 0, 0, "/u.pt", 20, None, &none, 0, dir);
+        let pyramid = eval_units(&p, "pyramidmix", 0, 0, "/p.pt", 20, None, &none, 0, dir);
+        let pyramid_s1 = eval_units(&p, "pyramidmix", 1, 0, "/p1.pt", 20, None, &none, 0, dir);
+        assert_eq!(
+            episodes(&uniform),
+            episodes(&pyramid),
+            "methods share episodes"
+        );
+        assert_eq!(
+            episodes(&pyramid),
+            episodes(&pyramid_s1),
+            "training seeds share episodes"
+        );
+        assert!(uniform.iter().zip(&pyramid_s1).all(|(a, b)| a.key != b.key));
+        // Within one eval seed every (cell, trial) has its own episode.
+        let seeds0: HashSet<u64> = uniform.iter().map(|u| u.job.seed).collect();
+        assert_eq!(seeds0.len(), uniform.len());
+        // Another eval seed: the same cells and trial indices, none of the episodes.
+        let other = eval_units(&p, "uniform", 0, 1, "/u.pt", 20, None, &none, 0, dir);
+        assert_eq!(other.len(), uniform.len());
+        let seeds1: HashSet<u64> = other.iter().map(|u| u.job.seed).collect();
+        assert_eq!(seeds1.len(), other.len());
+        assert!(seeds0.is_disjoint(&seeds1), "eval seeds 0 and 1 overlap");
+    }
+
+    #[test]
+    fn outside_cells_get_the_strategies_episodes_and_labels_stay_ours() {
+        let p = plan();
+        let dir = std::path::Path::new("/tmp/rec");
+        let theirs = eval_units(
+            &p,
+            "uniform",
+            2,
+            3,
+            "/p.pt",
+            2,
+            None,
+            &HashSet::new(),
+            0,
+            dir,
+        );
         let cells = TrialCells {
             method: "mine",
-            seed_method: "uniform",
             seed: 2,
+            eval_seed: 3,
             trials: 2,
             max_steps: None,
             record: 1,

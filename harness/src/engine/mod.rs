@@ -112,6 +112,8 @@ pub struct RunRequest {
     pub preset: Preset,
     pub methods: Vec<String>,
     pub seeds: u64,
+    /// The evaluation seed (`--eval-seed`, else the preset's): the episodes every trial runs.
+    pub eval_seed: u64,
     pub trials: u64,
     pub out: PathBuf,
     pub record: u64,
@@ -186,11 +188,29 @@ pub fn trainer_config(preset: &Preset, task_vocab: &[String]) -> serde_json::Val
     cfg
 }
 
-/// run.json of a run; an existing one must describe the same run (else a clear error).
+/// run.json of a run; an existing one must describe the same run (else a clear error). A folder
+/// made with the old method-dependent trial seeding (no `eval_seed` in its run.json) is refused:
+/// its trials were drawn on other episodes and cannot be continued with common ones.
 pub fn write_meta(out: &Path, meta: &RunMeta) -> Result<()> {
     let path = out.join(results::RUN_FILE);
     if path.exists() {
         let old: RunMeta = results::read_json(&path)?;
+        if old.eval_seed.is_none() {
+            return Err(BenchError::Config {
+                path,
+                reason: "this run folder was made with the old method-dependent trial seeding (no eval_seed); it cannot be resumed with common evaluation episodes: pass --out to start a new one".into(),
+            });
+        }
+        if old.eval_seed != meta.eval_seed {
+            return Err(BenchError::Config {
+                path,
+                reason: format!(
+                    "this run folder holds trials of eval seed {}, not {}; pass --out to start a new one",
+                    old.eval_seed.unwrap_or_default(),
+                    meta.eval_seed.unwrap_or_default()
+                ),
+            });
+        }
         let same = old.preset == meta.preset
             && old.methods == meta.methods
             && old.seeds == meta.seeds

@@ -1,7 +1,7 @@
 //! `bench eval`: an outside Python policy (`module:factory`, protocol in `policies/outside.py`)
 //! on the trials a `bench run` of the same preset uses: the same cells (tasks x seen + unseen
-//! robots), step limit and recordings, trial seeds derived the same way
-//! (`seed::trial_seed(seed, seed_method, task, robot, trial)`), and the same run-folder format
+//! robots), step limit and recordings, the same episodes (`seed::trial_seed(eval_seed, task,
+//! robot, trial)`, common to every method and training seed), and the same run-folder format
 //! (`run.json`, `trials.jsonl`, `summary.json`), so `bench report` and `bench regress` read it.
 //! The policy spec is kept in `outside.json`. Rerunning the same command runs only the missing
 //! trials.
@@ -27,9 +27,10 @@ pub struct OutsideRequest {
     pub policy: OutsidePolicy,
     /// The method label of the trials (`trials.jsonl`'s `method`, recordings' names).
     pub name: String,
-    /// The method whose trial seeds are used (`name` itself unless `--seeds-of`).
-    pub seed_method: String,
+    /// The training-seed label of the trials (pairs them with a strategy's seed `seed`).
     pub seed: u64,
+    /// The evaluation seed the episodes derive from.
+    pub eval_seed: u64,
     pub trials: u64,
     pub max_steps: Option<u64>,
     pub record: u64,
@@ -42,7 +43,6 @@ pub struct OutsideRequest {
 pub struct OutsideMeta {
     pub name: String,
     pub policy: OutsidePolicy,
-    pub seed_method: String,
 }
 
 /// What an evaluation did.
@@ -76,7 +76,7 @@ pub fn check_name(name: &str) -> Result<()> {
         return Err(BenchError::invalid(
             "--name",
             format!(
-                "'{name}' is a strategy's name; pick another (--seeds-of {name} evaluates on its trials)"
+                "'{name}' is a strategy's name; pick another (every method meets the same episodes, so its trials pair with {name}'s anyway)"
             ),
         ));
     }
@@ -137,12 +137,12 @@ pub fn evaluate_outside(
         git_rev: git_rev(cx.root),
         controller: plan.control,
         n_datasets: None,
+        eval_seed: Some(req.eval_seed),
     };
     write_meta(&req.out, &meta)?;
     let outside = OutsideMeta {
         name: req.name.clone(),
         policy: req.policy.clone(),
-        seed_method: req.seed_method.clone(),
     };
     let path = req.out.join(OUTSIDE_FILE);
     if path.exists() {
@@ -150,7 +150,9 @@ pub fn evaluate_outside(
         if old != outside {
             return Err(BenchError::Config {
                 path,
-                reason: "this run folder holds trials of another policy or seed source; pass --out to start a new one".into(),
+                reason:
+                    "this run folder holds trials of another policy; pass --out to start a new one"
+                        .into(),
             });
         }
     } else {
@@ -161,8 +163,8 @@ pub fn evaluate_outside(
     let record_dir = req.out.join("recordings");
     let cells = TrialCells {
         method: &req.name,
-        seed_method: &req.seed_method,
         seed: req.seed,
+        eval_seed: req.eval_seed,
         trials: req.trials,
         max_steps: req.max_steps,
         record: req.record,
@@ -202,7 +204,7 @@ mod tests {
         assert!(check_name("").is_err());
         assert!(check_name("a/b").is_err());
         let e = check_name("pyramidmix").unwrap_err().to_string();
-        assert!(e.contains("--seeds-of pyramidmix"), "{e}");
+        assert!(e.contains("strategy's name"), "{e}");
         assert_eq!(
             default_name("policies.examples.scripted_expert:make"),
             "outside-make"

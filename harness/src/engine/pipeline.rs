@@ -45,6 +45,7 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         git_rev: crate::paths::git_rev(cx.root),
         controller: preset.controller,
         n_datasets: None,
+        eval_seed: Some(req.eval_seed),
     };
     write_meta(&req.out, &meta)?;
 
@@ -123,6 +124,7 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
             plan,
             &o.method,
             o.seed,
+            req.eval_seed,
             &o.policy_path,
             req.trials,
             max_steps,

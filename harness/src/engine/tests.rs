@@ -223,6 +223,7 @@ fn fixture(methods: &[&str], trials: u64) -> Fixture {
         preset,
         methods: methods.iter().map(|m| m.to_string()).collect(),
         seeds: 1,
+        eval_seed: 0,
         trials,
         out: root.join("run"),
         record: 0,
@@ -273,7 +274,7 @@ fn the_stages_run_in_order_and_every_trial_is_logged_once() {
     assert_eq!(on_disk, out.trials, "the in-memory log is the file");
     // Each trial's outcome is the one its own seed gave, whatever order units came back in.
     for t in &out.trials {
-        let seed = crate::seed::trial_seed(t.seed, &t.method, &t.task, &t.embodiment, t.trial);
+        let seed = crate::seed::trial_seed(0, &t.task, &t.embodiment, t.trial);
         assert_eq!(t.trial_seed, seed);
         assert_eq!((t.success, t.steps), (seed % 2 == 0, seed % 97));
         assert_eq!(t.split == Split::Unseen, t.embodiment == "UR5e");
@@ -401,4 +402,74 @@ fn stop_early_runs_rounds_and_records_the_test() {
         .filter(|e| matches!(e, Event::Progress { .. }))
         .count();
     assert_eq!(rounds, 2);
+}
+
+#[test]
+fn every_method_is_evaluated_on_the_same_episodes_recorded_in_run_json() {
+    let f = fixture(&["uniform", "pyramidmix"], 3);
+    let out = run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    let episodes = |m: &str| -> Vec<((String, String, u64), u64)> {
+        let mut v: Vec<_> = out
+            .trials
+            .iter()
+            .filter(|t| t.method == m)
+            .map(|t| {
+                (
+                    (t.task.clone(), t.embodiment.clone(), t.trial),
+                    t.trial_seed,
+                )
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(episodes("uniform").len(), 6);
+    assert_eq!(episodes("uniform"), episodes("pyramidmix"));
+    let meta: results::RunMeta = results::read_json(&f.req.out.join(results::RUN_FILE)).unwrap();
+    assert_eq!(meta.eval_seed, Some(0));
+
+    // Another evaluation seed in a new folder: the same trial indices, disjoint episodes.
+    let mut g = fixture(&["uniform"], 3);
+    g.req.eval_seed = 1;
+    let other = run_with(&g, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    let s0: std::collections::HashSet<u64> = out.trials.iter().map(|t| t.trial_seed).collect();
+    let s1: std::collections::HashSet<u64> = other.trials.iter().map(|t| t.trial_seed).collect();
+    assert_eq!(s1.len(), 6);
+    assert!(s0.is_disjoint(&s1));
+    let meta: results::RunMeta = results::read_json(&g.req.out.join(results::RUN_FILE)).unwrap();
+    assert_eq!(meta.eval_seed, Some(1));
+}
+
+#[test]
+fn a_folder_of_the_old_seeding_or_another_eval_seed_is_refused_not_resumed() {
+    let f = fixture(&["uniform"], 2);
+    run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    let run_json = f.req.out.join(results::RUN_FILE);
+    let before = results::read_trials(&f.req.out).unwrap();
+
+    // Another eval seed on the same folder.
+    let mut g = fixture(&["uniform"], 2);
+    g.req.out = f.req.out.clone();
+    g.req.eval_seed = 7;
+    let exec = FakeExecutor::new();
+    let e = crate::errors::one_line(&run_with(&g, &exec, &Recorder::default()).unwrap_err());
+    assert!(
+        e.contains(&run_json.display().to_string()) && e.contains("eval seed 0, not 7"),
+        "{e}"
+    );
+    assert_eq!(exec.count("episode"), 0);
+
+    // A run.json written before eval_seed existed: method-dependent trial seeds.
+    let mut legacy: serde_json::Value = results::read_json(&run_json).unwrap();
+    legacy.as_object_mut().unwrap().remove("eval_seed");
+    std::fs::write(&run_json, serde_json::to_vec(&legacy).unwrap()).unwrap();
+    let exec = FakeExecutor::new();
+    let e = crate::errors::one_line(&run_with(&f, &exec, &Recorder::default()).unwrap_err());
+    assert!(
+        e.contains(&run_json.display().to_string()) && e.contains("old method-dependent"),
+        "{e}"
+    );
+    assert!(!e.contains('\n'));
+    assert_eq!(exec.submitted().len(), 0, "nothing ran");
+    assert_eq!(results::read_trials(&f.req.out).unwrap(), before);
 }

@@ -84,6 +84,12 @@ pub struct RunMeta {
     /// Number of training datasets, for the dataset-count sweep (Fig. 4); absent otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub n_datasets: Option<u64>,
+    /// The evaluation seed every trial's episode derives from (`seed::trial_seed`, common to
+    /// all methods and training seeds). Absent in folders made before common evaluation
+    /// episodes, whose trial seeds also depended on the method and training seed: such a
+    /// folder is read (reports) but never resumed.
+    #[serde(default)]
+    pub eval_seed: Option<u64>,
 }
 
 fn legacy_control() -> crate::sim::ControlPath {

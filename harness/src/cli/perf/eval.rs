@@ -133,6 +133,7 @@ fn compare_control(
             &p,
             "uniform",
             0,
+            preset.eval_seed,
             &policy,
             trials,
             max_steps,
@@ -339,6 +340,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         &plan,
         "uniform",
         0,
+        0,
         policy,
         a.episodes,
         max_steps,
@@ -353,7 +355,13 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     let task = template.env.task.clone();
     let robot = template.env.robot.clone();
     let extra = |i: u64| EpisodeJob {
-        seed: crate::seed::trial_seed(0, "perf-eval", &task, &robot, i),
+        // Warm-up episodes apart from any trial's.
+        seed: crate::seed::derive(&[
+            "perf-eval".into(),
+            task.as_str().into(),
+            robot.as_str().into(),
+            i.into(),
+        ]),
         ..template.clone()
     };
 
