@@ -39,5 +39,6 @@ def test_fixture_covers_every_function_the_rust_test_reads() -> None:
         "mde_proportions",
         "mde_seeds",
         "msprt",
+        "sign_test",
     ]:
         assert committed[key], key

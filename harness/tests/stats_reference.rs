@@ -1,6 +1,6 @@
 //! The statistics against scipy: harness/tests/fixtures/stats_reference.json, written by
 //! tests/reference/gen_stats_reference.py (kept in sync by tests/test_stats_reference.py).
-use pyramidbench::stats::{fisher, power, sequential, special, welch, wilson};
+use pyramidbench::stats::{fisher, paired, power, sequential, special, welch, wilson};
 use serde_json::Value;
 
 fn fixture() -> Value {
@@ -94,6 +94,15 @@ fn wilson_matches_the_hand_formula() {
         let i = wilson::wilson(u(c, "k"), u(c, "n"), 0.95).unwrap();
         assert!((i.lo - f(c, "lo")).abs() < 1e-13, "lo {c}");
         assert!((i.hi - f(c, "hi")).abs() < 1e-13, "hi {c}");
+    }
+}
+
+#[test]
+fn sign_test_matches_scipy_binomtest_two_sided() {
+    let fx = fixture();
+    for c in cases(&fx, "sign_test") {
+        let p = paired::sign_test(u(c, "b"), u(c, "c"));
+        close(p, f(c, "p"), 1e-9, &format!("sign test {c}"));
     }
 }
 

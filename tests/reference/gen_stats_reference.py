@@ -63,6 +63,19 @@ FISHER_CASES = [
 ]
 MDE_PROP_CASES = [(0.4, 500), (0.4, 100), (0.1, 2500), (0.7, 50), (0.5, 20)]
 MDE_SEED_CASES = [(0.03, 5), (0.05, 3), (0.1, 2), (0.02, 10)]
+# (discordant pairs won by A, won by B): McNemar's exact test = two-sided binomial test.
+SIGN_CASES = [
+    (5, 0),
+    (6, 1),
+    (12, 3),
+    (3, 12),
+    (20, 18),
+    (30, 10),
+    (40, 62),
+    (0, 1),
+    (7, 7),
+    (90, 60),
+]
 MSPRT_CASES = [
     (0, 0, 1.0),
     (5, 1, 1.0),
@@ -135,7 +148,10 @@ def msprt(x: int, y: int, a: float) -> dict[str, Any]:
 def build() -> dict[str, Any]:
     return {
         "generator": "tests/reference/gen_stats_reference.py",
-        "scipy": "scipy.stats (ttest_ind equal_var=False, t, norm, fisher_exact), special.betainc",
+        "scipy": (
+            "scipy.stats (ttest_ind equal_var=False, t, norm, fisher_exact, binomtest), "
+            "special.betainc"
+        ),
         "welch": [welch(a, b) for a, b in WELCH_CASES],
         "t_sf": [{"t": t, "df": df, "sf": float(stats.t.sf(t, df))} for t, df in T_SF_CASES],
         "t_ppf": [{"p": p, "df": df, "x": float(stats.t.ppf(p, df))} for p, df in T_PPF_CASES],
@@ -161,6 +177,10 @@ def build() -> dict[str, Any]:
         "mde_proportions": [mde_prop(p0, n) for p0, n in MDE_PROP_CASES],
         "mde_seeds": [mde_seed(sd, s) for sd, s in MDE_SEED_CASES],
         "msprt": [msprt(x, y, a) for x, y, a in MSPRT_CASES],
+        "sign_test": [
+            {"b": b, "c": c, "p": float(stats.binomtest(b, b + c, 0.5).pvalue)}
+            for b, c in SIGN_CASES
+        ],
     }
 
 

@@ -75,10 +75,13 @@ impl EarlyStopState {
     }
 }
 
-/// The complete (A, B) pairs of `trials`, in (trial, seed, task, embodiment) order.
+/// The complete (A, B) pairs of `trials`, in (trial, seed, task, embodiment) order: true pairs
+/// only, both sides on the same episode (same trial seed; a folder of the old method-dependent
+/// seeding has none).
 pub fn paired_outcomes(trials: &[TrialRecord], a: &str, b: &str) -> Vec<(bool, bool)> {
     type Key<'t> = (u64, u64, &'t str, &'t str);
-    let mut by_key: BTreeMap<Key, (Option<bool>, Option<bool>)> = BTreeMap::new();
+    type Side = Option<(u64, bool)>;
+    let mut by_key: BTreeMap<Key, (Side, Side)> = BTreeMap::new();
     // Faulted records are no outcome.
     for t in trials.iter().filter(|t| t.fault.is_none()) {
         let side = if t.method == a {
@@ -91,15 +94,15 @@ pub fn paired_outcomes(trials: &[TrialRecord], a: &str, b: &str) -> Vec<(bool, b
         let e = by_key
             .entry((t.trial, t.seed, t.task.as_str(), t.embodiment.as_str()))
             .or_default();
-        if side == 0 {
-            e.0 = Some(t.success);
-        } else {
-            e.1 = Some(t.success);
-        }
+        let slot = if side == 0 { &mut e.0 } else { &mut e.1 };
+        slot.get_or_insert((t.trial_seed, t.success));
     }
     by_key
         .into_values()
-        .filter_map(|(x, y)| Some((x?, y?)))
+        .filter_map(|(x, y)| {
+            let ((sx, x), (sy, y)) = (x?, y?);
+            (sx == sy).then_some((x, y))
+        })
         .collect()
 }
 
@@ -177,6 +180,11 @@ mod tests {
             rec("b", "stack", 0, true),
             rec("a", "drawer", 2, true), // no partner: not a pair
             rec("c", "drawer", 2, true), // another method: ignored
+            rec("a", "pour", 0, true),
+            TrialRecord {
+                trial_seed: 99, // another episode (old seeding): not a pair
+                ..rec("b", "pour", 0, false)
+            },
         ];
         assert_eq!(
             paired_outcomes(&t, "a", "b"),

@@ -6,6 +6,7 @@ use crate::mixture::registry;
 use crate::results::{QualityRow, RunFolder, Split, WeightKind, WeightRow};
 use crate::stats::aggregate::{Analysis, SeedStats};
 use crate::stats::describe::{mean, sample_std};
+use crate::stats::paired::PairCounts;
 use crate::stats::power::{mde_proportions, mde_seeds};
 use crate::stats::welch::{mark, welch, WelchOutcome};
 use crate::theory::online::COLLAPSE;
@@ -79,6 +80,58 @@ fn mean_std(s: &SeedStats) -> String {
     }
 }
 
+/// Seeds per side from which Table 1's marks come from Welch's test over per-seed rates; with
+/// fewer, from the exact paired test on the trials pooled over seeds (Welch on 2 seeds has 2
+/// degrees of freedom at best and resolves almost nothing).
+pub const WELCH_MIN_SEEDS: usize = 3;
+
+/// Table 1's caption of the marks.
+pub const MARKS_NOTE: &str = "†: p < 0.05, ‡: p < 0.01 vs Uniform, two-sided; the letter after a mark names the test that gave it: w = Welch t-test over per-seed rates (both sides with at least 3 seeds), p = exact paired test (McNemar / sign test on the discordant pairs of the common evaluation episodes, trials pooled over seeds), used where seeds are fewer.";
+
+/// A cell's mark and the test behind it: Welch when both sides have [`WELCH_MIN_SEEDS`] seeds and
+/// it could test, else the paired test when there are true pairs; "" otherwise.
+fn cell_mark(
+    seeds: (usize, usize),
+    w: Option<&WelchOutcome>,
+    paired: Option<&PairCounts>,
+) -> String {
+    let welch_ok = seeds.0 >= WELCH_MIN_SEEDS && seeds.1 >= WELCH_MIN_SEEDS;
+    if welch_ok {
+        if let Some(p) = w.and_then(|w| w.p()) {
+            let m = mark(Some(p));
+            return if m.is_empty() {
+                String::new()
+            } else {
+                format!("{m}w")
+            };
+        }
+    }
+    match paired {
+        Some(c) => {
+            let m = mark(Some(c.p()));
+            if m.is_empty() {
+                String::new()
+            } else {
+                format!("{m}p")
+            }
+        }
+        None => String::new(),
+    }
+}
+
+fn paired_text(c: Option<&PairCounts>) -> String {
+    match c {
+        None => "paired: no true pairs".into(),
+        Some(c) => format!(
+            "paired: {}:{} discordant of {}, p = {}",
+            c.a_wins,
+            c.b_wins,
+            c.pairs(),
+            fmt_p(c.p())
+        ),
+    }
+}
+
 fn welch_text(w: &Option<WelchOutcome>) -> String {
     match w {
         None => "—".into(),
@@ -131,11 +184,14 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
         let h: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
         let mut t = Table::new(
             format!(
-                "Table 1 ({split} embodiments): success rate (%), mean ± std over seeds. †: p < 0.05, ‡: p < 0.01 vs Uniform (Welch t-test, two-sided). Best in bold."
+                "Table 1 ({split} embodiments): success rate (%), mean ± std over seeds. {MARKS_NOTE} Best in bold."
             ),
             &h,
         );
-        let mut pt = Table::new(format!("Welch t-tests vs Uniform, {split} embodiments"), &h);
+        let mut pt = Table::new(
+            format!("Tests vs Uniform, {split} embodiments: Welch t-test over seeds; exact paired test (A:Uniform discordant pairs)"),
+            &h,
+        );
         // Best mean per column.
         let col_best = |get: &dyn Fn(&str) -> Option<f64>| -> Option<f64> {
             methods
@@ -149,9 +205,14 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
             let best = col_best(&|m| a.cell(m, task, split).map(|c| c.stats.mean));
             for (i, m) in methods.iter().enumerate() {
                 let w = a.vs_baseline_cell(m, task, split);
+                let pc = a.paired_vs_baseline(m, Some(task), split);
                 let cell = match a.cell(m, task, split) {
                     Some(c) => {
-                        let mk = mark(w.as_ref().and_then(|w| w.p()));
+                        let mk = cell_mark(
+                            (c.stats.rates.len(), baseline_seeds(a, task, split)),
+                            w.as_ref(),
+                            pc.as_ref(),
+                        );
                         let text = format!("{} {mk}", mean_std(&c.stats)).trim().to_string();
                         Cell {
                             text,
@@ -161,15 +222,19 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
                     None => Cell::new("—"),
                 };
                 rows[i].push(cell);
-                prow[i].push(Cell::new(welch_text(&w)));
+                prow[i].push(Cell::new(test_text(m, a, &w, pc.as_ref())));
             }
         }
         let best = col_best(&|m| a.average(m, split).map(|c| c.stats.mean));
         for (i, m) in methods.iter().enumerate() {
             let w = a.vs_baseline_avg(m, split);
+            let pc = a.paired_vs_baseline(m, None, split);
             let cell = match a.average(m, split) {
                 Some(avg) => {
-                    let mk = mark(w.as_ref().and_then(|w| w.p()));
+                    let base = a
+                        .average(&a.baseline, split)
+                        .map_or(0, |b| b.stats.rates.len());
+                    let mk = cell_mark((avg.stats.rates.len(), base), w.as_ref(), pc.as_ref());
                     let mut text = format!("{} {mk}", mean_std(&avg.stats)).trim().to_string();
                     if avg.tasks.len() < TASKS.len() {
                         text.push_str(&format!(" ({} tasks)", avg.tasks.len()));
@@ -182,7 +247,7 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
                 None => Cell::new("—"),
             };
             rows[i].push(cell);
-            prow[i].push(Cell::new(welch_text(&w)));
+            prow[i].push(Cell::new(test_text(m, a, &w, pc.as_ref())));
         }
         for r in rows {
             t.push(r);
@@ -224,6 +289,20 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
         detail.push_table(&d);
     }
     (main, tests, detail)
+}
+
+/// Seeds of the baseline in one cell.
+fn baseline_seeds(a: &Analysis, task: &str, split: Split) -> usize {
+    a.cell(&a.baseline, task, split)
+        .map_or(0, |c| c.stats.rates.len())
+}
+
+/// A tests-table cell: Welch and the paired test (nothing for the baseline itself).
+fn test_text(m: &str, a: &Analysis, w: &Option<WelchOutcome>, pc: Option<&PairCounts>) -> String {
+    if m == a.baseline {
+        return "—".into();
+    }
+    format!("Welch: {}; {}", welch_text(w), paired_text(pc))
 }
 
 fn detail_row(m: &str, task: &str, s: &SeedStats) -> Vec<Cell> {
@@ -900,4 +979,80 @@ fn faults_note(faults: &[crate::results::TrialRecord]) -> String {
         faults.len(),
         list.join("; ")
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::results::TrialRecord;
+
+    /// `n` trials of one seed on stack/Panda, episode i = trial i, success iff `win(i)`.
+    fn seed_trials(m: &str, seed: u64, n: u64, win: impl Fn(u64) -> bool) -> Vec<TrialRecord> {
+        (0..n)
+            .map(|i| TrialRecord {
+                method: m.into(),
+                seed,
+                task: "stack".into(),
+                embodiment: "Panda".into(),
+                split: Split::Seen,
+                trial: i,
+                trial_seed: 1000 + i,
+                success: win(i),
+                steps: 1,
+                ret: 0.0,
+                wall_s: 0.0,
+                error: None,
+                fault: None,
+            })
+            .collect()
+    }
+
+    fn row<'s>(md: &'s str, label: &str) -> &'s str {
+        md.lines()
+            .find(|l| l.starts_with(&format!("| {label} |")))
+            .unwrap_or_else(|| panic!("{label} in {md}"))
+    }
+
+    #[test]
+    fn few_seeds_are_marked_by_the_paired_test_and_many_by_welch() {
+        // 2 seeds x 40 trials: uniform wins trials < 10, pyramidmix trials < 30: 40 discordant
+        // pairs, all pyramidmix's: sign test p = 2^-39, a ‡ from the paired test; Welch on two
+        // seeds of identical rates cannot test (zero variance).
+        let mut t = Vec::new();
+        for s in 0..2 {
+            t.extend(seed_trials("uniform", s, 40, |i| i < 10));
+            t.extend(seed_trials("pyramidmix", s, 40, |i| i < 30));
+        }
+        let a = Analysis::new(&t, &[], &["stack".into()], "uniform");
+        let (main, tests, _) = table1(&a);
+        let r = row(&main.md, "PyramidMix (full)");
+        assert!(r.contains("75.0 ± 0.0 ‡p"), "{r}");
+        assert!(!row(&main.md, "Uniform").contains('‡'));
+        assert!(main.md.contains("p = exact paired test"));
+        let tr = row(&tests.md, "PyramidMix (full)");
+        assert!(tr.contains("paired: 40:0 discordant of 80"), "{tr}");
+
+        // 3 seeds with spread: Welch decides, marked w.
+        let mut t = Vec::new();
+        for (s, (u, p)) in [(10, 30), (12, 31), (9, 29)].into_iter().enumerate() {
+            t.extend(seed_trials("uniform", s as u64, 40, |i| i < u));
+            t.extend(seed_trials("pyramidmix", s as u64, 40, |i| i < p));
+        }
+        let a = Analysis::new(&t, &[], &["stack".into()], "uniform");
+        let (main, _, _) = table1(&a);
+        let r = row(&main.md, "PyramidMix (full)");
+        assert!(r.contains("‡w"), "{r}");
+
+        // Pairs on different episodes (old seeding) give no paired mark.
+        let mut t = seed_trials("uniform", 0, 40, |i| i < 10);
+        for mut x in seed_trials("pyramidmix", 0, 40, |i| i < 30) {
+            x.trial_seed += 5000;
+            t.push(x);
+        }
+        let a = Analysis::new(&t, &[], &["stack".into()], "uniform");
+        let (main, tests, _) = table1(&a);
+        let r = row(&main.md, "PyramidMix (full)");
+        assert!(!r.contains('‡') && !r.contains('†'), "{r}");
+        assert!(row(&tests.md, "PyramidMix (full)").contains("no true pairs"));
+    }
 }

@@ -1,7 +1,9 @@
 //! From trial records to the paper's table cells: per method × task × split, the success rate of
 //! every seed, mean ± std over seeds, a 95% Wilson interval over all trials, averages over tasks,
-//! and Welch's test of every method against the baseline (`uniform`).
+//! Welch's test of every method against the baseline (`uniform`) over seeds, and the exact
+//! paired test (McNemar) on the true pairs of common evaluation episodes, pooled over seeds.
 use super::describe::{mean, sample_std};
+use super::paired::{self, PairCounts};
 use super::welch::{welch, WelchOutcome};
 use super::wilson::{wilson, Interval};
 use crate::results::{pool_trials, Split, TrialRecord};
@@ -86,6 +88,9 @@ pub struct Analysis {
     pub averages: BTreeMap<(String, Split), Average>,
     /// Number of distinct seeds and trials per seed-cell seen (for the design line).
     pub seeds_per_method: BTreeMap<String, usize>,
+    /// True pairs of every method against the baseline per (method, task, split) and, with
+    /// the task `None`, pooled over the split's tasks.
+    pub paired: BTreeMap<(String, Option<String>, Split), PairCounts>,
 }
 
 impl Analysis {
@@ -188,6 +193,7 @@ impl Analysis {
             }
             seeds_per_method.insert(m.clone(), all_seeds.len());
         }
+        let paired = paired_vs(trials, baseline, &tasks);
         Analysis {
             baseline: baseline.to_string(),
             methods,
@@ -195,7 +201,25 @@ impl Analysis {
             cells,
             averages,
             seeds_per_method,
+            paired,
         }
+    }
+
+    /// The exact paired test of `method` against the baseline on one task (`Some(task)`) or
+    /// pooled over the split's tasks (`None`); `None` for the baseline itself or with no pair.
+    pub fn paired_vs_baseline(
+        &self,
+        method: &str,
+        task: Option<&str>,
+        split: Split,
+    ) -> Option<PairCounts> {
+        if method == self.baseline {
+            return None;
+        }
+        self.paired
+            .get(&(method.to_string(), task.map(str::to_string), split))
+            .copied()
+            .filter(|c| c.pairs() > 0)
     }
 
     pub fn cell(&self, method: &str, task: &str, split: Split) -> Option<&Cell> {
@@ -227,6 +251,39 @@ impl Analysis {
         let b = self.average(&self.baseline, split)?;
         Some(welch(&a.stats.values(), &b.stats.values()))
     }
+}
+
+/// Pair counts of every method against `baseline`, per task and pooled over `tasks` per split.
+fn paired_vs(
+    trials: &[TrialRecord],
+    baseline: &str,
+    tasks: &[String],
+) -> BTreeMap<(String, Option<String>, Split), PairCounts> {
+    type Group<'t> = BTreeMap<(&'t str, &'t str, Split), Vec<&'t TrialRecord>>;
+    let mut by: Group = BTreeMap::new();
+    for t in trials {
+        by.entry((t.method.as_str(), t.task.as_str(), t.split))
+            .or_default()
+            .push(t);
+    }
+    let mut out: BTreeMap<(String, Option<String>, Split), PairCounts> = BTreeMap::new();
+    for (&(m, task, split), mine) in &by {
+        if m == baseline {
+            continue;
+        }
+        let Some(base) = by.get(&(baseline, task, split)) else {
+            continue;
+        };
+        let c = paired::count(mine.iter().copied(), base.iter().copied());
+        out.insert((m.to_string(), Some(task.to_string()), split), c);
+        if tasks.iter().any(|t| t == task) {
+            let avg = out.entry((m.to_string(), None, split)).or_default();
+            avg.a_wins += c.a_wins;
+            avg.b_wins += c.b_wins;
+            avg.ties += c.ties;
+        }
+    }
+    out
 }
 
 fn order(preferred: &[String], present: &BTreeSet<String>) -> Vec<String> {
@@ -306,5 +363,37 @@ mod tests {
             .vs_baseline_cell("uniform", "stack", Split::Seen)
             .is_none());
         assert!(a.average("uniform", Split::Unseen).is_none());
+    }
+
+    #[test]
+    fn paired_counts_per_cell_and_pooled_over_tasks() {
+        let mut t = Vec::new();
+        // Trial i succeeds iff i < succ, on episode i: uniform stack 2/10 vs pyramidmix 8/10
+        // gives 6 discordant pairs won by pyramidmix (trials 2..8) and none by uniform.
+        t.extend(trials("uniform", 0, "stack", Split::Seen, 2, 10));
+        t.extend(trials("pyramidmix", 0, "stack", Split::Seen, 8, 10));
+        // drawer: 7/10 vs 4/10: 3 discordant pairs won by uniform.
+        t.extend(trials("uniform", 0, "drawer", Split::Seen, 7, 10));
+        t.extend(trials("pyramidmix", 0, "drawer", Split::Seen, 4, 10));
+        // seed 1 of pyramidmix has no uniform partner: no pair.
+        t.extend(trials("pyramidmix", 1, "drawer", Split::Seen, 10, 10));
+        let a = Analysis::new(&t, &[], &["drawer".into(), "stack".into()], "uniform");
+        let s = a
+            .paired_vs_baseline("pyramidmix", Some("stack"), Split::Seen)
+            .unwrap();
+        assert_eq!((s.a_wins, s.b_wins, s.ties), (6, 0, 4));
+        assert!((s.p() - 2.0 / 64.0).abs() < 1e-12, "2 * 2^-6");
+        let d = a
+            .paired_vs_baseline("pyramidmix", Some("drawer"), Split::Seen)
+            .unwrap();
+        assert_eq!((d.a_wins, d.b_wins, d.pairs()), (0, 3, 10));
+        let avg = a
+            .paired_vs_baseline("pyramidmix", None, Split::Seen)
+            .unwrap();
+        assert_eq!((avg.a_wins, avg.b_wins, avg.pairs()), (6, 3, 20));
+        assert!(a.paired_vs_baseline("uniform", None, Split::Seen).is_none());
+        assert!(a
+            .paired_vs_baseline("pyramidmix", None, Split::Unseen)
+            .is_none());
     }
 }

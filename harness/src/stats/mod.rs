@@ -5,6 +5,7 @@
 //! - [`wilson`]: the Wilson score interval.
 //! - [`welch`]: Welch's t-test with its degenerate cases, and the paper's † / ‡ marks.
 //! - [`fisher`]: one-sided Fisher exact test (used by `bench regress`).
+//! - [`paired`]: true pairs of common evaluation episodes and McNemar's exact (sign) test.
 //! - [`power`]: minimum detectable effects of a design.
 //! - [`sequential`]: an anytime-valid paired sequential test to stop a comparison early.
 //! - [`regression`]: the CI check of a run against a committed baseline.
@@ -12,6 +13,7 @@
 pub mod aggregate;
 pub mod describe;
 pub mod fisher;
+pub mod paired;
 pub mod power;
 pub mod rank;
 pub mod regression;
