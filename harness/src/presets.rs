@@ -25,6 +25,10 @@ pub struct Preset {
     /// (absent = 0; `--eval-seed` overrides it).
     #[serde(default)]
     pub eval_seed: u64,
+    /// Strategies every `bench run` also trains and evaluates, so its Table 1 has the rows it
+    /// compares against (absent = none); `--baselines none|a,b` overrides it.
+    #[serde(default)]
+    pub baselines: Vec<String>,
     pub trials: u64,
     /// Tasks to evaluate; empty = every task of the suite.
     pub tasks: Vec<String>,
@@ -160,6 +164,16 @@ impl Preset {
         if self.quality.steps == 0 || self.quality.seeds == 0 {
             return Err(bad("quality.steps and quality.seeds"));
         }
+        let known = crate::mixture::registry::names();
+        if let Some(b) = self.baselines.iter().find(|b| !known.contains(&b.as_str())) {
+            return Err(BenchError::Config {
+                path: origin.into(),
+                reason: format!(
+                    "baselines: '{b}' is not a strategy (known: {})",
+                    known.join(", ")
+                ),
+            });
+        }
         if let Some(c) = self.strategy.anchor_factor {
             if !c.is_finite() || c < 1.0 {
                 return Err(BenchError::Config {
@@ -196,6 +210,23 @@ mod tests {
     use super::*;
 
     #[test]
+    fn an_unknown_baseline_is_refused_by_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = EMBEDDED.iter().find(|(n, _)| *n == "smoke").unwrap().1;
+        let p = dir.path().join("p.toml");
+        std::fs::write(
+            &p,
+            text.replace(
+                "trials = ",
+                "baselines = [\"uniform\", \"unifrom\"]\ntrials = ",
+            ),
+        )
+        .unwrap();
+        let e = load(p.to_str().unwrap()).unwrap_err().to_string();
+        assert!(e.contains("baselines: 'unifrom' is not a strategy"), "{e}");
+    }
+
+    #[test]
     fn an_anchor_factor_below_one_is_refused_by_name() {
         let dir = tempfile::tempdir().unwrap();
         let text = EMBEDDED.iter().find(|(n, _)| *n == "smoke").unwrap().1;
@@ -224,7 +255,18 @@ mod tests {
             let p = load(n).unwrap();
             assert_eq!(p.name, n);
         }
-        assert_eq!(load("default").unwrap().trials, 100);
+        let d = load("default").unwrap();
+        assert_eq!(d.trials, 100);
+        assert_eq!(d.seeds, 2);
+        assert_eq!(
+            d.baselines,
+            [
+                "uniform",
+                "quality-filter",
+                "temperature",
+                "pyramidmix-static"
+            ]
+        );
     }
 
     #[test]

@@ -39,6 +39,7 @@ fn make_run(
         controller: pyramidbench::sim::ControlPath::Native,
         n_datasets,
         eval_seed: Some(0),
+        baselines: Vec::new(),
     };
     write_json(&dir.join("run.json"), &meta).unwrap();
     let mut batch = Vec::new();

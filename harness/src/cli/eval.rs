@@ -144,7 +144,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             rep.errors
         );
     }
-    run_cmd::print_table(&rep.trials, std::slice::from_ref(&name), &plan.tasks);
+    run_cmd::print_table(
+        &rep.trials,
+        std::slice::from_ref(&name),
+        &plan.tasks,
+        &Default::default(),
+    );
     println!("results in {}", out.display());
     crate::engine::fault_summary(&rep.trials)
 }

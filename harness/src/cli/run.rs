@@ -14,6 +14,10 @@ pub struct Args {
     /// Strategy name(s), comma separated, or `all`.
     #[arg(long)]
     pub method: String,
+    /// Baselines evaluated beside the method(s) for Table 1: `none` or a comma list (default:
+    /// the preset's `baselines`). Ignored with --stop-early, which compares exactly two methods.
+    #[arg(long)]
+    pub baselines: Option<String>,
     /// smoke | default | paper, or a preset TOML file.
     #[arg(long, default_value = "default")]
     pub preset: String,
@@ -80,11 +84,44 @@ pub fn parse_methods(arg: &str) -> anyhow::Result<Vec<String>> {
     Ok(out)
 }
 
+/// The baselines of a run: `--baselines none|a,b`, else the preset's.
+pub fn parse_baselines(arg: Option<&str>, preset: &[String]) -> anyhow::Result<Vec<String>> {
+    match arg.map(str::trim) {
+        None => Ok(preset.to_vec()),
+        Some("none") => Ok(Vec::new()),
+        Some("all") => anyhow::bail!(BenchError::invalid(
+            "--baselines",
+            "'all' is not a baseline list; name them, or pass --method all"
+        )),
+        Some(list) => parse_methods(list).map_err(|e| {
+            anyhow::anyhow!(crate::errors::one_line(&e).replace("--method", "--baselines"))
+        }),
+    }
+}
+
+/// Every method a run trains and evaluates: the baselines first (Table 1's order), then the
+/// requested methods not among them.
+pub fn with_baselines(requested: &[String], baselines: &[String]) -> Vec<String> {
+    let mut out: Vec<String> = baselines.to_vec();
+    for m in requested {
+        if !out.contains(m) {
+            out.push(m.clone());
+        }
+    }
+    out
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     let t_all = Instant::now();
-    let methods = parse_methods(&args.method)?;
+    let requested = parse_methods(&args.method)?;
     let workers = common::workers(args.workers);
     let mut preset = crate::presets::load(&args.preset)?;
+    let baselines = if args.stop_early {
+        Vec::new()
+    } else {
+        parse_baselines(args.baselines.as_deref(), &preset.baselines)?
+    };
+    let methods = with_baselines(&requested, &baselines);
     if let Some(c) = args.controller {
         preset.controller = c;
     }
@@ -132,6 +169,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let req = RunRequest {
         preset,
         methods,
+        baselines,
         seeds,
         eval_seed: args.eval_seed.unwrap_or(req_preset_eval_seed),
         trials,
@@ -144,7 +182,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let bars = Bars::new();
     let outcome = engine::run(&Context::new(&root, &pool, &bars), &req, &plan)?;
     drop(bars);
-    print_table(&outcome.trials, &req.methods, &plan.tasks);
+    print_table(
+        &outcome.trials,
+        &req.methods,
+        &plan.tasks,
+        &outcome.reused_methods(),
+    );
     println!("results in {}", req.out.display());
     eprintln!(
         "run finished in {:.0} s ({workers} workers)",
@@ -182,9 +225,61 @@ pub fn eval_plan(
     Ok(plan)
 }
 
-/// Table 1 (seen / unseen) for what ran.
-pub fn print_table(trials: &[TrialRecord], methods: &[String], tasks: &[String]) {
-    let a = crate::stats::aggregate::Analysis::new(trials, methods, tasks, "uniform");
+/// Table 1 (seen / unseen) for what ran; `reused` rows were taken from the baseline cache.
+pub fn print_table(
+    trials: &[TrialRecord],
+    methods: &[String],
+    tasks: &[String],
+    reused: &std::collections::BTreeSet<String>,
+) {
+    let mut a = crate::stats::aggregate::Analysis::new(trials, methods, tasks, "uniform");
+    a.reused = reused.clone();
     let (seen, unseen, note) = crate::report::sections::table1(&a);
     println!("{}\n{}\n{}", seen.md, unseen.md, note.md);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(xs: &[&str]) -> Vec<String> {
+        xs.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn baselines_come_first_and_the_flag_overrides_the_preset() {
+        let preset = v(&[
+            "uniform",
+            "quality-filter",
+            "temperature",
+            "pyramidmix-static",
+        ]);
+        let b = parse_baselines(None, &preset).unwrap();
+        assert_eq!(b, preset);
+        assert_eq!(
+            with_baselines(&v(&["pyramidmix"]), &b),
+            v(&[
+                "uniform",
+                "quality-filter",
+                "temperature",
+                "pyramidmix-static",
+                "pyramidmix"
+            ])
+        );
+        // A requested baseline is not run twice.
+        assert_eq!(
+            with_baselines(&v(&["temperature", "uniform"]), &v(&["uniform"])),
+            v(&["uniform", "temperature"])
+        );
+        assert!(parse_baselines(Some("none"), &preset).unwrap().is_empty());
+        assert_eq!(
+            parse_baselines(Some("uniform,temperature"), &preset).unwrap(),
+            v(&["uniform", "temperature"])
+        );
+        let e = parse_baselines(Some("uniform,unifrom"), &preset)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unifrom"), "{e}");
+        assert!(parse_baselines(Some("all"), &preset).is_err());
+    }
 }

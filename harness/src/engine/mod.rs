@@ -110,7 +110,11 @@ pub struct StopEarly {
 #[derive(Debug, Clone)]
 pub struct RunRequest {
     pub preset: Preset,
+    /// Every method trained and evaluated: the baselines, then the requested ones.
     pub methods: Vec<String>,
+    /// The baselines among `methods` (`--baselines`, else the preset's); a baseline may be
+    /// reused from the cache (`engine::reuse`).
+    pub baselines: Vec<String>,
     pub seeds: u64,
     /// The evaluation seed (`--eval-seed`, else the preset's): the episodes every trial runs.
     pub eval_seed: u64,

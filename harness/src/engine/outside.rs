@@ -138,6 +138,7 @@ pub fn evaluate_outside(
         controller: plan.control,
         n_datasets: None,
         eval_seed: Some(req.eval_seed),
+        baselines: Vec::new(),
     };
     write_meta(&req.out, &meta)?;
     let outside = OutsideMeta {

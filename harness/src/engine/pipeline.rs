@@ -23,6 +23,15 @@ pub struct RunOutcome {
     pub logged_before: usize,
     /// The sequential test's state, with `--stop-early`.
     pub early_stop: Option<EarlyStopState>,
+    /// (method, seed) pairs taken from the baseline cache instead of trained and evaluated.
+    pub reused: Vec<results::Reused>,
+}
+
+impl RunOutcome {
+    /// Methods every seed of which was reused (their Table 1 row says so).
+    pub fn reused_methods(&self) -> std::collections::BTreeSet<String> {
+        results::reused_methods(&self.reused)
+    }
 }
 
 /// Runs every stage of `req` on `plan`: corpus, quality, training, evaluation, summary.
@@ -46,6 +55,7 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         controller: preset.controller,
         n_datasets: None,
         eval_seed: Some(req.eval_seed),
+        baselines: req.baselines.clone(),
     };
     write_meta(&req.out, &meta)?;
 
@@ -175,6 +185,7 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         planned,
         logged_before,
         early_stop: early,
+        reused: Vec::new(),
     })
 }
 

@@ -222,6 +222,7 @@ fn fixture(methods: &[&str], trials: u64) -> Fixture {
     let req = RunRequest {
         preset,
         methods: methods.iter().map(|m| m.to_string()).collect(),
+        baselines: Vec::new(),
         seeds: 1,
         eval_seed: 0,
         trials,

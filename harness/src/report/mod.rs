@@ -80,7 +80,11 @@ pub fn build(runs: &[RunFolder]) -> Result<Report> {
         .iter()
         .flat_map(|r| r.trials.iter().cloned())
         .collect();
-    let a = Analysis::new(&trials, &method_order, &task_order, BASELINE);
+    let mut a = Analysis::new(&trials, &method_order, &task_order, BASELINE);
+    a.reused = primary
+        .iter()
+        .flat_map(|r| crate::results::reused_methods(&r.reused))
+        .collect();
     let paper = paper::PaperReference::load()?;
     let mut notes: Vec<String> = Vec::new();
     if trials.is_empty() {

@@ -199,7 +199,17 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
                 .filter_map(|m| get(m))
                 .fold(None, |b, x| Some(b.map_or(x, |b: f64| b.max(x))))
         };
-        let mut rows: Vec<Vec<Cell>> = methods.iter().map(|m| vec![Cell::new(label(m))]).collect();
+        let row_label = |m: &str| {
+            if a.reused.contains(m) {
+                format!("{} (reused)", label(m))
+            } else {
+                label(m)
+            }
+        };
+        let mut rows: Vec<Vec<Cell>> = methods
+            .iter()
+            .map(|m| vec![Cell::new(row_label(m))])
+            .collect();
         let mut prow: Vec<Vec<Cell>> = methods.iter().map(|m| vec![Cell::new(label(m))]).collect();
         for task in &tasks {
             let best = col_best(&|m| a.cell(m, task, split).map(|c| c.stats.mean));

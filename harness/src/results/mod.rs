@@ -90,6 +90,27 @@ pub struct RunMeta {
     /// folder is read (reports) but never resumed.
     #[serde(default)]
     pub eval_seed: Option<u64>,
+    /// The baselines among `methods` (the preset's `baselines` or `--baselines`).
+    #[serde(default)]
+    pub baselines: Vec<String>,
+}
+
+/// `reused.json`: one (method, seed) of a run taken from the baseline cache.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Reused {
+    pub method: String,
+    pub seed: u64,
+    /// The cache entry (`cache/baselines/<key>`).
+    pub key: String,
+}
+
+pub const REUSED_FILE: &str = "reused.json";
+
+/// Methods all of whose (method, seed) entries in `reused` came from the cache, given that
+/// every seed listed for a method is reused (a method with a fresh seed is not listed at all
+/// by the pipeline: see `engine::reuse`).
+pub fn reused_methods(reused: &[Reused]) -> std::collections::BTreeSet<String> {
+    reused.iter().map(|r| r.method.clone()).collect()
 }
 
 fn legacy_control() -> crate::sim::ControlPath {
@@ -611,6 +632,8 @@ pub struct RunFolder {
     /// (method, seed) → the trained policy's held-out loss, from `policies/<method>-seed<s>/
     /// train.json` where one is present and has one.
     pub heldout_loss: BTreeMap<(String, u64), f64>,
+    /// (method, seed) entries taken from the baseline cache (`reused.json`), if any.
+    pub reused: Vec<Reused>,
 }
 
 impl RunFolder {
@@ -685,8 +708,15 @@ impl RunFolder {
                 }
             }
         }
+        let r = dir.join(REUSED_FILE);
+        let reused = if r.is_file() {
+            read_json(&r)?
+        } else {
+            Vec::new()
+        };
         Ok(RunFolder {
             dir: dir.to_path_buf(),
+            reused,
             meta,
             trials,
             faults,

@@ -91,6 +91,8 @@ pub struct Analysis {
     /// True pairs of every method against the baseline per (method, task, split) and, with
     /// the task `None`, pooled over the split's tasks.
     pub paired: BTreeMap<(String, Option<String>, Split), PairCounts>,
+    /// Methods whose trials were taken from the baseline cache (Table 1 says "reused").
+    pub reused: BTreeSet<String>,
 }
 
 impl Analysis {
@@ -202,6 +204,7 @@ impl Analysis {
             averages,
             seeds_per_method,
             paired,
+            reused: BTreeSet::new(),
         }
     }
 
