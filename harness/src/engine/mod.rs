@@ -19,6 +19,7 @@ mod expert;
 pub mod outside;
 mod pipeline;
 mod prepare;
+pub mod reuse;
 pub mod scaling;
 #[cfg(test)]
 mod tests;

@@ -1,5 +1,6 @@
 //! `bench run` as one library call: the stages in order, each resumable.
 use super::early_stop::{self, EarlyStopState};
+use super::reuse;
 use super::{
     beta_for, embodiments_of, eval_units, measured_scaling, now_rfc3339, prepare_corpus,
     quality_table, record_training, run_trials, strategy_config, train_all, train_jobs, write_meta,
@@ -105,8 +106,69 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
                 .join(format!("{m}-seed{s}"))
         },
     );
+    // Baselines already trained and evaluated on the same inputs come from the cache.
+    let max_steps = (preset.max_steps > 0).then_some(preset.max_steps);
+    let expected = plan.pairs.len() * req.trials as usize;
+    let keyer = if req.baselines.is_empty() {
+        None
+    } else {
+        let paths: Vec<String> = table.datasets.iter().map(|d| d.path.clone()).collect();
+        Some(
+            reuse::Keyer::new(
+                cx.root,
+                preset,
+                &paths,
+                &prepared.heldout,
+                plan,
+                req.trials,
+                max_steps,
+                req.eval_seed,
+            )
+            .context("baseline cache key")?,
+        )
+    };
+    let mut hits: Vec<reuse::Entry> = Vec::new();
+    let mut fresh: Vec<(String, u64, reuse::KeyParts)> = Vec::new();
+    let mut to_train = Vec::new();
+    for j in jobs {
+        if let Some(k) = keyer.as_ref().filter(|_| req.baselines.contains(&j.method)) {
+            let parts = k.parts(&j);
+            if let Some(e) = reuse::load(cx.root, &reuse::key_of(&parts), expected)? {
+                hits.push(e);
+                continue;
+            }
+            fresh.push((j.method.clone(), j.seed, parts));
+        }
+        to_train.push(j);
+    }
+    let mut reused: Vec<results::Reused> = Vec::new();
+    for e in &hits {
+        let (m, s) = (&e.train.method, e.train.seed);
+        results::write_weights(&results::weights_path(&req.out, m, s), &e.weights)?;
+        let dir = req
+            .out
+            .join(results::POLICIES_DIR)
+            .join(format!("{m}-seed{s}"));
+        results::write_json(&dir.join("train.json"), &e.train)?;
+        reused.push(results::Reused {
+            method: m.clone(),
+            seed: s,
+            key: e.key.clone(),
+        });
+    }
+    if !reused.is_empty() {
+        info(format!(
+            "reused from {}: {}",
+            reuse::cache_root(cx.root).display(),
+            reused
+                .iter()
+                .map(|r| format!("{} seed {}", r.method, r.seed))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
     let t = Instant::now();
-    let outs = train_all(cx, &jobs).context("training")?;
+    let outs = train_all(cx, &to_train).context("training")?;
     info(format!(
         "training: {} policies ({:.0} s)",
         outs.len(),
@@ -127,7 +189,16 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
 
     let mut log = TrialLog::open(&req.out)?;
     let logged_before = log.done().len();
-    let max_steps = (preset.max_steps > 0).then_some(preset.max_steps);
+    for e in &hits {
+        for t in &e.trials {
+            if !log.done().contains(&t.key()) {
+                log.append(t.clone())?;
+            }
+        }
+    }
+    if !reused.is_empty() {
+        write_reused(&req.out, &reused)?;
+    }
     let mut units = Vec::new();
     for o in &outs {
         units.extend(eval_units(
@@ -167,6 +238,22 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         "evaluation: {ran} new trials of {planned} planned ({:.0} s), {logged_before} already logged",
         t.elapsed().as_secs_f64(),
     ));
+    // Baselines trained and fully evaluated here go into the cache for the next run.
+    for (m, s, parts) in &fresh {
+        let mine: Vec<TrialRecord> = log
+            .records()
+            .iter()
+            .filter(|t| &t.method == m && t.seed == *s && t.fault.is_none())
+            .cloned()
+            .collect();
+        let Some(o) = outs.iter().find(|o| &o.method == m && o.seed == *s) else {
+            continue;
+        };
+        if mine.len() == expected {
+            let rows = results::read_weights(&results::weights_path(&req.out, m, *s))?;
+            reuse::store(cx.root, parts, &mine, &rows, o).context("baseline cache")?;
+        }
+    }
     let all = log.into_records();
     let errored: Vec<&TrialRecord> = all.iter().filter(|t| t.error.is_some()).collect();
     if let Some(first) = errored.first() {
@@ -185,8 +272,25 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         planned,
         logged_before,
         early_stop: early,
-        reused: Vec::new(),
+        reused,
     })
+}
+
+/// `reused.json`: the entries of earlier runs of this folder and these, each once.
+fn write_reused(out: &std::path::Path, now: &[results::Reused]) -> anyhow::Result<()> {
+    let path = out.join(results::REUSED_FILE);
+    let mut all: Vec<results::Reused> = if path.is_file() {
+        results::read_json(&path)?
+    } else {
+        Vec::new()
+    };
+    for r in now {
+        if !all.contains(r) {
+            all.push(r.clone());
+        }
+    }
+    results::write_json(&path, &all)?;
+    Ok(())
 }
 
 /// `--stop-early`: rounds of paired trial indices until the sequential test decides (or the

@@ -474,3 +474,61 @@ fn a_folder_of_the_old_seeding_or_another_eval_seed_is_refused_not_resumed() {
     assert_eq!(exec.submitted().len(), 0, "nothing ran");
     assert_eq!(results::read_trials(&f.req.out).unwrap(), before);
 }
+
+#[test]
+fn a_second_run_with_another_method_reuses_the_baselines_and_evaluates_only_that_method() {
+    let mut f = fixture(&["uniform", "pyramidmix"], 2);
+    f.req.baselines = vec!["uniform".into()];
+    let exec = FakeExecutor::new();
+    let first = run_with(&f, &exec, &Recorder::default()).unwrap();
+    assert_eq!((exec.count("train"), exec.count("episode")), (2, 8));
+    assert!(first.reused.is_empty());
+    let entries: Vec<_> = std::fs::read_dir(reuse::cache_root(&f.root))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().join("entry.json").is_file())
+        .collect();
+    assert_eq!(entries.len(), 1, "only the baseline is cached");
+
+    // Another strategy, a new folder: uniform comes from the cache.
+    f.req.methods = vec!["uniform".into(), "temperature".into()];
+    f.req.out = f.root.join("run2");
+    let (exec, rec) = (FakeExecutor::new(), Recorder::default());
+    let second = run_with(&f, &exec, &rec).unwrap();
+    assert_eq!(exec.count("train"), 1, "temperature only");
+    assert_eq!(
+        exec.count("episode"),
+        4,
+        "temperature's 2 cells x 2 trials only"
+    );
+    assert_eq!(second.reused.len(), 1);
+    assert_eq!(
+        (second.reused[0].method.as_str(), second.reused[0].seed),
+        ("uniform", 0)
+    );
+    let of = |o: &RunOutcome, m: &str| -> Vec<TrialRecord> {
+        o.trials.iter().filter(|t| t.method == m).cloned().collect()
+    };
+    assert_eq!(of(&second, "uniform"), of(&first, "uniform"));
+    assert!(f.req.out.join("weights/uniform-seed0.csv").is_file());
+    let folder = results::RunFolder::load(&f.req.out).unwrap();
+    assert_eq!(folder.reused, second.reused);
+    let mut a = crate::stats::aggregate::Analysis::new(
+        &second.trials,
+        &f.req.methods,
+        &["stack".into()],
+        "uniform",
+    );
+    a.reused = second.reused_methods();
+    let (main, _, _) = crate::report::sections::table1(&a);
+    assert!(main.md.contains("| Uniform (reused) |"), "{}", main.md);
+    assert!(!main.md.contains("Temperature (reused)"));
+
+    // Another evaluation seed is another key: uniform is trained and evaluated again.
+    f.req.eval_seed = 3;
+    f.req.out = f.root.join("run3");
+    let exec = FakeExecutor::new();
+    let third = run_with(&f, &exec, &Recorder::default()).unwrap();
+    assert_eq!((exec.count("train"), exec.count("episode")), (2, 8));
+    assert!(third.reused.is_empty());
+}
