@@ -29,6 +29,14 @@ pub struct Preset {
     /// compares against (absent = none); `--baselines none|a,b` overrides it.
     #[serde(default)]
     pub baselines: Vec<String>,
+    /// With no fixed `strategy.beta` and no fit cached for the corpus's fingerprint, `bench
+    /// run` measures β̂ with its own scaling stage (`engine::scaling`, the preset's policy and
+    /// steps at 5 corpus sizes x `scaling_seeds`) instead of falling back to the paper's value.
+    #[serde(default)]
+    pub measure_beta: bool,
+    /// Training seeds per corpus size of that stage (absent = 1).
+    #[serde(default = "one")]
+    pub scaling_seeds: u64,
     pub trials: u64,
     /// Tasks to evaluate; empty = every task of the suite.
     pub tasks: Vec<String>,
@@ -89,6 +97,10 @@ pub struct StrategyPreset {
     /// ([`crate::mixture::ANCHOR_FACTOR_DEFAULT`]).
     #[serde(default)]
     pub anchor_factor: Option<f64>,
+}
+
+fn one() -> u64 {
+    1
 }
 
 pub fn names() -> Vec<&'static str> {

@@ -40,6 +40,9 @@ fn make_run(
         n_datasets,
         eval_seed: Some(0),
         baselines: Vec::new(),
+        beta: None,
+        beta_source: None,
+        corpus_fingerprint: None,
     };
     write_json(&dir.join("run.json"), &meta).unwrap();
     let mut batch = Vec::new();

@@ -149,6 +149,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         std::slice::from_ref(&name),
         &plan.tasks,
         &Default::default(),
+        None,
     );
     println!("results in {}", out.display());
     crate::engine::fault_summary(&rep.trials)

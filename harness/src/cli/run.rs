@@ -187,6 +187,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &req.methods,
         &plan.tasks,
         &outcome.reused_methods(),
+        outcome.beta_fallback.clone(),
     );
     println!("results in {}", req.out.display());
     eprintln!(
@@ -231,9 +232,11 @@ pub fn print_table(
     methods: &[String],
     tasks: &[String],
     reused: &std::collections::BTreeSet<String>,
+    beta_fallback: Option<String>,
 ) {
     let mut a = crate::stats::aggregate::Analysis::new(trials, methods, tasks, "uniform");
     a.reused = reused.clone();
+    a.beta_fallback = beta_fallback;
     let (seen, unseen, note) = crate::report::sections::table1(&a);
     println!("{}\n{}\n{}", seen.md, unseen.md, note.md);
 }

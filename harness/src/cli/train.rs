@@ -42,7 +42,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let cx = Context::new(&root, &pool, &bars);
     let prepared = engine::prepare_corpus(&cx, &preset)?;
     let table = engine::quality_table(&cx, &preset, &prepared)?;
-    let (beta, beta_src) = engine::beta_for(&root, &preset);
+    let (beta, beta_src) = engine::beta_for(&root, &preset, None);
     let strategy = engine::strategy_config(&preset, beta);
     let vocab: Vec<String> = engine::task_texts()?.into_values().collect();
     let default_parent = root.join("runs").join(&preset.name).join("policies");

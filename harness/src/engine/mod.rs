@@ -127,12 +127,13 @@ pub struct RunRequest {
 }
 
 /// The β̂ the strategies use: the preset's, else a measured one, else the paper's
-/// ([`crate::theory::check::PAPER_BETA`]).
-pub fn beta_for(root: &Path, preset: &Preset) -> (f64, String) {
+/// ([`crate::theory::check::PAPER_BETA`]). With `fingerprint` (the corpus's
+/// [`reuse::corpus_fingerprint`]) a cached fit of another corpus is stale and not used.
+pub fn beta_for(root: &Path, preset: &Preset, fingerprint: Option<&str>) -> (f64, String) {
     if let Some(b) = preset.strategy.beta {
         return (b, "preset".into());
     }
-    if let Some(s) = measured_scaling(root, preset) {
+    if let Some(s) = measured_scaling(root, preset, fingerprint) {
         return (
             s.beta,
             format!("measured ({})", scaling_path(root, preset).display()),
@@ -140,14 +141,27 @@ pub fn beta_for(root: &Path, preset: &Preset) -> (f64, String) {
     }
     (
         crate::theory::check::PAPER_BETA,
-        "paper default (run `bench theory scaling` to measure it)".into(),
+        format!("{FALLBACK} (run `bench theory scaling` to measure it)"),
     )
 }
 
+/// The start of a β̂ source that is no measurement of the corpus.
+pub const FALLBACK: &str = "fallback: the paper's value, not measured on this corpus";
+
 /// The scaling fit `bench theory scaling` measured on the preset's corpus, if there is a usable
-/// one (0 < β̂ < 1).
-pub fn measured_scaling(root: &Path, preset: &Preset) -> Option<results::Scaling> {
+/// one (0 < β̂ < 1) and, given a corpus `fingerprint`, one measured on that very corpus.
+pub fn measured_scaling(
+    root: &Path,
+    preset: &Preset,
+    fingerprint: Option<&str>,
+) -> Option<results::Scaling> {
     let bytes = std::fs::read(scaling_path(root, preset)).ok()?;
+    if let Some(fp) = fingerprint {
+        let v: serde_json::Value = serde_json::from_slice(&bytes).ok()?;
+        if v.get("corpus_fingerprint").and_then(|f| f.as_str()) != Some(fp) {
+            return None;
+        }
+    }
     let s = serde_json::from_slice::<results::Scaling>(&bytes).ok()?;
     (s.beta.is_finite() && s.beta > 0.0 && s.beta < 1.0).then_some(s)
 }

@@ -139,6 +139,9 @@ pub fn evaluate_outside(
         n_datasets: None,
         eval_seed: Some(req.eval_seed),
         baselines: Vec::new(),
+        beta: None,
+        beta_source: None,
+        corpus_fingerprint: None,
     };
     write_meta(&req.out, &meta)?;
     let outside = OutsideMeta {

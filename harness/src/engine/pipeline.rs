@@ -26,6 +26,8 @@ pub struct RunOutcome {
     pub early_stop: Option<EarlyStopState>,
     /// (method, seed) pairs taken from the baseline cache instead of trained and evaluated.
     pub reused: Vec<results::Reused>,
+    /// The β̂ source when it was a fallback, not a measurement of this corpus.
+    pub beta_fallback: Option<String>,
 }
 
 impl RunOutcome {
@@ -57,6 +59,9 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         n_datasets: None,
         eval_seed: Some(req.eval_seed),
         baselines: req.baselines.clone(),
+        beta: None,
+        beta_source: None,
+        corpus_fingerprint: None,
     };
     write_meta(&req.out, &meta)?;
 
@@ -82,16 +87,27 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         t.elapsed().as_secs_f64()
     ));
 
-    let (beta, beta_src) = beta_for(cx.root, preset);
+    let vocab: Vec<String> = plan.task_text.values().cloned().collect();
+    let (beta, beta_src, fp) = resolve_beta(cx, preset, &prepared, &vocab)?;
     info(format!("beta-hat = {beta:.3} ({beta_src})"));
     // The fit behind a measured β̂ travels with the run, for the report's Fig. 2.
     if preset.strategy.beta.is_none() {
-        if let Some(fit) = measured_scaling(cx.root, preset) {
+        if let Some(fit) = measured_scaling(cx.root, preset, Some(&fp)) {
             results::write_json(&req.out.join(results::SCALING_FILE), &fit)?;
         }
     }
+    // run.json says which β̂ the strategies used and whether it was a fallback.
+    let run_json = req.out.join(results::RUN_FILE);
+    let mut on_disk: RunMeta = results::read_json(&run_json)?;
+    on_disk.beta = Some(beta);
+    on_disk.beta_source = Some(beta_src.clone());
+    on_disk.corpus_fingerprint = Some(fp.clone());
+    results::write_json(&run_json, &on_disk)?;
+    drop(meta);
+    let beta_fallback = beta_src
+        .starts_with(super::FALLBACK)
+        .then(|| format!("β̂ = {beta:.3}, {beta_src}"));
     let strategy = strategy_config(preset, beta);
-    let vocab: Vec<String> = plan.task_text.values().cloned().collect();
     let jobs = train_jobs(
         preset,
         &req.methods,
@@ -273,7 +289,72 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         logged_before,
         early_stop: early,
         reused,
+        beta_fallback,
     })
+}
+
+/// β̂ for the strategies: the preset's; else a fit cached for this corpus's fingerprint; else,
+/// when the preset says `measure_beta`, the pipeline's own scaling stage measures it (and caches
+/// it by fingerprint); else, or when the fit is unusable, the paper's value, said to be a
+/// fallback ([`super::FALLBACK`]).
+fn resolve_beta(
+    cx: &Context,
+    preset: &crate::presets::Preset,
+    prepared: &super::Prepared,
+    vocab: &[String],
+) -> anyhow::Result<(f64, String, String)> {
+    let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
+    let fp = reuse::corpus_fingerprint(&paths, &prepared.heldout)?;
+    let found = beta_for(cx.root, preset, Some(&fp));
+    if preset.strategy.beta.is_some() || !found.1.starts_with(super::FALLBACK) {
+        return Ok((found.0, found.1, fp));
+    }
+    if !preset.measure_beta {
+        return Ok((
+            found.0,
+            format!(
+                "{} (the preset does not measure it: measure_beta = false)",
+                super::FALLBACK
+            ),
+            fp,
+        ));
+    }
+    cx.reporter.report(Event::Info(format!(
+        "scaling: no fit cached for this corpus (fingerprint {}), measuring beta-hat",
+        &fp[..12]
+    )));
+    let t = Instant::now();
+    let spec = super::scaling::ScalingSpec {
+        sizes: None,
+        steps: preset.train.steps,
+        seed: 0,
+        seeds: preset.scaling_seeds.max(1),
+        bootstrap: 1000,
+    };
+    let r = super::scaling::run_scaling(cx, preset, &spec, vocab).context("scaling")?;
+    cx.reporter.report(Event::Info(format!(
+        "scaling: beta-hat = {:.3} (95% CI {:.3}-{:.3}) from {} sizes ({:.0} s){}",
+        r.scaling.beta,
+        r.beta_ci[0],
+        r.beta_ci[1],
+        r.sizes.len(),
+        t.elapsed().as_secs_f64(),
+        if r.usable { "" } else { ", unusable" }
+    )));
+    if r.usable {
+        let (b, src) = beta_for(cx.root, preset, Some(&fp));
+        return Ok((b, src, fp));
+    }
+    Ok((
+        found.0,
+        format!(
+            "{} (the measured fit was unusable: beta-hat = {:.3}; {})",
+            super::FALLBACK,
+            r.scaling.beta,
+            r.warnings.join("; ")
+        ),
+        fp,
+    ))
 }
 
 /// `reused.json`: the entries of earlier runs of this folder and these, each once.

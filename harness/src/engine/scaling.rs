@@ -74,6 +74,9 @@ pub struct ScalingReport {
     pub datasets: Vec<String>,
     pub heldout: Vec<String>,
     pub sizes: Vec<SizeResult>,
+    /// [`super::reuse::corpus_fingerprint`] of the corpus measured: a fit whose fingerprint
+    /// differs from the corpus a run uses is stale and not used.
+    pub corpus_fingerprint: String,
     /// Why the fit should not be trusted (empty = no reservation found).
     pub warnings: Vec<String>,
     /// Written to [`scaling_path`] (β̂ inside the fit's bounds and A > 0).
@@ -315,6 +318,8 @@ pub fn run_scaling(
         .map(|&n| allocate(&episodes, n))
         .collect::<Result<_>>()?;
     let datasets = unscored_datasets(&prepared);
+    let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
+    let corpus_fingerprint = super::reuse::corpus_fingerprint(&paths, &prepared.heldout)?;
     if spec.seeds == 0 {
         return Err(BenchError::invalid("scaling seeds", "must be at least 1"));
     }
@@ -380,6 +385,7 @@ pub fn run_scaling(
         datasets: datasets.iter().map(|d| d.name.clone()).collect(),
         heldout: prepared.heldout.clone(),
         sizes: results_,
+        corpus_fingerprint,
         warnings,
         usable,
         written: None,
@@ -523,6 +529,7 @@ mod tests {
             datasets: vec![],
             heldout: vec![],
             sizes: vec![],
+            corpus_fingerprint: "f".into(),
             warnings: vec![],
             usable: true,
             written: None,

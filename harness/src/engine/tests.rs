@@ -532,3 +532,54 @@ fn a_second_run_with_another_method_reuses_the_baselines_and_evaluates_only_that
     assert_eq!((exec.count("train"), exec.count("episode")), (2, 8));
     assert!(third.reused.is_empty());
 }
+
+#[test]
+fn beta_hat_is_a_fit_of_this_corpus_or_a_fallback_said_in_run_json_and_the_table_header() {
+    let mut f = fixture(&["uniform"], 1);
+    f.req.preset.strategy.beta = None;
+    f.req.preset.measure_beta = false;
+    let out = run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    let meta: results::RunMeta = results::read_json(&f.req.out.join(results::RUN_FILE)).unwrap();
+    let src = meta.beta_source.clone().unwrap();
+    assert!(src.starts_with(super::FALLBACK), "{src}");
+    assert_eq!(meta.beta, Some(crate::theory::check::PAPER_BETA));
+    let fb = out
+        .beta_fallback
+        .clone()
+        .expect("the outcome says it was a fallback");
+    let mut a = crate::stats::aggregate::Analysis::new(&out.trials, &[], &[], "uniform");
+    a.beta_fallback = Some(fb);
+    let (main, _, _) = crate::report::sections::table1(&a);
+    assert!(
+        main.md.contains("[β̂ = 0.380, fallback: the paper's value"),
+        "{}",
+        main.md
+    );
+    let rep = crate::report::build(&[results::RunFolder::load(&f.req.out).unwrap()]).unwrap();
+    assert!(rep.markdown.contains("fallback: the paper's value"));
+
+    // A usable fit cached for this corpus's fingerprint is used ...
+    let fp = meta.corpus_fingerprint.clone().unwrap();
+    let fit = serde_json::json!({
+        "points": [{"n": 3, "loss": 1.0}], "A": 1.0, "beta": 0.42, "L_inf": 0.1,
+        "corpus_fingerprint": fp,
+    });
+    let path = super::scaling_path(&f.root, &f.req.preset);
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::write(&path, serde_json::to_vec(&fit).unwrap()).unwrap();
+    f.req.out = f.root.join("run2");
+    let out = run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    assert!(out.beta_fallback.is_none());
+    let meta: results::RunMeta = results::read_json(&f.req.out.join(results::RUN_FILE)).unwrap();
+    assert_eq!(meta.beta, Some(0.42));
+    assert!(meta.beta_source.unwrap().starts_with("measured"));
+    assert!(f.req.out.join(results::SCALING_FILE).is_file());
+
+    // ... and one of another corpus is stale.
+    let mut stale = fit.clone();
+    stale["corpus_fingerprint"] = "another corpus".into();
+    std::fs::write(&path, serde_json::to_vec(&stale).unwrap()).unwrap();
+    f.req.out = f.root.join("run3");
+    let out = run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    assert!(out.beta_fallback.is_some());
+}

@@ -85,6 +85,11 @@ pub fn build(runs: &[RunFolder]) -> Result<Report> {
         .iter()
         .flat_map(|r| crate::results::reused_methods(&r.reused))
         .collect();
+    a.beta_fallback = primary.iter().find_map(|r| {
+        let src = r.meta.beta_source.as_ref()?;
+        src.starts_with(crate::engine::FALLBACK)
+            .then(|| format!("β̂ = {:.3}, {src}", r.meta.beta.unwrap_or(f64::NAN)))
+    });
     let paper = paper::PaperReference::load()?;
     let mut notes: Vec<String> = Vec::new();
     if trials.is_empty() {

@@ -184,7 +184,11 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
         let h: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
         let mut t = Table::new(
             format!(
-                "Table 1 ({split} embodiments): success rate (%), mean ± std over seeds. {MARKS_NOTE} Best in bold."
+                "Table 1 ({split} embodiments){}: success rate (%), mean ± std over seeds. {MARKS_NOTE} Best in bold.",
+                a.beta_fallback
+                    .as_ref()
+                    .map(|b| format!(" [{b}]"))
+                    .unwrap_or_default()
             ),
             &h,
         );

@@ -93,6 +93,16 @@ pub struct RunMeta {
     /// The baselines among `methods` (the preset's `baselines` or `--baselines`).
     #[serde(default)]
     pub baselines: Vec<String>,
+    /// The β̂ the strategies used and where it came from (`measured (...)`, `preset`, or a
+    /// `fallback: ...`); written once the pipeline has resolved it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beta: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beta_source: Option<String>,
+    /// The corpus fingerprint (`engine::reuse::corpus_fingerprint`) the β̂ fit and the baseline
+    /// cache are keyed by.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub corpus_fingerprint: Option<String>,
 }
 
 /// `reused.json`: one (method, seed) of a run taken from the baseline cache.

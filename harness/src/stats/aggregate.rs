@@ -93,6 +93,9 @@ pub struct Analysis {
     pub paired: BTreeMap<(String, Option<String>, Split), PairCounts>,
     /// Methods whose trials were taken from the baseline cache (Table 1 says "reused").
     pub reused: BTreeSet<String>,
+    /// Said in Table 1's header when the strategies used a fallback β̂ (not measured on the
+    /// corpus).
+    pub beta_fallback: Option<String>,
 }
 
 impl Analysis {
@@ -205,6 +208,7 @@ impl Analysis {
             seeds_per_method,
             paired,
             reused: BTreeSet::new(),
+            beta_fallback: None,
         }
     }
 
