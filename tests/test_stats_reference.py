@@ -40,5 +40,6 @@ def test_fixture_covers_every_function_the_rust_test_reads() -> None:
         "mde_seeds",
         "msprt",
         "sign_test",
+        "mde_drop",
     ]:
         assert committed[key], key

@@ -300,6 +300,33 @@ fn regress_fails_on_a_worse_run_and_passes_on_an_honest_rerun() {
     let (ok, text) = bench(&["regress", "--baseline", b, rerun.to_str().unwrap()]);
     assert!(ok, "an honest rerun passes: {text}");
     assert!(text.contains("no significant drop"));
+    // The design's power: 4 gate rows (2 methods x 2 splits) at 0.05 / 4 each, 100 trials a row
+    // (5 tasks x 20), the figure the library computes from the baseline's counts.
+    assert!(
+        text.contains("minimum detectable drop") && text.contains("alpha/m = 0.0125"),
+        "{text}"
+    );
+    let base: serde_json::Value = saved["groups"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|g| g["method"] == "uniform" && g["split"] == "seen" && g["task"].is_null())
+        .cloned()
+        .unwrap();
+    let (x0, n0) = (
+        base["successes"].as_u64().unwrap(),
+        base["trials"].as_u64().unwrap(),
+    );
+    let mde = pyramidbench::stats::power::mde_drop(x0, n0, n0, 0.0125, 0.8).unwrap();
+    let want = format!("uniform/seen: baseline {x0}/{n0}");
+    let line = text
+        .lines()
+        .find(|l| l.contains(&want))
+        .expect("uniform/seen design line");
+    assert!(
+        line.ends_with(&format!("{:.1} points", 100.0 * mde)),
+        "{line}"
+    );
     let (ok, text) = bench(&["regress", "--baseline", b, worse.to_str().unwrap()]);
     assert!(!ok, "a worse run fails: {text}");
     assert!(
@@ -310,7 +337,8 @@ fn regress_fails_on_a_worse_run_and_passes_on_an_honest_rerun() {
         text.contains("regressed") && text.contains("pyramidmix/unseen"),
         "{text}"
     );
-    assert!(!text.contains("uniform/"), "uniform did not drop: {text}");
+    let failed = text.lines().find(|l| l.contains("regressed")).unwrap();
+    assert!(!failed.contains("uniform/"), "uniform did not drop: {text}");
     // A method in the baseline but missing from the run fails too.
     let only = d.path().join("only");
     make_run(&only, &[("uniform", 0.45)], 1, 20, 13, None);

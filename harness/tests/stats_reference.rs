@@ -98,6 +98,21 @@ fn wilson_matches_the_hand_formula() {
 }
 
 #[test]
+fn regression_mde_matches_scipy_fisher_and_binom() {
+    let fx = fixture();
+    for c in cases(&fx, "mde_drop") {
+        let (x0, n0, n1, a) = (u(c, "x0"), u(c, "n0"), u(c, "n1"), f(c, "alpha"));
+        assert_eq!(
+            power::drop_critical_count(x0, n0, n1, a),
+            Some(u(c, "c")),
+            "critical count {c}"
+        );
+        let d = power::mde_drop(x0, n0, n1, a, 0.8).unwrap();
+        close(d, f(c, "mde"), 1e-7, &format!("mde drop {c}"));
+    }
+}
+
+#[test]
 fn sign_test_matches_scipy_binomtest_two_sided() {
     let fx = fixture();
     for c in cases(&fx, "sign_test") {

@@ -76,6 +76,15 @@ SIGN_CASES = [
     (7, 7),
     (90, 60),
 ]
+# (baseline successes, baseline trials, new trials, level): bench regress's minimum detectable drop
+MDE_DROP_CASES = [
+    (10, 10, 10, 0.05),
+    (50, 100, 100, 0.025),
+    (60, 100, 100, 0.05),
+    (45, 200, 200, 0.025),
+    (250, 500, 500, 0.025),
+    (30, 100, 100, 0.0125),
+]
 MSPRT_CASES = [
     (0, 0, 1.0),
     (5, 1, 1.0),
@@ -145,6 +154,19 @@ def msprt(x: int, y: int, a: float) -> dict[str, Any]:
     }
 
 
+def mde_drop(x0: int, n0: int, n1: int, alpha: float) -> dict[str, Any]:
+    """Exact power of the one-sided Fisher gate against fixed baseline counts, solved for p1."""
+    c = -1
+    for x1 in range(n1 + 1):
+        p = stats.fisher_exact([[x1, n1 - x1], [x0, n0 - x0]], alternative="less").pvalue
+        if p < alpha:
+            c = x1
+        else:
+            break
+    p1 = optimize.brentq(lambda q: stats.binom.cdf(c, n1, q) - 0.8, 1e-12, x0 / n0, xtol=1e-14)
+    return {"x0": x0, "n0": n0, "n1": n1, "alpha": alpha, "c": c, "mde": x0 / n0 - p1}
+
+
 def build() -> dict[str, Any]:
     return {
         "generator": "tests/reference/gen_stats_reference.py",
@@ -177,6 +199,7 @@ def build() -> dict[str, Any]:
         "mde_proportions": [mde_prop(p0, n) for p0, n in MDE_PROP_CASES],
         "mde_seeds": [mde_seed(sd, s) for sd, s in MDE_SEED_CASES],
         "msprt": [msprt(x, y, a) for x, y, a in MSPRT_CASES],
+        "mde_drop": [mde_drop(*c) for c in MDE_DROP_CASES],
         "sign_test": [
             {"b": b, "c": c, "p": float(stats.binomtest(b, b + c, 0.5).pvalue)}
             for b, c in SIGN_CASES

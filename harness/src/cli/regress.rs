@@ -23,6 +23,31 @@ pub struct Args {
     pub alpha: f64,
 }
 
+/// The power the gate's minimum detectable drop is stated at.
+pub const POWER: f64 = 0.8;
+
+/// What the gate could detect: per gate row, the smallest drop of the true success rate below the
+/// baseline's that fails the check with probability 0.8.
+pub fn mde_lines(report: &crate::stats::regression::RegressionReport) -> String {
+    let mut out = format!(
+        "design: minimum detectable drop per gate row (one-sided Fisher exact at alpha/m = {:.4} (Holm, m = {} rows, the worst case), power {POWER}, against the baseline's counts):",
+        report.row_level(),
+        report.gate.len()
+    );
+    for (m, split, (x0, n0), n1, d) in report.mde(POWER) {
+        let what = match d {
+            Some(d) => format!("{:.1} points", 100.0 * d),
+            None => "none detectable (the baseline rate is too low for any drop to be significant)"
+                .into(),
+        };
+        out.push_str(&format!(
+            "\n  {m}/{split}: baseline {x0}/{n0} ({:.1}%), {n1} new trials: {what}",
+            100.0 * x0 as f64 / n0.max(1) as f64
+        ));
+    }
+    out
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     if !(args.alpha > 0.0 && args.alpha < 1.0) {
         return Err(BenchError::invalid("--alpha", format!("{} not in (0, 1)", args.alpha)).into());
@@ -83,6 +108,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.alpha
     );
     println!("{}", crate::report::table::regression_markdown(&report));
+    println!("{}", mde_lines(&report));
     if report.failed() {
         let bad = report
             .gate

@@ -51,6 +51,27 @@ impl RegressionReport {
     pub fn failed(&self) -> bool {
         self.gate.iter().any(|r| r.status != RowStatus::Pass)
     }
+
+    /// The level one gate row is tested at in the worst case of Holm's procedure (it alone
+    /// dropped): alpha / m, m the number of gate rows.
+    pub fn row_level(&self) -> f64 {
+        self.alpha / self.gate.len().max(1) as f64
+    }
+
+    /// The design's minimum detectable drop per gate row, at [`Self::row_level`] and `power`:
+    /// [`super::power::mde_drop`] of the baseline's counts and the run's trial count (the
+    /// baseline's when the run lacks the row). `None` = no drop is detectable.
+    pub fn mde(&self, power: f64) -> Vec<(String, Split, (u64, u64), u64, Option<f64>)> {
+        let level = self.row_level();
+        self.gate
+            .iter()
+            .map(|r| {
+                let n1 = r.new.map_or(r.base.1, |n| n.1);
+                let d = super::power::mde_drop(r.base.0, r.base.1, n1, level, power);
+                (r.method.clone(), r.split, r.base, n1, d)
+            })
+            .collect()
+    }
 }
 
 /// Holm step-down adjusted p-values, in input order.
