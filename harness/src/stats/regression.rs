@@ -46,6 +46,10 @@ pub struct RegressionReport {
     pub unbaselined: Vec<(String, Split)>,
 }
 
+/// A gate row's design: (method, split, baseline (successes, trials), new trials, minimum
+/// detectable drop).
+pub type RowMde = (String, Split, (u64, u64), u64, Option<f64>);
+
 impl RegressionReport {
     /// True when any gate row dropped or is missing.
     pub fn failed(&self) -> bool {
@@ -61,7 +65,7 @@ impl RegressionReport {
     /// The design's minimum detectable drop per gate row, at [`Self::row_level`] and `power`:
     /// [`super::power::mde_drop`] of the baseline's counts and the run's trial count (the
     /// baseline's when the run lacks the row). `None` = no drop is detectable.
-    pub fn mde(&self, power: f64) -> Vec<(String, Split, (u64, u64), u64, Option<f64>)> {
+    pub fn mde(&self, power: f64) -> Vec<RowMde> {
         let level = self.row_level();
         self.gate
             .iter()
