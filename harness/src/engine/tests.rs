@@ -222,7 +222,9 @@ fn fixture(methods: &[&str], trials: u64) -> Fixture {
     let req = RunRequest {
         preset,
         methods: methods.iter().map(|m| m.to_string()).collect(),
+        baselines: Vec::new(),
         seeds: 1,
+        eval_seed: 0,
         trials,
         out: root.join("run"),
         record: 0,
@@ -273,7 +275,7 @@ fn the_stages_run_in_order_and_every_trial_is_logged_once() {
     assert_eq!(on_disk, out.trials, "the in-memory log is the file");
     // Each trial's outcome is the one its own seed gave, whatever order units came back in.
     for t in &out.trials {
-        let seed = crate::seed::trial_seed(t.seed, &t.method, &t.task, &t.embodiment, t.trial);
+        let seed = crate::seed::trial_seed(0, &t.task, &t.embodiment, t.trial);
         assert_eq!(t.trial_seed, seed);
         assert_eq!((t.success, t.steps), (seed % 2 == 0, seed % 97));
         assert_eq!(t.split == Split::Unseen, t.embodiment == "UR5e");
@@ -401,4 +403,183 @@ fn stop_early_runs_rounds_and_records_the_test() {
         .filter(|e| matches!(e, Event::Progress { .. }))
         .count();
     assert_eq!(rounds, 2);
+}
+
+#[test]
+fn every_method_is_evaluated_on_the_same_episodes_recorded_in_run_json() {
+    let f = fixture(&["uniform", "pyramidmix"], 3);
+    let out = run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    let episodes = |m: &str| -> Vec<((String, String, u64), u64)> {
+        let mut v: Vec<_> = out
+            .trials
+            .iter()
+            .filter(|t| t.method == m)
+            .map(|t| {
+                (
+                    (t.task.clone(), t.embodiment.clone(), t.trial),
+                    t.trial_seed,
+                )
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(episodes("uniform").len(), 6);
+    assert_eq!(episodes("uniform"), episodes("pyramidmix"));
+    let meta: results::RunMeta = results::read_json(&f.req.out.join(results::RUN_FILE)).unwrap();
+    assert_eq!(meta.eval_seed, Some(0));
+
+    // Another evaluation seed in a new folder: the same trial indices, disjoint episodes.
+    let mut g = fixture(&["uniform"], 3);
+    g.req.eval_seed = 1;
+    let other = run_with(&g, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    let s0: std::collections::HashSet<u64> = out.trials.iter().map(|t| t.trial_seed).collect();
+    let s1: std::collections::HashSet<u64> = other.trials.iter().map(|t| t.trial_seed).collect();
+    assert_eq!(s1.len(), 6);
+    assert!(s0.is_disjoint(&s1));
+    let meta: results::RunMeta = results::read_json(&g.req.out.join(results::RUN_FILE)).unwrap();
+    assert_eq!(meta.eval_seed, Some(1));
+}
+
+#[test]
+fn a_folder_of_the_old_seeding_or_another_eval_seed_is_refused_not_resumed() {
+    let f = fixture(&["uniform"], 2);
+    run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    let run_json = f.req.out.join(results::RUN_FILE);
+    let before = results::read_trials(&f.req.out).unwrap();
+
+    // Another eval seed on the same folder.
+    let mut g = fixture(&["uniform"], 2);
+    g.req.out = f.req.out.clone();
+    g.req.eval_seed = 7;
+    let exec = FakeExecutor::new();
+    let e = crate::errors::one_line(&run_with(&g, &exec, &Recorder::default()).unwrap_err());
+    assert!(
+        e.contains(&run_json.display().to_string()) && e.contains("eval seed 0, not 7"),
+        "{e}"
+    );
+    assert_eq!(exec.count("episode"), 0);
+
+    // A run.json written before eval_seed existed: method-dependent trial seeds.
+    let mut legacy: serde_json::Value = results::read_json(&run_json).unwrap();
+    legacy.as_object_mut().unwrap().remove("eval_seed");
+    std::fs::write(&run_json, serde_json::to_vec(&legacy).unwrap()).unwrap();
+    let exec = FakeExecutor::new();
+    let e = crate::errors::one_line(&run_with(&f, &exec, &Recorder::default()).unwrap_err());
+    assert!(
+        e.contains(&run_json.display().to_string()) && e.contains("old method-dependent"),
+        "{e}"
+    );
+    assert!(!e.contains('\n'));
+    assert_eq!(exec.submitted().len(), 0, "nothing ran");
+    assert_eq!(results::read_trials(&f.req.out).unwrap(), before);
+}
+
+#[test]
+fn a_second_run_with_another_method_reuses_the_baselines_and_evaluates_only_that_method() {
+    let mut f = fixture(&["uniform", "pyramidmix"], 2);
+    f.req.baselines = vec!["uniform".into()];
+    let exec = FakeExecutor::new();
+    let first = run_with(&f, &exec, &Recorder::default()).unwrap();
+    assert_eq!((exec.count("train"), exec.count("episode")), (2, 8));
+    assert!(first.reused.is_empty());
+    let entries: Vec<_> = std::fs::read_dir(reuse::cache_root(&f.root))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().join("entry.json").is_file())
+        .collect();
+    assert_eq!(entries.len(), 1, "only the baseline is cached");
+
+    // Another strategy, a new folder: uniform comes from the cache.
+    f.req.methods = vec!["uniform".into(), "temperature".into()];
+    f.req.out = f.root.join("run2");
+    let (exec, rec) = (FakeExecutor::new(), Recorder::default());
+    let second = run_with(&f, &exec, &rec).unwrap();
+    assert_eq!(exec.count("train"), 1, "temperature only");
+    assert_eq!(
+        exec.count("episode"),
+        4,
+        "temperature's 2 cells x 2 trials only"
+    );
+    assert_eq!(second.reused.len(), 1);
+    assert_eq!(
+        (second.reused[0].method.as_str(), second.reused[0].seed),
+        ("uniform", 0)
+    );
+    let of = |o: &RunOutcome, m: &str| -> Vec<TrialRecord> {
+        o.trials.iter().filter(|t| t.method == m).cloned().collect()
+    };
+    assert_eq!(of(&second, "uniform"), of(&first, "uniform"));
+    assert!(f.req.out.join("weights/uniform-seed0.csv").is_file());
+    let folder = results::RunFolder::load(&f.req.out).unwrap();
+    assert_eq!(folder.reused, second.reused);
+    let mut a = crate::stats::aggregate::Analysis::new(
+        &second.trials,
+        &f.req.methods,
+        &["stack".into()],
+        "uniform",
+    );
+    a.reused = second.reused_methods();
+    let (main, _, _) = crate::report::sections::table1(&a);
+    assert!(main.md.contains("| Uniform (reused) |"), "{}", main.md);
+    assert!(!main.md.contains("Temperature (reused)"));
+
+    // Another evaluation seed is another key: uniform is trained and evaluated again.
+    f.req.eval_seed = 3;
+    f.req.out = f.root.join("run3");
+    let exec = FakeExecutor::new();
+    let third = run_with(&f, &exec, &Recorder::default()).unwrap();
+    assert_eq!((exec.count("train"), exec.count("episode")), (2, 8));
+    assert!(third.reused.is_empty());
+}
+
+#[test]
+fn beta_hat_is_a_fit_of_this_corpus_or_a_fallback_said_in_run_json_and_the_table_header() {
+    let mut f = fixture(&["uniform"], 1);
+    f.req.preset.strategy.beta = None;
+    f.req.preset.measure_beta = false;
+    let out = run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    let meta: results::RunMeta = results::read_json(&f.req.out.join(results::RUN_FILE)).unwrap();
+    let src = meta.beta_source.clone().unwrap();
+    assert!(src.starts_with(super::FALLBACK), "{src}");
+    assert_eq!(meta.beta, Some(crate::theory::check::PAPER_BETA));
+    let fb = out
+        .beta_fallback
+        .clone()
+        .expect("the outcome says it was a fallback");
+    let mut a = crate::stats::aggregate::Analysis::new(&out.trials, &[], &[], "uniform");
+    a.beta_fallback = Some(fb);
+    let (main, _, _) = crate::report::sections::table1(&a);
+    assert!(
+        main.md.contains("[β̂ = 0.380, fallback: the paper's value"),
+        "{}",
+        main.md
+    );
+    let rep = crate::report::build(&[results::RunFolder::load(&f.req.out).unwrap()]).unwrap();
+    assert!(rep.markdown.contains("fallback: the paper's value"));
+
+    // A usable fit cached for this corpus's fingerprint is used ...
+    let fp = meta.corpus_fingerprint.clone().unwrap();
+    let fit = serde_json::json!({
+        "points": [{"n": 3, "loss": 1.0}], "A": 1.0, "beta": 0.42, "L_inf": 0.1,
+        "corpus_fingerprint": fp,
+    });
+    let path = super::scaling_path(&f.root, &f.req.preset);
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::write(&path, serde_json::to_vec(&fit).unwrap()).unwrap();
+    f.req.out = f.root.join("run2");
+    let out = run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    assert!(out.beta_fallback.is_none());
+    let meta: results::RunMeta = results::read_json(&f.req.out.join(results::RUN_FILE)).unwrap();
+    assert_eq!(meta.beta, Some(0.42));
+    assert!(meta.beta_source.unwrap().starts_with("measured"));
+    assert!(f.req.out.join(results::SCALING_FILE).is_file());
+
+    // ... and one of another corpus is stale.
+    let mut stale = fit.clone();
+    stale["corpus_fingerprint"] = "another corpus".into();
+    std::fs::write(&path, serde_json::to_vec(&stale).unwrap()).unwrap();
+    f.req.out = f.root.join("run3");
+    let out = run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    assert!(out.beta_fallback.is_some());
 }

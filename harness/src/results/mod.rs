@@ -84,6 +84,43 @@ pub struct RunMeta {
     /// Number of training datasets, for the dataset-count sweep (Fig. 4); absent otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub n_datasets: Option<u64>,
+    /// The evaluation seed every trial's episode derives from (`seed::trial_seed`, common to
+    /// all methods and training seeds). Absent in folders made before common evaluation
+    /// episodes, whose trial seeds also depended on the method and training seed: such a
+    /// folder is read (reports) but never resumed.
+    #[serde(default)]
+    pub eval_seed: Option<u64>,
+    /// The baselines among `methods` (the preset's `baselines` or `--baselines`).
+    #[serde(default)]
+    pub baselines: Vec<String>,
+    /// The β̂ the strategies used and where it came from (`measured (...)`, `preset`, or a
+    /// `fallback: ...`); written once the pipeline has resolved it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beta: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beta_source: Option<String>,
+    /// The corpus fingerprint (`engine::reuse::corpus_fingerprint`) the β̂ fit and the baseline
+    /// cache are keyed by.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub corpus_fingerprint: Option<String>,
+}
+
+/// `reused.json`: one (method, seed) of a run taken from the baseline cache.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Reused {
+    pub method: String,
+    pub seed: u64,
+    /// The cache entry (`cache/baselines/<key>`).
+    pub key: String,
+}
+
+pub const REUSED_FILE: &str = "reused.json";
+
+/// Methods all of whose (method, seed) entries in `reused` came from the cache, given that
+/// every seed listed for a method is reused (a method with a fresh seed is not listed at all
+/// by the pipeline: see `engine::reuse`).
+pub fn reused_methods(reused: &[Reused]) -> std::collections::BTreeSet<String> {
+    reused.iter().map(|r| r.method.clone()).collect()
 }
 
 fn legacy_control() -> crate::sim::ControlPath {
@@ -609,6 +646,8 @@ pub struct RunFolder {
     /// (method, seed) → the trained policy's held-out loss, from `policies/<method>-seed<s>/
     /// train.json` where one is present and has one.
     pub heldout_loss: BTreeMap<(String, u64), f64>,
+    /// (method, seed) entries taken from the baseline cache (`reused.json`), if any.
+    pub reused: Vec<Reused>,
 }
 
 impl RunFolder {
@@ -683,8 +722,15 @@ impl RunFolder {
                 }
             }
         }
+        let r = dir.join(REUSED_FILE);
+        let reused = if r.is_file() {
+            read_json(&r)?
+        } else {
+            Vec::new()
+        };
         Ok(RunFolder {
             dir: dir.to_path_buf(),
+            reused,
             meta,
             trials,
             faults,
