@@ -18,6 +18,10 @@ pub struct Preset {
     pub corpus: String,
     /// Held-out split manifest (path relative to the project root).
     pub heldout: String,
+    /// Oracle corpus manifest (path relative to the project root): what the `oracle` row trains
+    /// on (the corpus's datasets recorded by the clean expert); absent = no oracle row.
+    #[serde(default)]
+    pub oracle: Option<String>,
     pub suite: String,
     pub seeds: u64,
     /// Evaluation seed: every trial's episode derives from (eval_seed, task, robot, trial), the
@@ -186,6 +190,18 @@ impl Preset {
                 ),
             });
         }
+        if self.oracle.is_none() {
+            let wants = self
+                .baselines
+                .iter()
+                .find(|b| crate::mixture::registry::corpus_of(b) == crate::mixture::Corpus::Oracle);
+            if let Some(b) = wants {
+                return Err(BenchError::Config {
+                    path: origin.into(),
+                    reason: format!("baselines: '{b}' needs an oracle corpus (`oracle = ...`)"),
+                });
+            }
+        }
         if let Some(c) = self.strategy.anchor_factor {
             if !c.is_finite() || c < 1.0 {
                 return Err(BenchError::Config {
@@ -239,6 +255,28 @@ mod tests {
     }
 
     #[test]
+    fn an_oracle_baseline_needs_an_oracle_corpus() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = EMBEDDED.iter().find(|(n, _)| *n == "smoke").unwrap().1;
+        let p = dir.path().join("p.toml");
+        let no_oracle: String = text
+            .lines()
+            .filter(|l| !l.starts_with("oracle = "))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        let with = |t: &str| t.replace("trials = ", "baselines = [\"oracle\"]\ntrials = ");
+        std::fs::write(&p, with(&no_oracle)).unwrap();
+        let e = load(p.to_str().unwrap()).unwrap_err().to_string();
+        assert!(e.contains("'oracle' needs an oracle corpus"), "{e}");
+        std::fs::write(&p, with(text)).unwrap();
+        let ok = load(p.to_str().unwrap()).unwrap();
+        assert_eq!(
+            ok.oracle.as_deref(),
+            Some("envs/collect/corpus/oracle-smoke.toml")
+        );
+    }
+
+    #[test]
     fn an_anchor_factor_below_one_is_refused_by_name() {
         let dir = tempfile::tempdir().unwrap();
         let text = EMBEDDED.iter().find(|(n, _)| *n == "smoke").unwrap().1;
@@ -276,9 +314,11 @@ mod tests {
                 "uniform",
                 "quality-filter",
                 "temperature",
-                "pyramidmix-static"
+                "pyramidmix-static",
+                "oracle"
             ]
         );
+        assert!(d.oracle.is_some());
     }
 
     #[test]

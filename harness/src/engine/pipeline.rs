@@ -122,6 +122,7 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
                 .join(format!("{m}-seed{s}"))
         },
     );
+    let jobs = on_oracle_corpus(cx, preset, jobs)?;
     // Baselines already trained and evaluated on the same inputs come from the cache.
     let max_steps = (preset.max_steps > 0).then_some(preset.max_steps);
     let expected = plan.pairs.len() * req.trials as usize;
@@ -372,6 +373,52 @@ fn write_reused(out: &std::path::Path, now: &[results::Reused]) -> anyhow::Resul
     }
     results::write_json(&path, &all)?;
     Ok(())
+}
+
+/// Jobs of strategies that train on the oracle corpus (the `oracle` row) get its datasets, all
+/// in one tier (it is one clean profile); the corpus is built first if missing. Other jobs are
+/// returned as they are, and nothing is built when no job needs it.
+fn on_oracle_corpus(
+    cx: &Context,
+    preset: &crate::presets::Preset,
+    mut jobs: Vec<crate::training::TrainJob>,
+) -> anyhow::Result<Vec<crate::training::TrainJob>> {
+    use crate::mixture::{registry, Corpus};
+    let Some(first) = jobs
+        .iter()
+        .find(|j| registry::corpus_of(&j.method) == Corpus::Oracle)
+    else {
+        return Ok(jobs);
+    };
+    let Some(manifest) = preset.oracle.clone() else {
+        return Err(BenchError::invalid(
+            first.method.clone(),
+            format!(
+                "preset '{}' names no oracle corpus (`oracle = ...`)",
+                preset.name
+            ),
+        )
+        .into());
+    };
+    let oracle_preset = crate::presets::Preset {
+        corpus: manifest,
+        ..preset.clone()
+    };
+    let t = Instant::now();
+    let prepared = prepare_corpus(cx, &oracle_preset).context("oracle corpus")?;
+    cx.reporter.report(Event::Info(format!(
+        "oracle corpus: {} datasets ready ({:.0} s)",
+        prepared.datasets.len(),
+        t.elapsed().as_secs_f64()
+    )));
+    let datasets = super::scaling::unscored_datasets(&prepared);
+    for j in jobs
+        .iter_mut()
+        .filter(|j| registry::corpus_of(&j.method) == Corpus::Oracle)
+    {
+        j.datasets = datasets.clone();
+    }
+    Ok(jobs)
 }
 
 /// `--stop-early`: rounds of paired trial indices until the sequential test decides (or the

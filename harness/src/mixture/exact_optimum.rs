@@ -5,7 +5,7 @@
 //! size-proportional w_k ≤ E·Σ_{i∈k} N_i / N_draw. N_draw = `MixtureInput::draws`, default the
 //! corpus size. Solver: vertex enumeration ([`crate::theory::exact::exact_optimum`]), exact
 //! because the objective is concave.
-use super::registry::{Build, Entry};
+use super::registry::{Build, Corpus, Entry};
 use super::{
     expand, tiers, within_tier_shares, Mixture, MixtureInput, SplitRule, Strategy, TrainingSignal,
 };
@@ -17,6 +17,7 @@ pub(crate) const ENTRY: Entry = Entry {
     label: "exact-optimum",
     table1: true,
     table2: false,
+    corpus: Corpus::Main,
     about: "minimise sum_k w_k^(1-beta)/q_k over the simplex with coverage and epoch caps",
     build: Build::Own(|cfg| {
         Ok(Box::new(ExactOptimum {

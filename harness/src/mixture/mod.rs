@@ -14,6 +14,7 @@ pub mod tiers;
 
 mod exact_optimum;
 mod octo_size_weighted;
+pub mod oracle;
 mod pyramidmix;
 mod quality_filter;
 mod remix_dro;
@@ -21,7 +22,7 @@ mod temperature;
 mod uniform;
 
 pub use crate::theory::online::AlignmentTarget;
-pub use registry::{Build, Entry, Override};
+pub use registry::{Build, Corpus, Entry, Override};
 pub use tiers::Tiering;
 
 /// The registry: one line per strategy, in the order `names()` lists them. A strategy with its
@@ -38,6 +39,7 @@ pub(crate) const ENTRIES: &[Entry] = &[
         about: "Eq. (6): w ∝ q^alpha* over tiers (mu = 0), no online update",
         table1: true,
         table2: true,
+        corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::NoCoverage, Override::Static]),
     },
     Entry {
@@ -46,6 +48,7 @@ pub(crate) const ENTRIES: &[Entry] = &[
         about: "Eq. (2): w ∝ (q + mu D)^alpha*, smallest mu >= 0 meeting D_min, no online update",
         table1: true,
         table2: false,
+        corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::Static]),
     },
     pyramidmix::ENTRY,
@@ -55,6 +58,7 @@ pub(crate) const ENTRIES: &[Entry] = &[
         about: "Table 2: pyramidmix with alpha = 1 instead of alpha*",
         table1: false,
         table2: true,
+        corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::Alpha(1.0)]),
     },
     Entry {
@@ -64,6 +68,7 @@ pub(crate) const ENTRIES: &[Entry] = &[
             "Table 2: pyramidmix with alpha = 0 (uniform tier weights; mu has no effect) + Eq. (7)",
         table1: false,
         table2: true,
+        corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::Alpha(0.0)]),
     },
     Entry {
@@ -72,6 +77,7 @@ pub(crate) const ENTRIES: &[Entry] = &[
         about: "Table 2: pyramidmix without the coverage constraint (Eq. 6 init, mu = 0) + Eq. (7)",
         table1: false,
         table2: true,
+        corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::NoCoverage]),
     },
     Entry {
@@ -80,6 +86,7 @@ pub(crate) const ENTRIES: &[Entry] = &[
         about: "Table 2: uniform-over-datasets init + Eq. (7) (no static init)",
         table1: false,
         table2: true,
+        corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::UniformInit]),
     },
     Entry {
@@ -88,6 +95,7 @@ pub(crate) const ENTRIES: &[Entry] = &[
         about: "Table 2: pyramidmix with beta-hat = 0.25 in Eq. (3)",
         table1: false,
         table2: true,
+        corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::Beta(0.25)]),
     },
     Entry {
@@ -96,6 +104,7 @@ pub(crate) const ENTRIES: &[Entry] = &[
         about: "Table 2: pyramidmix with Delta = 0.2% of training (1k of 500k)",
         table1: false,
         table2: true,
+        corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::Delta(DELTA_SHORT)]),
     },
     Entry {
@@ -104,6 +113,7 @@ pub(crate) const ENTRIES: &[Entry] = &[
         about: "Table 2: pyramidmix with Delta = 10% of training (50k of 500k)",
         table1: false,
         table2: true,
+        corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::Delta(DELTA_LONG)]),
     },
     Entry {
@@ -112,6 +122,7 @@ pub(crate) const ENTRIES: &[Entry] = &[
         about: "§5.5: pyramidmix with K = 2 tiers (median split)",
         table1: false,
         table2: true,
+        corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::K(2)]),
     },
     Entry {
@@ -120,6 +131,7 @@ pub(crate) const ENTRIES: &[Entry] = &[
         about: "§5.5: pyramidmix with K = 5 tiers (quintile bands)",
         table1: false,
         table2: true,
+        corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::K(5)]),
     },
     Entry {
@@ -128,6 +140,7 @@ pub(crate) const ENTRIES: &[Entry] = &[
         about: "pyramidmix with G_k = cos(g_k, g_val), g_val the gradient of the clean held-out split (DoGE-style)",
         table1: false,
         table2: false,
+        corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::Target(AlignmentTarget::HeldOut)]),
     },
     Entry {
@@ -136,6 +149,7 @@ pub(crate) const ENTRIES: &[Entry] = &[
         about: "pyramidmix with G_k = cos(g_k, sum_{j!=k} w_j g_j): a tier cannot align with itself",
         table1: false,
         table2: false,
+        corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::Target(AlignmentTarget::LeaveOneOut)]),
     },
     Entry {
@@ -144,10 +158,12 @@ pub(crate) const ENTRIES: &[Entry] = &[
         about: "pyramidmix with the tier weights kept within a factor c (anchor_factor, default 2) of its Eq. (2) init w*",
         table1: false,
         table2: false,
+        corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::Anchored]),
     },
     exact_optimum::ENTRY,
     remix_dro::ENTRY,
+    oracle::ENTRY,
 ];
 
 /// The alignment-target comparison of issue 20 (the report's block of it): the static start,

@@ -1,6 +1,6 @@
 //! `octo-size-weighted`: Octo's released mixture, hand weight × dataset size (its
 //! `balance_weights`): w_i ∝ h_i · N_i, h_i from `StrategyConfig::hand_weights` (default 1.0).
-use super::registry::{Build, Entry};
+use super::registry::{Build, Corpus, Entry};
 use super::{tiers, Mixture, MixtureInput, Strategy, TrainingSignal};
 use crate::errors::{BenchError, Result};
 use std::collections::BTreeMap;
@@ -10,6 +10,7 @@ pub(crate) const ENTRY: Entry = Entry {
     label: "octo-size-weighted",
     table1: true,
     table2: false,
+    corpus: Corpus::Main,
     about: "w_i ∝ hand_weight_i × N_i (Octo's balance_weights; hand weights default 1.0)",
     build: Build::Own(|cfg| {
         Ok(Box::new(OctoSizeWeighted {

@@ -1,7 +1,7 @@
 //! `pyramidmix`: the full method (Algorithm 1): Eq. (2) coverage initialisation with α* from
 //! Eq. (3), then the Eq. (7) update every Δ = 1% of training. The Table 2 ablations are this
 //! type with the [`Override`]s of their row in [`super::ENTRIES`].
-use super::registry::{Build, Entry};
+use super::registry::{Build, Corpus, Entry};
 use super::{
     expand, interval_from_fraction, tiers, within_tier_shares, Mixture, MixtureInput, SplitRule,
     Strategy, StrategyConfig, TrainingSignal, DELTA_DEFAULT,
@@ -15,6 +15,7 @@ pub(crate) const ENTRY: Entry = Entry {
     label: "PyramidMix (full)",
     table1: true,
     table2: false,
+    corpus: Corpus::Main,
     about: "Eq. (2) coverage init with alpha* (Eq. 3) + Eq. (7) update every 1% of training",
     build: Build::PyramidMix(&[]),
 };

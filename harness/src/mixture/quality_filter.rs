@@ -1,5 +1,5 @@
 //! `quality-filter`: Tier-1 datasets only, equal weights (§5.1).
-use super::registry::{Build, Entry};
+use super::registry::{Build, Corpus, Entry};
 use super::{tiers, Mixture, MixtureInput, Strategy, TrainingSignal};
 use crate::errors::Result;
 
@@ -8,6 +8,7 @@ pub(crate) const ENTRY: Entry = Entry {
     label: "Quality-filter",
     table1: true,
     table2: false,
+    corpus: Corpus::Main,
     about: "Tier-1 datasets only, equal weights",
     build: Build::Own(|cfg| Ok(Box::new(QualityFilter { k: cfg.k }))),
 };

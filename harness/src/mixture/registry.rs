@@ -17,7 +17,19 @@ pub struct Entry {
     pub table1: bool,
     /// A row of Table 2 (ablations against `pyramidmix`).
     pub table2: bool,
+    /// Which corpus its policies train on.
+    pub corpus: Corpus,
     pub build: Build,
+}
+
+/// The corpus a strategy's policies train on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Corpus {
+    /// The preset's mixed-quality corpus: every mixture strategy.
+    Main,
+    /// The preset's oracle corpus (the same datasets recorded by the clean expert): the
+    /// ceiling row, not a mixture; reports show it apart from Tables 1 and 2.
+    Oracle,
 }
 
 /// How a strategy is constructed.
@@ -48,6 +60,11 @@ pub fn ablations() -> Vec<&'static str> {
         .collect()
 }
 
+/// The corpus `name`'s policies train on (`Main` for unknown names).
+pub fn corpus_of(name: &str) -> Corpus {
+    entry(name).map_or(Corpus::Main, |e| e.corpus)
+}
+
 /// All strategy names, in registry order.
 pub fn names() -> Vec<&'static str> {
     ENTRIES.iter().map(|e| e.name).collect()
@@ -73,6 +90,18 @@ pub fn build(name: &str, cfg: &StrategyConfig) -> Result<Box<dyn Strategy>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_the_oracle_trains_on_the_oracle_corpus() {
+        let oracle: Vec<&str> = names()
+            .into_iter()
+            .filter(|n| corpus_of(n) == Corpus::Oracle)
+            .collect();
+        assert_eq!(oracle, ["oracle"]);
+        assert_eq!(corpus_of("no-such-method"), Corpus::Main);
+        let e = entry("oracle").unwrap();
+        assert!(!e.table1 && !e.table2);
+    }
 
     #[test]
     fn table_2_rows_and_labels_come_from_the_registry() {

@@ -4,7 +4,7 @@
 //!   w_i ← w_i·exp(η_dro·λ_i) / Σ_j w_j·exp(η_dro·λ_j),  then  w ← (1 − c)·w + c/n,
 //! step η_dro = `StrategyConfig::dro_step` (default 1.0, DoReMi's) and smoothing
 //! c = `dro_smoothing` (default 1e-3). The trainer supplies both per-dataset loss vectors.
-use super::registry::{Build, Entry};
+use super::registry::{Build, Corpus, Entry};
 use super::{
     interval_from_fraction, tiers, Mixture, MixtureInput, Strategy, TrainingSignal, DELTA_DEFAULT,
 };
@@ -15,6 +15,7 @@ pub(crate) const ENTRY: Entry = Entry {
     label: "remix-dro",
     table1: true,
     table2: false,
+    corpus: Corpus::Main,
     about: "group-DRO exponentiated gradient on excess loss vs a reference (Re-Mix/DoReMi style)",
     build: Build::Own(|cfg| {
         Ok(Box::new(RemixDro {

@@ -1,5 +1,5 @@
 //! `temperature`: dataset-level temperature sampling w_i ∝ N_i^{1/T} (§5.1, default T = 2).
-use super::registry::{Build, Entry};
+use super::registry::{Build, Corpus, Entry};
 use super::{tiers, Mixture, MixtureInput, Strategy, TrainingSignal};
 use crate::errors::Result;
 
@@ -8,6 +8,7 @@ pub(crate) const ENTRY: Entry = Entry {
     label: "Temp-T (T = 2)",
     table1: true,
     table2: false,
+    corpus: Corpus::Main,
     about: "w_i ∝ N_i^(1/T) over datasets (T = 2 by default)",
     build: Build::Own(|cfg| {
         Ok(Box::new(Temperature {

@@ -1,5 +1,5 @@
 //! `uniform`: equal probability per dataset.
-use super::registry::{Build, Entry};
+use super::registry::{Build, Corpus, Entry};
 use super::{tiers, Mixture, MixtureInput, Strategy, TrainingSignal};
 use crate::errors::Result;
 
@@ -8,6 +8,7 @@ pub(crate) const ENTRY: Entry = Entry {
     label: "Uniform",
     table1: true,
     table2: false,
+    corpus: Corpus::Main,
     about: "equal probability per dataset",
     build: Build::Own(|cfg| Ok(Box::new(Uniform { k: cfg.k }))),
 };

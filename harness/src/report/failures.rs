@@ -19,13 +19,12 @@ pub fn bin(progress: f64) -> usize {
         .unwrap_or(0)
 }
 
+/// One cell's row: (method, task, embodiment), failed trials per stage bin, trials in the cell.
+pub type CellRow = ((String, String, String), [u64; 4], u64);
+
 /// Failed-trial counts per stage bin for each (method, task, embodiment), faulted trials left
 /// out (they are not outcomes), in the given method and task order.
-pub fn histogram(
-    trials: &[TrialRecord],
-    methods: &[String],
-    tasks: &[String],
-) -> Vec<((String, String, String), [u64; 4], u64)> {
+pub fn histogram(trials: &[TrialRecord], methods: &[String], tasks: &[String]) -> Vec<CellRow> {
     type Key = (usize, String, usize, String, String);
     let mut cells: BTreeMap<Key, ([u64; 4], u64)> = BTreeMap::new();
     // Methods or tasks outside the orders sort after them, by name.
@@ -74,7 +73,7 @@ pub fn section(trials: &[TrialRecord], methods: &[String], tasks: &[String]) -> 
     s
 }
 
-fn table(rows: &[((String, String, String), [u64; 4], u64)]) -> Table {
+fn table(rows: &[CellRow]) -> Table {
     let mut t = Table::new(
         "",
         &[

@@ -270,6 +270,9 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
             pt.push(r);
         }
         main.push_table(&t);
+        if let Some(c) = ceiling_table(a, &tasks, split, &h) {
+            main.push_table(&c);
+        }
         tests.push_table(&pt);
         let mut d = Table::new(
             format!("Per-cell details, {split} embodiments (all methods)"),
@@ -317,6 +320,40 @@ fn test_text(m: &str, a: &Analysis, w: &Option<WelchOutcome>, pc: Option<&PairCo
         return "—".into();
     }
     format!("Welch: {}; {}", welch_text(w), paired_text(pc))
+}
+
+/// The ceiling rows (strategies that train on the oracle corpus), apart from Table 1: the same
+/// columns, no marks and no "best" (they are not mixtures of the corpus).
+fn ceiling_table(a: &Analysis, tasks: &[String], split: Split, header: &[&str]) -> Option<Table> {
+    let ceiling: Vec<&String> = a
+        .methods
+        .iter()
+        .filter(|m| registry::corpus_of(m) == crate::mixture::Corpus::Oracle)
+        .collect();
+    if ceiling.is_empty() {
+        return None;
+    }
+    let mut t = Table::new(
+        format!(
+            "Ceiling ({split} embodiments), not a mixture and not compared: the same policy trained on the corpus's datasets recorded by the clean expert; success rate (%), mean ± std over seeds."
+        ),
+        header,
+    );
+    for m in ceiling {
+        let mut row = vec![Cell::new(label(m))];
+        for task in tasks {
+            row.push(
+                a.cell(m, task, split)
+                    .map_or_else(|| Cell::new("—"), |c| Cell::new(mean_std(&c.stats))),
+            );
+        }
+        row.push(
+            a.average(m, split)
+                .map_or_else(|| Cell::new("—"), |c| Cell::new(mean_std(&c.stats))),
+        );
+        t.push(row);
+    }
+    Some(t)
 }
 
 fn detail_row(m: &str, task: &str, s: &SeedStats) -> Vec<Cell> {
@@ -1015,6 +1052,7 @@ mod tests {
                 steps: 1,
                 ret: 0.0,
                 wall_s: 0.0,
+                progress: 0.0,
                 error: None,
                 fault: None,
             })
@@ -1068,5 +1106,22 @@ mod tests {
         let r = row(&main.md, "PyramidMix (full)");
         assert!(!r.contains('‡') && !r.contains('†'), "{r}");
         assert!(row(&tests.md, "PyramidMix (full)").contains("no true pairs"));
+    }
+
+    #[test]
+    fn the_oracle_is_a_ceiling_row_apart_from_table_1() {
+        let mut t = seed_trials("uniform", 0, 10, |i| i < 2);
+        t.extend(seed_trials("oracle", 0, 10, |i| i < 9));
+        let a = Analysis::new(&t, &[], &["stack".into()], "uniform");
+        let (main, tests, _) = table1(&a);
+        let (table, ceiling) = main.md.split_once("Ceiling (seen embodiments)").unwrap();
+        assert!(!table.contains("Oracle"), "{table}");
+        let r = row(ceiling, "Oracle (clean expert data)");
+        assert!(
+            r.contains("90.0") && !r.contains('‡') && !r.contains("**"),
+            "{r}"
+        );
+        assert!(row(table, "Uniform").contains("**20.0"), "{table}"); // the best of Table 1
+        assert!(!tests.md.contains("Oracle"));
     }
 }

@@ -111,6 +111,7 @@ mod tests {
             steps: 1,
             ret: 0.0,
             wall_s: 0.0,
+            progress: 0.0,
             error: None,
             fault: None,
         }
