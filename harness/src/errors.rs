@@ -27,6 +27,9 @@ pub enum BenchError {
     #[error("worker {worker}: {reason}")]
     Worker { worker: usize, reason: String },
 
+    #[error("Ray cluster at {address}: {reason}")]
+    Ray { address: String, reason: String },
+
     #[error("config {path}: {reason}")]
     Config { path: PathBuf, reason: String },
 

@@ -1,6 +1,6 @@
 //! One interface for running units of work: submit serialised units, get their outcomes back in
 //! any order. The local worker pool ([`crate::workers::Pool`]) is the first implementation; a
-//! distributed one (Ray, Slurm) only has to ship a [`Unit`]'s kind and JSON payload to a
+//! distributed one ([`crate::ray::RayExecutor`]; Slurm the same way) only has to ship a [`Unit`]'s kind and JSON payload to a
 //! `bench worker` elsewhere and hand back what it replied.
 //!
 //! Every stage of the pipeline goes through [`run`], never through a concrete executor, so the
@@ -37,6 +37,11 @@ impl Unit {
 pub trait Executor {
     /// How many units can run at the same time.
     fn parallelism(&self) -> usize;
+
+    /// Where units run, for the run summary ("2 workers", "Ray at ADDR: 4 slots on 2 nodes").
+    fn describe(&self) -> String {
+        format!("{} workers", self.parallelism())
+    }
 
     /// Runs every unit; `on_outcome(index, outcome)` is called on the calling thread as each
     /// finishes, in completion order (any order). A unit that fails is an `Err` outcome, not an

@@ -10,6 +10,7 @@
 //! - [`python`]: the embedded interpreter (initialised as the project's venv python).
 //! - [`sim`]: the environment boundary: a Rust-owned episode loop over Python simulators.
 //! - [`workers`]: worker processes (`bench` re-executed), a typed protocol over stdio.
+//! - [`ray`]: the same units on a Ray cluster (one `bench worker` per Ray actor).
 //! - [`mixture`]: mixture strategies, each registered by name.
 //! - [`theory`]: the paper's closed forms, the exact mixture loss and the scaling-law fit.
 //! - [`stats`]: Welch's t-test, Wilson intervals, detectable effects, sequential tests.
@@ -25,6 +26,7 @@ pub mod presets;
 pub mod progress;
 pub mod python;
 pub mod quality;
+pub mod ray;
 pub mod recording;
 pub mod report;
 pub mod results;

@@ -17,6 +17,69 @@ pub fn workers(arg: Option<usize>) -> usize {
     arg.unwrap_or_else(crate::workers::default_workers)
 }
 
+/// Where units of work run: `--executor local|ray [--ray-address ADDR]` (flattened into the
+/// commands that run stages).
+#[derive(Debug, Clone, clap::Args)]
+pub struct ExecArgs {
+    /// Where units run: local (worker processes on this machine) | ray (a Ray cluster; one
+    /// `bench worker` per Ray actor).
+    #[arg(long, value_enum, default_value_t = ExecutorKind::Local)]
+    pub executor: ExecutorKind,
+    /// With --executor ray: the head node's host:port (default: $RAY_ADDRESS, as Ray itself).
+    #[arg(long)]
+    pub ray_address: Option<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExecutorKind {
+    Local,
+    Ray,
+}
+
+impl ExecArgs {
+    /// The executor the flags ask for: the local pool of `workers` processes, or the Ray cluster
+    /// (at most `workers` slots when `--workers` was given, else every CPU of the cluster).
+    /// Nothing is written when the cluster cannot be reached.
+    pub fn executor(
+        &self,
+        root: &std::path::Path,
+        workers_arg: Option<usize>,
+    ) -> Result<Box<dyn crate::executor::Executor>> {
+        match self.executor {
+            ExecutorKind::Local => {
+                if self.ray_address.is_some() {
+                    return Err(BenchError::invalid(
+                        "--ray-address",
+                        "only with --executor ray",
+                    ));
+                }
+                let pool = crate::workers::Pool::new(crate::workers::PoolOptions::new(
+                    root.to_path_buf(),
+                    workers(workers_arg),
+                )?)?;
+                Ok(Box::new(pool))
+            }
+            ExecutorKind::Ray => {
+                let address = match &self.ray_address {
+                    Some(a) => a.clone(),
+                    None => std::env::var(crate::ray::ADDRESS_ENV).map_err(|_| {
+                        BenchError::invalid(
+                            "--ray-address",
+                            format!(
+                                "--executor ray needs --ray-address or ${}",
+                                crate::ray::ADDRESS_ENV
+                            ),
+                        )
+                    })?,
+                };
+                let mut opts = crate::ray::RayOptions::new(root.to_path_buf(), address);
+                opts.workers = workers_arg;
+                Ok(Box::new(crate::ray::RayExecutor::connect(opts)?))
+            }
+        }
+    }
+}
+
 /// clap value parser of a count that must be at least 1.
 pub fn at_least_one<T>(s: &str) -> std::result::Result<T, String>
 where

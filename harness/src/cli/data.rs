@@ -5,7 +5,6 @@ use crate::corpus::BuildStatus;
 use crate::errors::BenchError;
 use crate::progress::{Bars, Event, Reporter, Stage};
 use crate::sim::ControlPath;
-use crate::workers::{Pool, PoolOptions};
 use anyhow::Context;
 use std::path::{Path, PathBuf};
 
@@ -29,6 +28,8 @@ pub enum DataCommand {
         force: bool,
         #[arg(long, value_parser = common::at_least_one::<usize>)]
         workers: Option<usize>,
+        #[command(flatten)]
+        exec: common::ExecArgs,
         /// Control path of the robosuite tasks: native | robosuite (default: the preset's).
         #[arg(long)]
         controller: Option<ControlPath>,
@@ -67,14 +68,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             only,
             force,
             workers,
+            exec,
             controller,
-        } => build(
-            &preset,
-            only.as_deref(),
-            force,
-            common::workers(workers),
-            controller,
-        ),
+        } => build(&preset, only.as_deref(), force, workers, &exec, controller),
         DataCommand::List {
             preset,
             json,
@@ -99,11 +95,12 @@ fn build(
     preset: &str,
     only: Option<&str>,
     force: bool,
-    workers: usize,
+    workers: Option<usize>,
+    exec: &common::ExecArgs,
     controller: Option<ControlPath>,
 ) -> anyhow::Result<()> {
     let root = common::root_with_python()?;
-    let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
+    let exec = exec.executor(&root, workers)?;
     let t = std::time::Instant::now();
     let only: Option<Vec<String>> =
         only.map(|s| s.split(',').map(|x| x.trim().to_string()).collect());
@@ -134,7 +131,7 @@ fn build(
             units: names.len() as u64,
         });
         let built = corpus::build(
-            &pool,
+            exec.as_ref(),
             &root,
             &manifest,
             &dest,

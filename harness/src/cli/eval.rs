@@ -6,7 +6,6 @@ use crate::engine::Context;
 use crate::errors::BenchError;
 use crate::jobs::OutsidePolicy;
 use crate::progress::Bars;
-use crate::workers::{Pool, PoolOptions};
 use anyhow::Context as _;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -46,6 +45,8 @@ pub struct Args {
     pub controller: Option<crate::sim::ControlPath>,
     #[arg(long, value_parser = common::at_least_one::<usize>)]
     pub workers: Option<usize>,
+    #[command(flatten)]
+    pub exec: common::ExecArgs,
     /// Run folder (default runs/eval-<name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -59,7 +60,6 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let t0 = Instant::now();
-    let workers = common::workers(args.workers);
     let mut preset = crate::presets::load(&args.preset)?;
     if let Some(c) = args.controller {
         preset.controller = c;
@@ -124,17 +124,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         out: out.clone(),
         command: std::env::args().collect::<Vec<_>>().join(" "),
     };
-    let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
+    let exec = args.exec.executor(&root, args.workers)?;
     let bars = Bars::new();
-    let rep = outside::evaluate_outside(&Context::new(&root, &pool, &bars), &req, &plan)
+    let rep = outside::evaluate_outside(&Context::new(&root, exec.as_ref(), &bars), &req, &plan)
         .context("evaluation")?;
     drop(bars);
     eprintln!(
-        "evaluation: {} new trials of {} planned, {} already logged ({:.0} s, {workers} workers)",
+        "evaluation: {} new trials of {} planned, {} already logged ({:.0} s, {})",
         rep.ran,
         rep.planned,
         rep.already,
-        t0.elapsed().as_secs_f64()
+        t0.elapsed().as_secs_f64(),
+        exec.describe()
     );
     if let Some(first) = &rep.first_error {
         eprintln!(

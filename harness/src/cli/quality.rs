@@ -2,7 +2,6 @@
 use super::common::{self, markdown_table};
 use crate::engine::{self, Context};
 use crate::progress::Bars;
-use crate::workers::{Pool, PoolOptions};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -16,6 +15,8 @@ pub struct Args {
     pub k: Option<usize>,
     #[arg(long, value_parser = common::at_least_one::<usize>)]
     pub workers: Option<usize>,
+    #[command(flatten)]
+    pub exec: common::ExecArgs,
     #[arg(long)]
     pub json: bool,
 }
@@ -28,12 +29,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(k) = args.k {
         preset.strategy.k = k;
     }
-    let workers = common::workers(args.workers);
     let root = common::root_with_python()?;
-    let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
+    let exec = args.exec.executor(&root, args.workers)?;
     let t = std::time::Instant::now();
     let bars = Bars::new();
-    let cx = Context::new(&root, &pool, &bars);
+    let cx = Context::new(&root, exec.as_ref(), &bars);
     let prepared = engine::prepare_corpus(&cx, &preset)?;
     let table = engine::quality_table(&cx, &preset, &prepared)?;
     drop(bars);

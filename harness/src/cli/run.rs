@@ -5,7 +5,6 @@ use crate::errors::BenchError;
 use crate::mixture::registry;
 use crate::progress::Bars;
 use crate::results::TrialRecord;
-use crate::workers::{Pool, PoolOptions};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -31,6 +30,8 @@ pub struct Args {
     pub embodiments: Option<String>,
     #[arg(long, value_parser = common::at_least_one::<usize>)]
     pub workers: Option<usize>,
+    #[command(flatten)]
+    pub exec: common::ExecArgs,
     /// Run folder (default runs/<preset>).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -79,7 +80,6 @@ pub fn parse_methods(arg: &str) -> anyhow::Result<Vec<String>> {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let t_all = Instant::now();
     let methods = parse_methods(&args.method)?;
-    let workers = common::workers(args.workers);
     let mut preset = crate::presets::load(&args.preset)?;
     if let Some(c) = args.controller {
         preset.controller = c;
@@ -111,6 +111,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // Refused before anything starts or is written; again once the cells are known.
     common::check_plan_size(n_methods, seeds, trials, None, args.yes)?;
     let root = common::root_with_python()?;
+    // Before anything is printed or written: a cluster that does not answer is refused here.
+    let exec = args.exec.executor(&root, args.workers)?;
     let plan = eval_plan(&preset, args.tasks.as_deref(), args.embodiments.as_deref())?;
     let planned = common::check_plan_size(
         n_methods,
@@ -134,15 +136,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         stop_early,
         command: std::env::args().collect::<Vec<_>>().join(" "),
     };
-    let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
     let bars = Bars::new();
-    let outcome = engine::run(&Context::new(&root, &pool, &bars), &req, &plan)?;
+    let outcome = engine::run(&Context::new(&root, exec.as_ref(), &bars), &req, &plan)?;
     drop(bars);
     print_table(&outcome.trials, &req.methods, &plan.tasks);
     println!("results in {}", req.out.display());
     eprintln!(
-        "run finished in {:.0} s ({workers} workers)",
-        t_all.elapsed().as_secs_f64()
+        "run finished in {:.0} s ({})",
+        t_all.elapsed().as_secs_f64(),
+        exec.describe()
     );
     Ok(())
 }

@@ -4,7 +4,6 @@ use super::common;
 use crate::engine::{self, Context};
 use crate::progress::Bars;
 use crate::training::TrainOutput;
-use crate::workers::{Pool, PoolOptions};
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -25,6 +24,8 @@ pub struct Args {
     pub out: Option<PathBuf>,
     #[arg(long, value_parser = common::at_least_one::<usize>)]
     pub workers: Option<usize>,
+    #[command(flatten)]
+    pub exec: common::ExecArgs,
     #[arg(long)]
     pub json: bool,
 }
@@ -35,11 +36,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(s) = args.steps {
         preset.train.steps = s;
     }
-    let workers = common::workers(args.workers);
     let root = common::root_with_python()?;
-    let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
+    let exec = args.exec.executor(&root, args.workers)?;
     let bars = Bars::new();
-    let cx = Context::new(&root, &pool, &bars);
+    let cx = Context::new(&root, exec.as_ref(), &bars);
     let prepared = engine::prepare_corpus(&cx, &preset)?;
     let table = engine::quality_table(&cx, &preset, &prepared)?;
     let (beta, beta_src) = engine::beta_for(&root, &preset);

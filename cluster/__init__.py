@@ -1,0 +1,1 @@
+"""Running PyramidBench units on a Ray cluster (the driver `bench --executor ray` starts)."""
