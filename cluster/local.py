@@ -29,25 +29,28 @@ def loopback_env() -> None:
     os.environ.setdefault("RAY_DISABLE_DOCKER_CPU_WARNING", "1")
 
 
-def node_args(cpus: int) -> dict:
-    return {
+def node_args(cpus: int, temp_dir: str | None) -> dict:
+    args = {
         "num_cpus": cpus,
         "node_ip_address": LOOPBACK,
         "include_dashboard": False,
         "object_store_memory": 80 * 1024 * 1024,
     }
+    if temp_dir:
+        args["temp_dir"] = temp_dir
+    return args
 
 
-def start(nodes: int, cpus_per_node: int):  # noqa: ANN201 (ray.cluster_utils.Cluster)
+def start(nodes: int, cpus_per_node: int, temp_dir: str | None = None):  # noqa: ANN201 (ray.cluster_utils.Cluster)
     """Starts the cluster and waits until every node is alive."""
     loopback_env()
     from ray.cluster_utils import Cluster
 
-    head = node_args(cpus_per_node)
+    head = node_args(cpus_per_node, temp_dir)
     head["dashboard_host"] = LOOPBACK
     cluster = Cluster(initialize_head=True, head_node_args=head, shutdown_at_exit=True)
     for _ in range(nodes - 1):
-        cluster.add_node(**node_args(cpus_per_node))
+        cluster.add_node(**node_args(cpus_per_node, temp_dir))
     cluster.wait_for_nodes()
     return cluster
 
@@ -56,11 +59,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m cluster.local")
     ap.add_argument("--nodes", type=int, default=2)
     ap.add_argument("--cpus-per-node", type=int, default=1)
+    ap.add_argument("--temp-dir", default=None, help="Ray's session files (default /tmp/ray)")
     a = ap.parse_args(argv)
     if a.nodes < 1 or a.cpus_per_node < 1:
         print("cluster.local: --nodes and --cpus-per-node must be at least 1", file=sys.stderr)
         return 2
-    cluster = start(a.nodes, a.cpus_per_node)
+    cluster = start(a.nodes, a.cpus_per_node, a.temp_dir)
     done = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: done.set())

@@ -1,0 +1,383 @@
+//! The Ray executor on a real Ray cluster on this machine, loopback only: a head and a second
+//! node (one CPU each) started by the test (`cluster/local.py`, no dashboard, no usage stats).
+//!
+//! - a small `bench run` (the smoke corpus, training, quality, 12 trials) gives, with
+//!   `--executor ray`, the same trial outcomes, the same trained policy (bytes) and the same
+//!   summary as with the local pool;
+//! - a Ray worker (the actor process hosting a `bench worker`) killed by pid while trials run:
+//!   the run finishes, Ray restarted the actor, every trial is there exactly once and equal to the
+//!   local executor's (scripted-expert trials, real successes and step counts);
+//! - a unit that kills its worker twice is recorded failed with the reason, the others finish;
+//! - a bad `--ray-address`: one-line error naming it, exit 1, nothing written.
+use pyramidbench::executor::{self, Executor};
+use pyramidbench::jobs::ProbeJob;
+use pyramidbench::ray::{RayExecutor, RayOptions};
+use std::collections::{BTreeMap, HashMap};
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+const RUN_PRESET: &str = r#"
+name = "ray-run-test"
+corpus = "smoke"
+heldout = "envs/collect/corpus/heldout-smoke.toml"
+suite = "robosuite"
+seeds = 1
+trials = 3
+tasks = ["stack", "drawer"]
+robots_per_split = 1
+max_steps = 40
+record = 0
+[quality]
+steps = 20
+seeds = 1
+model = "mlp"
+[train]
+steps = 20
+batch = 64
+alignment_batch = 32
+checkpoint_every = 10
+log_every = 5
+policy = { model = "mlp", lr = 1e-3 }
+[strategy]
+k = 3
+eta = 0.1
+"#;
+
+/// Scripted-expert trials on Drawer (seen + unseen robot, the task's own step limit): real
+/// successes with step counts that differ from trial to trial.
+const EVAL_PRESET: &str = r#"
+name = "ray-eval-test"
+corpus = "smoke"
+heldout = "envs/collect/corpus/heldout-smoke.toml"
+suite = "robosuite"
+seeds = 1
+trials = 4
+tasks = ["drawer"]
+robots_per_split = 1
+max_steps = 0
+record = 0
+[quality]
+steps = 20
+seeds = 1
+model = "mlp"
+[train]
+steps = 20
+batch = 64
+alignment_batch = 32
+checkpoint_every = 10
+log_every = 5
+policy = { model = "mlp", lr = 1e-3 }
+[strategy]
+k = 3
+eta = 0.1
+"#;
+
+fn root() -> PathBuf {
+    pyramidbench::paths::project_root()
+}
+
+/// A loopback Ray cluster for the test's lifetime: `python -m cluster.local`, stopped (its own
+/// processes only) when its standard input closes.
+struct LocalCluster {
+    child: Child,
+    address: String,
+    _tmp: tempfile::TempDir,
+}
+
+impl LocalCluster {
+    fn start(nodes: usize) -> LocalCluster {
+        let python = pyramidbench::paths::venv_python(&root()).expect("the project's venv");
+        // Short: Ray's socket paths live under it and must stay below 107 bytes.
+        let tmp = tempfile::Builder::new()
+            .prefix("rt")
+            .tempdir_in("/tmp")
+            .unwrap();
+        let mut child = Command::new(python)
+            .args(["-m", "cluster.local", "--nodes", &nodes.to_string()])
+            .args(["--cpus-per-node", "1", "--temp-dir"])
+            .arg(tmp.path())
+            .current_dir(root())
+            .env("RAY_USAGE_STATS_ENABLED", "0")
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("start cluster.local");
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        let v: serde_json::Value =
+            serde_json::from_str(&line).unwrap_or_else(|e| panic!("cluster line {line:?}: {e}"));
+        let address = v["address"].as_str().unwrap().to_string();
+        assert!(
+            address.starts_with("127.0.0.1:"),
+            "loopback only: {address}"
+        );
+        LocalCluster {
+            child,
+            address,
+            _tmp: tmp,
+        }
+    }
+}
+
+impl Drop for LocalCluster {
+    fn drop(&mut self) {
+        drop(self.child.stdin.take());
+        let t = Instant::now();
+        while t.elapsed() < Duration::from_secs(60) {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn bench(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_bench"));
+    c.args(args)
+        .current_dir(root())
+        .env("RAY_USAGE_STATS_ENABLED", "0")
+        .env_remove("RAY_ADDRESS")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    c
+}
+
+fn ok(mut c: Command, what: &str) {
+    let out = c.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{what} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+type Outcomes = BTreeMap<String, (bool, u64, String, u64)>;
+
+/// Trial key -> (success, steps, return, trial seed); each key must appear once.
+fn outcomes(trials: &Path) -> Outcomes {
+    let text = std::fs::read_to_string(trials).unwrap();
+    let mut m = BTreeMap::new();
+    for l in text.lines() {
+        let r: serde_json::Value = serde_json::from_str(l).unwrap();
+        let key = format!(
+            "{}|{}|{}|{}|{}",
+            r["method"], r["seed"], r["task"], r["embodiment"], r["trial"]
+        );
+        let v = (
+            r["success"].as_bool().unwrap(),
+            r["steps"].as_u64().unwrap(),
+            r["return"].to_string(),
+            r["trial_seed"].as_u64().unwrap(),
+        );
+        assert!(
+            m.insert(key.clone(), v).is_none(),
+            "trial {key} logged twice"
+        );
+    }
+    m
+}
+
+fn now() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64()
+}
+
+/// (slot, actor pid) of the actors started after `since`, from the log the actors append to.
+fn actors_since(log: &Path, since: f64) -> Vec<(u64, i32)> {
+    std::fs::read_to_string(log)
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|r| r["time"].as_f64().unwrap_or(0.0) >= since)
+        .map(|r| {
+            (
+                r["slot"].as_u64().unwrap(),
+                r["actor_pid"].as_i64().unwrap() as i32,
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn on_a_two_node_ray_cluster_outcomes_equal_the_local_executor_and_a_killed_worker_loses_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cluster = LocalCluster::start(2);
+    let addr = cluster.address.clone();
+
+    // 1. bench run: every stage's units on Ray, then the same run on the local pool.
+    let preset = tmp.path().join("run.toml");
+    std::fs::write(&preset, RUN_PRESET).unwrap();
+    let run = |out: &Path, ray: bool| {
+        let mut c = bench(&["run", "--method", "uniform", "--workers", "2", "--preset"]);
+        c.arg(&preset).arg("--out").arg(out);
+        if ray {
+            c.args(["--executor", "ray", "--ray-address", &addr]);
+        }
+        c
+    };
+    let (ray_run, local_run) = (tmp.path().join("run-ray"), tmp.path().join("run-local"));
+    ok(run(&ray_run, true), "bench run --executor ray");
+    ok(run(&local_run, false), "bench run (local)");
+    let (r, l) = (
+        outcomes(&ray_run.join("trials.jsonl")),
+        outcomes(&local_run.join("trials.jsonl")),
+    );
+    assert_eq!(r.len(), 12, "2 tasks x 2 robots x 3 trials");
+    assert_eq!(r, l, "same trials, same success, steps, return, seed");
+    let policy = "policies/uniform-seed0/policy.pt";
+    assert_eq!(
+        std::fs::read(ray_run.join(policy)).unwrap(),
+        std::fs::read(local_run.join(policy)).unwrap(),
+        "the policy trained on Ray is the one trained locally, byte for byte"
+    );
+    assert_eq!(
+        std::fs::read_to_string(ray_run.join("summary.json")).unwrap(),
+        std::fs::read_to_string(local_run.join("summary.json")).unwrap()
+    );
+
+    // 2. Scripted-expert trials on Ray; one Ray worker killed by pid once trials are running.
+    let preset = tmp.path().join("eval.toml");
+    std::fs::write(&preset, EVAL_PRESET).unwrap();
+    let eval = |out: &Path| {
+        let mut c = bench(&[
+            "eval",
+            "--policy",
+            "policies.examples.scripted_expert:make",
+            "--name",
+            "expert",
+            "--workers",
+            "2",
+            "--preset",
+        ]);
+        c.arg(&preset).arg("--out").arg(out);
+        c
+    };
+    let (ray_eval, local_eval) = (tmp.path().join("eval-ray"), tmp.path().join("eval-local"));
+    let pids_log = pyramidbench::paths::cache_dir(&root()).join("logs/ray-pids.jsonl");
+    let since = now();
+    let mut c = eval(&ray_eval);
+    c.args(["--executor", "ray", "--ray-address", &addr]);
+    let mut child = c.spawn().unwrap();
+    let trials = ray_eval.join("trials.jsonl");
+    let t0 = Instant::now();
+    let mut killed = None;
+    while t0.elapsed() < Duration::from_secs(300) {
+        std::thread::sleep(Duration::from_millis(50));
+        let done = std::fs::read_to_string(&trials)
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        if done >= 1 {
+            let actors = actors_since(&pids_log, since);
+            let &(slot, pid) = actors.first().expect("the actors logged their pids");
+            assert!(done < 8, "killed while trials still run");
+            // SAFETY: plain kill(2) of a process this test's run started (a Ray actor).
+            assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+            killed = Some((slot, pid));
+            break;
+        }
+        if let Ok(Some(_)) = child.try_wait() {
+            break;
+        }
+    }
+    let out = child.wait_with_output().unwrap();
+    let (slot, pid) = killed.expect("a Ray worker was killed mid-run");
+    assert!(
+        out.status.success(),
+        "the run finishes despite the kill: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let restarted: Vec<i32> = actors_since(&pids_log, since)
+        .into_iter()
+        .filter(|&(s, p)| s == slot && p != pid)
+        .map(|(_, p)| p)
+        .collect();
+    assert!(
+        !restarted.is_empty(),
+        "Ray restarted the killed actor (slot {slot})"
+    );
+    ok(eval(&local_eval), "bench eval (local)");
+    let (r, l) = (
+        outcomes(&ray_eval.join("trials.jsonl")),
+        outcomes(&local_eval.join("trials.jsonl")),
+    );
+    assert_eq!(r.len(), 8, "every trial exactly once (2 robots x 4 trials)");
+    assert_eq!(r, l, "the same outcomes as the local executor");
+    assert!(
+        r.values().filter(|v| v.0).count() >= 4,
+        "the expert succeeds on Drawer: {r:?}"
+    );
+
+    // 3. A unit that kills its worker on every try is failed with the reason after two tries.
+    let log = tempfile::tempdir().unwrap();
+    let mut opts = RayOptions::new(root(), addr.clone());
+    opts.exe = Some(PathBuf::from(env!("CARGO_BIN_EXE_bench")));
+    opts.log_dir = log.path().to_path_buf();
+    let exec = RayExecutor::connect(opts).expect("connect");
+    assert_eq!(exec.parallelism(), 2, "one slot per CPU: 2 nodes x 1");
+    assert_eq!(exec.nodes(), 2);
+    let jobs = vec![
+        ProbeJob {
+            hold_ms: 0,
+            crash: false,
+        },
+        ProbeJob {
+            hold_ms: 0,
+            crash: true,
+        },
+        ProbeJob {
+            hold_ms: 0,
+            crash: false,
+        },
+    ];
+    let mut got: HashMap<usize, Result<u32, String>> = HashMap::new();
+    executor::run(&exec, &jobs, |i, r| {
+        assert!(
+            got.insert(i, r.map(|p| p.pid)).is_none(),
+            "one outcome each"
+        );
+    })
+    .unwrap();
+    assert_eq!(got.len(), 3);
+    assert!(got[&0].is_ok() && got[&2].is_ok(), "{got:?}");
+    let e = got[&1].as_ref().unwrap_err();
+    assert!(e.contains("failed 2 times"), "{e}");
+    drop(exec);
+    drop(cluster);
+}
+
+#[test]
+fn a_bad_ray_address_is_one_line_naming_it_exit_1_nothing_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let port = {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        l.local_addr().unwrap().port()
+    };
+    let addr = format!("127.0.0.1:{port}");
+    for via_env in [false, true] {
+        let out_dir = tmp.path().join(format!("run-{via_env}"));
+        let mut c = bench(&["run", "--method", "uniform", "--preset", "smoke"]);
+        c.arg("--out").arg(&out_dir).args(["--executor", "ray"]);
+        if via_env {
+            c.env("RAY_ADDRESS", &addr);
+        } else {
+            c.args(["--ray-address", &addr]);
+        }
+        let out = c.output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{err}");
+        let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert_eq!(lines.len(), 1, "one line: {err}");
+        assert!(lines[0].contains(&addr), "names the address: {err}");
+        assert!(!out_dir.exists(), "nothing written");
+    }
+}
