@@ -22,6 +22,7 @@ pub mod executor;
 pub mod jobs;
 pub mod mixture;
 pub mod paths;
+pub mod plan;
 pub mod presets;
 pub mod progress;
 pub mod python;

@@ -353,6 +353,87 @@ impl Drop for RayExecutor {
     }
 }
 
+/// A Ray cluster on this machine, on loopback only (`python -m cluster.local`: a head and
+/// `nodes - 1` more nodes, `cpus` CPUs each, no dashboard, no usage stats, session files in a
+/// private temporary folder). Stopped, its own processes only, when dropped.
+pub struct LocalCluster {
+    child: Child,
+    address: String,
+    tmp: PathBuf,
+}
+
+impl LocalCluster {
+    pub fn start(root: &Path, nodes: usize, cpus: usize) -> Result<LocalCluster> {
+        let python = crate::paths::venv_python(root)?;
+        // Short: Ray's socket paths live under it and must stay below 107 bytes.
+        static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let tmp = PathBuf::from(format!("/tmp/rc{}-{n}", std::process::id()));
+        std::fs::create_dir_all(&tmp).map_err(|e| BenchError::io(&tmp, e))?;
+        let fail = |r: String| ray_err("127.0.0.1 (local cluster)", r);
+        let mut child = Command::new(python)
+            .args(["-m", "cluster.local", "--nodes", &nodes.to_string()])
+            .args(["--cpus-per-node", &cpus.to_string(), "--temp-dir"])
+            .arg(&tmp)
+            .current_dir(root)
+            .env("RAY_USAGE_STATS_ENABLED", "0")
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .map_err(|e| fail(format!("cannot start cluster.local: {e}")))?;
+        let mut line = String::new();
+        let stdout = child
+            .stdout
+            .take()
+            .ok_or_else(|| fail("no stdout".into()))?;
+        let _ = BufReader::new(stdout).read_line(&mut line);
+        let address = serde_json::from_str::<serde_json::Value>(&line)
+            .ok()
+            .and_then(|v| v["address"].as_str().map(str::to_string));
+        match address {
+            Some(address) if is_loopback(&address) => Ok(LocalCluster {
+                child,
+                address,
+                tmp,
+            }),
+            _ => {
+                let _ = child.kill();
+                let _ = child.wait();
+                let _ = std::fs::remove_dir_all(&tmp);
+                Err(fail(format!(
+                    "cluster.local did not start: {:?}",
+                    line.trim()
+                )))
+            }
+        }
+    }
+
+    pub fn address(&self) -> &str {
+        &self.address
+    }
+}
+
+impl Drop for LocalCluster {
+    fn drop(&mut self) {
+        drop(self.child.stdin.take());
+        let t = std::time::Instant::now();
+        let mut stopped = false;
+        while t.elapsed() < Duration::from_secs(60) {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                stopped = true;
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        if !stopped {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+        let _ = std::fs::remove_dir_all(&self.tmp);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

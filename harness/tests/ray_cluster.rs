@@ -11,11 +11,10 @@
 //! - a bad `--ray-address`: one-line error naming it, exit 1, nothing written.
 use pyramidbench::executor::{self, Executor};
 use pyramidbench::jobs::ProbeJob;
-use pyramidbench::ray::{RayExecutor, RayOptions};
+use pyramidbench::ray::{LocalCluster, RayExecutor, RayOptions};
 use std::collections::{BTreeMap, HashMap};
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 const RUN_PRESET: &str = r#"
@@ -76,67 +75,6 @@ eta = 0.1
 
 fn root() -> PathBuf {
     pyramidbench::paths::project_root()
-}
-
-/// A loopback Ray cluster for the test's lifetime: `python -m cluster.local`, stopped (its own
-/// processes only) when its standard input closes.
-struct LocalCluster {
-    child: Child,
-    address: String,
-    _tmp: tempfile::TempDir,
-}
-
-impl LocalCluster {
-    fn start(nodes: usize) -> LocalCluster {
-        let python = pyramidbench::paths::venv_python(&root()).expect("the project's venv");
-        // Short: Ray's socket paths live under it and must stay below 107 bytes.
-        let tmp = tempfile::Builder::new()
-            .prefix("rt")
-            .tempdir_in("/tmp")
-            .unwrap();
-        let mut child = Command::new(python)
-            .args(["-m", "cluster.local", "--nodes", &nodes.to_string()])
-            .args(["--cpus-per-node", "1", "--temp-dir"])
-            .arg(tmp.path())
-            .current_dir(root())
-            .env("RAY_USAGE_STATS_ENABLED", "0")
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("start cluster.local");
-        let mut line = String::new();
-        BufReader::new(child.stdout.take().unwrap())
-            .read_line(&mut line)
-            .unwrap();
-        let v: serde_json::Value =
-            serde_json::from_str(&line).unwrap_or_else(|e| panic!("cluster line {line:?}: {e}"));
-        let address = v["address"].as_str().unwrap().to_string();
-        assert!(
-            address.starts_with("127.0.0.1:"),
-            "loopback only: {address}"
-        );
-        LocalCluster {
-            child,
-            address,
-            _tmp: tmp,
-        }
-    }
-}
-
-impl Drop for LocalCluster {
-    fn drop(&mut self) {
-        drop(self.child.stdin.take());
-        let t = Instant::now();
-        while t.elapsed() < Duration::from_secs(60) {
-            if let Ok(Some(_)) = self.child.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(200));
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
 }
 
 fn bench(args: &[&str]) -> Command {
@@ -211,8 +149,9 @@ fn actors_since(log: &Path, since: f64) -> Vec<(u64, i32)> {
 #[test]
 fn on_a_two_node_ray_cluster_outcomes_equal_the_local_executor_and_a_killed_worker_loses_nothing() {
     let tmp = tempfile::tempdir().unwrap();
-    let cluster = LocalCluster::start(2);
-    let addr = cluster.address.clone();
+    let cluster = LocalCluster::start(&root(), 2, 1).expect("a two-node loopback cluster");
+    let addr = cluster.address().to_string();
+    assert!(addr.starts_with("127.0.0.1:"), "loopback only: {addr}");
 
     // 1. bench run: every stage's units on Ray, then the same run on the local pool.
     let preset = tmp.path().join("run.toml");

@@ -7,6 +7,7 @@ pub mod data;
 pub mod envs;
 pub mod eval;
 pub mod perf;
+pub mod plan;
 pub mod quality;
 pub mod regress;
 pub mod report;
@@ -41,6 +42,8 @@ pub enum Command {
     Eval(eval::Args),
     /// Tasks x embodiments: list them, check their scripted experts.
     Envs(envs::Args),
+    /// What a preset's run costs per stage, and its wall time on N nodes x C cores.
+    Plan(plan::Args),
     /// Performance measurements (medians and ratios measured side by side).
     #[command(subcommand)]
     Perf(perf::PerfCommand),
@@ -65,6 +68,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Train(a) => train::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Envs(a) => envs::run(a),
+        Command::Plan(a) => plan::run(a),
         Command::Perf(c) => perf::run(perf::Args { command: c }),
         Command::Worker(a) => worker::run(a),
         Command::Weights(a) => weights::run(a),

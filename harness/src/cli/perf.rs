@@ -5,6 +5,7 @@
 //! both alike; medians of the repetitions are compared.
 mod control;
 mod eval;
+mod ray;
 mod train;
 
 use super::common::{self, markdown_table, median};

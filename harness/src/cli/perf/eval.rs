@@ -52,6 +52,11 @@ pub struct EvalArgs {
     /// evaluation-stage wall time of the preset's trial count on each path.
     #[arg(long, value_delimiter = ',')]
     pub controller: Option<Vec<crate::sim::ControlPath>>,
+    /// With `--executor ray`: trials/s of the Ray executor beside the local pool at 1 and N
+    /// slots (without `--ray-address`/`$RAY_ADDRESS`: on a loopback cluster of 2 nodes x 1 CPU
+    /// started for the measurement), instead of the engine vs bare-loop comparison.
+    #[command(flatten)]
+    pub exec: common::ExecArgs,
     #[arg(long)]
     pub json: bool,
 }
@@ -357,6 +362,30 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         ..template.clone()
     };
 
+    if a.exec.executor == common::ExecutorKind::Ray {
+        drop(pool);
+        let address = a
+            .exec
+            .ray_address
+            .clone()
+            .or_else(|| std::env::var(crate::ray::ADDRESS_ENV).ok());
+        return super::ray::compare(
+            super::ray::Setup {
+                root: &root,
+                address,
+                workers: a.workers,
+                per_slot: a.scaling_episodes,
+                repeats: a.repeats,
+                json: a.json,
+                label: format!(
+                    "{} under the preset {} policy",
+                    template.env.label(),
+                    preset.name
+                ),
+            },
+            extra,
+        );
+    }
     // Warm both paths: the worker loads the policy and builds the simulator, so does this process.
     run_episodes(&pool, vec![extra(10_000)]).context("engine warm-up")?;
     let bare = Bare::new(&template)?;
