@@ -72,7 +72,9 @@ pub fn compare(s: Setup, make: impl Fn(u64) -> EpisodeJob) -> anyhow::Result<()>
     if many > 1 {
         counts.push(many);
     }
-    let mut results: Vec<(usize, Vec<(Rate, Rate)>, usize)> = Vec::new();
+    // (slots, (local, Ray) per repetition, Ray nodes used)
+    type Measured = (usize, Vec<(Rate, Rate)>, usize);
+    let mut results: Vec<Measured> = Vec::new();
     for &n in &counts {
         let pool = Pool::new(PoolOptions::new(s.root.to_path_buf(), n)?)?;
         let mut opts = RayOptions::new(s.root.to_path_buf(), address.clone());
