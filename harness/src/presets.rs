@@ -18,8 +18,29 @@ pub struct Preset {
     pub corpus: String,
     /// Held-out split manifest (path relative to the project root).
     pub heldout: String,
+    /// Oracle corpus manifest (path relative to the project root): what the `oracle` row trains
+    /// on (the corpus's datasets recorded by the clean expert); absent = no oracle row.
+    #[serde(default)]
+    pub oracle: Option<String>,
     pub suite: String,
     pub seeds: u64,
+    /// Evaluation seed: every trial's episode derives from (eval_seed, task, robot, trial), the
+    /// same for every method and training seed; another value gives a disjoint set of episodes
+    /// (absent = 0; `--eval-seed` overrides it).
+    #[serde(default)]
+    pub eval_seed: u64,
+    /// Strategies every `bench run` also trains and evaluates, so its Table 1 has the rows it
+    /// compares against (absent = none); `--baselines none|a,b` overrides it.
+    #[serde(default)]
+    pub baselines: Vec<String>,
+    /// With no fixed `strategy.beta` and no fit cached for the corpus's fingerprint, `bench
+    /// run` measures β̂ with its own scaling stage (`engine::scaling`, the preset's policy and
+    /// steps at 5 corpus sizes x `scaling_seeds`) instead of falling back to the paper's value.
+    #[serde(default)]
+    pub measure_beta: bool,
+    /// Training seeds per corpus size of that stage (absent = 1).
+    #[serde(default = "one")]
+    pub scaling_seeds: u64,
     pub trials: u64,
     /// Tasks to evaluate; empty = every task of the suite.
     pub tasks: Vec<String>,
@@ -80,6 +101,10 @@ pub struct StrategyPreset {
     /// ([`crate::mixture::ANCHOR_FACTOR_DEFAULT`]).
     #[serde(default)]
     pub anchor_factor: Option<f64>,
+}
+
+fn one() -> u64 {
+    1
 }
 
 pub fn names() -> Vec<&'static str> {
@@ -155,6 +180,28 @@ impl Preset {
         if self.quality.steps == 0 || self.quality.seeds == 0 {
             return Err(bad("quality.steps and quality.seeds"));
         }
+        let known = crate::mixture::registry::names();
+        if let Some(b) = self.baselines.iter().find(|b| !known.contains(&b.as_str())) {
+            return Err(BenchError::Config {
+                path: origin.into(),
+                reason: format!(
+                    "baselines: '{b}' is not a strategy (known: {})",
+                    known.join(", ")
+                ),
+            });
+        }
+        if self.oracle.is_none() {
+            let wants = self
+                .baselines
+                .iter()
+                .find(|b| crate::mixture::registry::corpus_of(b) == crate::mixture::Corpus::Oracle);
+            if let Some(b) = wants {
+                return Err(BenchError::Config {
+                    path: origin.into(),
+                    reason: format!("baselines: '{b}' needs an oracle corpus (`oracle = ...`)"),
+                });
+            }
+        }
         if let Some(c) = self.strategy.anchor_factor {
             if !c.is_finite() || c < 1.0 {
                 return Err(BenchError::Config {
@@ -191,6 +238,45 @@ mod tests {
     use super::*;
 
     #[test]
+    fn an_unknown_baseline_is_refused_by_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = EMBEDDED.iter().find(|(n, _)| *n == "smoke").unwrap().1;
+        let p = dir.path().join("p.toml");
+        std::fs::write(
+            &p,
+            text.replace(
+                "trials = ",
+                "baselines = [\"uniform\", \"unifrom\"]\ntrials = ",
+            ),
+        )
+        .unwrap();
+        let e = load(p.to_str().unwrap()).unwrap_err().to_string();
+        assert!(e.contains("baselines: 'unifrom' is not a strategy"), "{e}");
+    }
+
+    #[test]
+    fn an_oracle_baseline_needs_an_oracle_corpus() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = EMBEDDED.iter().find(|(n, _)| *n == "smoke").unwrap().1;
+        let p = dir.path().join("p.toml");
+        let no_oracle: String = text
+            .lines()
+            .filter(|l| !l.starts_with("oracle = "))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        let with = |t: &str| t.replace("trials = ", "baselines = [\"oracle\"]\ntrials = ");
+        std::fs::write(&p, with(&no_oracle)).unwrap();
+        let e = load(p.to_str().unwrap()).unwrap_err().to_string();
+        assert!(e.contains("'oracle' needs an oracle corpus"), "{e}");
+        std::fs::write(&p, with(text)).unwrap();
+        let ok = load(p.to_str().unwrap()).unwrap();
+        assert_eq!(
+            ok.oracle.as_deref(),
+            Some("envs/collect/corpus/oracle-smoke.toml")
+        );
+    }
+
+    #[test]
     fn an_anchor_factor_below_one_is_refused_by_name() {
         let dir = tempfile::tempdir().unwrap();
         let text = EMBEDDED.iter().find(|(n, _)| *n == "smoke").unwrap().1;
@@ -219,7 +305,20 @@ mod tests {
             let p = load(n).unwrap();
             assert_eq!(p.name, n);
         }
-        assert_eq!(load("default").unwrap().trials, 100);
+        let d = load("default").unwrap();
+        assert_eq!(d.trials, 100);
+        assert_eq!(d.seeds, 2);
+        assert_eq!(
+            d.baselines,
+            [
+                "uniform",
+                "quality-filter",
+                "temperature",
+                "pyramidmix-static",
+                "oracle"
+            ]
+        );
+        assert!(d.oracle.is_some());
     }
 
     #[test]

@@ -6,7 +6,6 @@ use crate::engine::Context;
 use crate::errors::BenchError;
 use crate::jobs::OutsidePolicy;
 use crate::progress::Bars;
-use crate::workers::{Pool, PoolOptions};
 use anyhow::Context as _;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -23,15 +22,17 @@ pub struct Args {
     /// Method label of the trials (default outside-<factory>).
     #[arg(long)]
     pub name: Option<String>,
-    /// Use the trial seeds of this method (e.g. a strategy, for trials paired with its run).
-    #[arg(long)]
-    pub seeds_of: Option<String>,
     /// smoke | default | paper, or a preset TOML file: the cells, trials, step limit, recordings.
     #[arg(long, default_value = "default")]
     pub preset: String,
-    /// Run seed the trial seeds derive from (a `bench run` evaluates seeds 0..N).
+    /// Training-seed label of the trials (a `bench run` has seeds 0..N); it does not change the
+    /// episodes.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Evaluation seed the episodes derive from (default: the preset's `eval_seed`, 0); every
+    /// method of a run with the same evaluation seed meets the same episodes.
+    #[arg(long)]
+    pub eval_seed: Option<u64>,
     /// Trials per task x embodiment (overrides the preset).
     #[arg(long, value_parser = common::at_least_one::<u64>)]
     pub trials: Option<u64>,
@@ -46,6 +47,8 @@ pub struct Args {
     pub controller: Option<crate::sim::ControlPath>,
     #[arg(long, value_parser = common::at_least_one::<usize>)]
     pub workers: Option<usize>,
+    #[command(flatten)]
+    pub exec: common::ExecArgs,
     /// Run folder (default runs/eval-<name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -59,7 +62,6 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let t0 = Instant::now();
-    let workers = common::workers(args.workers);
     let mut preset = crate::presets::load(&args.preset)?;
     if let Some(c) = args.controller {
         preset.controller = c;
@@ -115,26 +117,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let req = OutsideRequest {
         preset: preset.name.clone(),
         policy,
-        seed_method: args.seeds_of.clone().unwrap_or_else(|| name.clone()),
         name: name.clone(),
         seed: args.seed,
+        eval_seed: args.eval_seed.unwrap_or(preset.eval_seed),
         trials,
         max_steps: (preset.max_steps > 0).then_some(preset.max_steps),
         record,
         out: out.clone(),
         command: std::env::args().collect::<Vec<_>>().join(" "),
     };
-    let pool = Pool::new(PoolOptions::new(root.clone(), workers)?)?;
+    let exec = args.exec.executor(&root, args.workers)?;
     let bars = Bars::new();
-    let rep = outside::evaluate_outside(&Context::new(&root, &pool, &bars), &req, &plan)
+    let rep = outside::evaluate_outside(&Context::new(&root, exec.as_ref(), &bars), &req, &plan)
         .context("evaluation")?;
     drop(bars);
     eprintln!(
-        "evaluation: {} new trials of {} planned, {} already logged ({:.0} s, {workers} workers)",
+        "evaluation: {} new trials of {} planned, {} already logged ({:.0} s, {})",
         rep.ran,
         rep.planned,
         rep.already,
-        t0.elapsed().as_secs_f64()
+        t0.elapsed().as_secs_f64(),
+        exec.describe()
     );
     if let Some(first) = &rep.first_error {
         eprintln!(
@@ -142,7 +145,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             rep.errors
         );
     }
-    run_cmd::print_table(&rep.trials, std::slice::from_ref(&name), &plan.tasks);
+    run_cmd::print_table(
+        &rep.trials,
+        std::slice::from_ref(&name),
+        &plan.tasks,
+        &Default::default(),
+        None,
+    );
     println!("results in {}", out.display());
     crate::engine::fault_summary(&rep.trials)
 }

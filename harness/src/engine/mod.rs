@@ -19,6 +19,7 @@ mod expert;
 pub mod outside;
 mod pipeline;
 mod prepare;
+pub mod reuse;
 pub mod scaling;
 #[cfg(test)]
 mod tests;
@@ -110,8 +111,14 @@ pub struct StopEarly {
 #[derive(Debug, Clone)]
 pub struct RunRequest {
     pub preset: Preset,
+    /// Every method trained and evaluated: the baselines, then the requested ones.
     pub methods: Vec<String>,
+    /// The baselines among `methods` (`--baselines`, else the preset's); a baseline may be
+    /// reused from the cache (`engine::reuse`).
+    pub baselines: Vec<String>,
     pub seeds: u64,
+    /// The evaluation seed (`--eval-seed`, else the preset's): the episodes every trial runs.
+    pub eval_seed: u64,
     pub trials: u64,
     pub out: PathBuf,
     pub record: u64,
@@ -120,12 +127,13 @@ pub struct RunRequest {
 }
 
 /// The β̂ the strategies use: the preset's, else a measured one, else the paper's
-/// ([`crate::theory::check::PAPER_BETA`]).
-pub fn beta_for(root: &Path, preset: &Preset) -> (f64, String) {
+/// ([`crate::theory::check::PAPER_BETA`]). With `fingerprint` (the corpus's
+/// [`reuse::corpus_fingerprint`]) a cached fit of another corpus is stale and not used.
+pub fn beta_for(root: &Path, preset: &Preset, fingerprint: Option<&str>) -> (f64, String) {
     if let Some(b) = preset.strategy.beta {
         return (b, "preset".into());
     }
-    if let Some(s) = measured_scaling(root, preset) {
+    if let Some(s) = measured_scaling(root, preset, fingerprint) {
         return (
             s.beta,
             format!("measured ({})", scaling_path(root, preset).display()),
@@ -133,14 +141,27 @@ pub fn beta_for(root: &Path, preset: &Preset) -> (f64, String) {
     }
     (
         crate::theory::check::PAPER_BETA,
-        "paper default (run `bench theory scaling` to measure it)".into(),
+        format!("{FALLBACK} (run `bench theory scaling` to measure it)"),
     )
 }
 
+/// The start of a β̂ source that is no measurement of the corpus.
+pub const FALLBACK: &str = "fallback: the paper's value, not measured on this corpus";
+
 /// The scaling fit `bench theory scaling` measured on the preset's corpus, if there is a usable
-/// one (0 < β̂ < 1).
-pub fn measured_scaling(root: &Path, preset: &Preset) -> Option<results::Scaling> {
+/// one (0 < β̂ < 1) and, given a corpus `fingerprint`, one measured on that very corpus.
+pub fn measured_scaling(
+    root: &Path,
+    preset: &Preset,
+    fingerprint: Option<&str>,
+) -> Option<results::Scaling> {
     let bytes = std::fs::read(scaling_path(root, preset)).ok()?;
+    if let Some(fp) = fingerprint {
+        let v: serde_json::Value = serde_json::from_slice(&bytes).ok()?;
+        if v.get("corpus_fingerprint").and_then(|f| f.as_str()) != Some(fp) {
+            return None;
+        }
+    }
     let s = serde_json::from_slice::<results::Scaling>(&bytes).ok()?;
     (s.beta.is_finite() && s.beta > 0.0 && s.beta < 1.0).then_some(s)
 }
@@ -186,11 +207,29 @@ pub fn trainer_config(preset: &Preset, task_vocab: &[String]) -> serde_json::Val
     cfg
 }
 
-/// run.json of a run; an existing one must describe the same run (else a clear error).
+/// run.json of a run; an existing one must describe the same run (else a clear error). A folder
+/// made with the old method-dependent trial seeding (no `eval_seed` in its run.json) is refused:
+/// its trials were drawn on other episodes and cannot be continued with common ones.
 pub fn write_meta(out: &Path, meta: &RunMeta) -> Result<()> {
     let path = out.join(results::RUN_FILE);
     if path.exists() {
         let old: RunMeta = results::read_json(&path)?;
+        if old.eval_seed.is_none() {
+            return Err(BenchError::Config {
+                path,
+                reason: "this run folder was made with the old method-dependent trial seeding (no eval_seed); it cannot be resumed with common evaluation episodes: pass --out to start a new one".into(),
+            });
+        }
+        if old.eval_seed != meta.eval_seed {
+            return Err(BenchError::Config {
+                path,
+                reason: format!(
+                    "this run folder holds trials of eval seed {}, not {}; pass --out to start a new one",
+                    old.eval_seed.unwrap_or_default(),
+                    meta.eval_seed.unwrap_or_default()
+                ),
+            });
+        }
         let same = old.preset == meta.preset
             && old.methods == meta.methods
             && old.seeds == meta.seeds

@@ -1,5 +1,6 @@
 //! `bench run` as one library call: the stages in order, each resumable.
 use super::early_stop::{self, EarlyStopState};
+use super::reuse;
 use super::{
     beta_for, embodiments_of, eval_units, measured_scaling, now_rfc3339, prepare_corpus,
     quality_table, record_training, run_trials, strategy_config, train_all, train_jobs, write_meta,
@@ -23,6 +24,17 @@ pub struct RunOutcome {
     pub logged_before: usize,
     /// The sequential test's state, with `--stop-early`.
     pub early_stop: Option<EarlyStopState>,
+    /// (method, seed) pairs taken from the baseline cache instead of trained and evaluated.
+    pub reused: Vec<results::Reused>,
+    /// The β̂ source when it was a fallback, not a measurement of this corpus.
+    pub beta_fallback: Option<String>,
+}
+
+impl RunOutcome {
+    /// Methods every seed of which was reused (their Table 1 row says so).
+    pub fn reused_methods(&self) -> std::collections::BTreeSet<String> {
+        results::reused_methods(&self.reused)
+    }
 }
 
 /// Runs every stage of `req` on `plan`: corpus, quality, training, evaluation, summary.
@@ -45,6 +57,11 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         git_rev: crate::paths::git_rev(cx.root),
         controller: preset.controller,
         n_datasets: None,
+        eval_seed: Some(req.eval_seed),
+        baselines: req.baselines.clone(),
+        beta: None,
+        beta_source: None,
+        corpus_fingerprint: None,
     };
     write_meta(&req.out, &meta)?;
 
@@ -70,16 +87,27 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         t.elapsed().as_secs_f64()
     ));
 
-    let (beta, beta_src) = beta_for(cx.root, preset);
+    let vocab: Vec<String> = plan.task_text.values().cloned().collect();
+    let (beta, beta_src, fp) = resolve_beta(cx, preset, &prepared, &vocab)?;
     info(format!("beta-hat = {beta:.3} ({beta_src})"));
     // The fit behind a measured β̂ travels with the run, for the report's Fig. 2.
     if preset.strategy.beta.is_none() {
-        if let Some(fit) = measured_scaling(cx.root, preset) {
+        if let Some(fit) = measured_scaling(cx.root, preset, Some(&fp)) {
             results::write_json(&req.out.join(results::SCALING_FILE), &fit)?;
         }
     }
+    // run.json says which β̂ the strategies used and whether it was a fallback.
+    let run_json = req.out.join(results::RUN_FILE);
+    let mut on_disk: RunMeta = results::read_json(&run_json)?;
+    on_disk.beta = Some(beta);
+    on_disk.beta_source = Some(beta_src.clone());
+    on_disk.corpus_fingerprint = Some(fp.clone());
+    results::write_json(&run_json, &on_disk)?;
+    drop(meta);
+    let beta_fallback = beta_src
+        .starts_with(super::FALLBACK)
+        .then(|| format!("β̂ = {beta:.3}, {beta_src}"));
     let strategy = strategy_config(preset, beta);
-    let vocab: Vec<String> = plan.task_text.values().cloned().collect();
     let jobs = train_jobs(
         preset,
         &req.methods,
@@ -94,8 +122,70 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
                 .join(format!("{m}-seed{s}"))
         },
     );
+    let jobs = on_oracle_corpus(cx, preset, jobs)?;
+    // Baselines already trained and evaluated on the same inputs come from the cache.
+    let max_steps = (preset.max_steps > 0).then_some(preset.max_steps);
+    let expected = plan.pairs.len() * req.trials as usize;
+    let keyer = if req.baselines.is_empty() {
+        None
+    } else {
+        let paths: Vec<String> = table.datasets.iter().map(|d| d.path.clone()).collect();
+        Some(
+            reuse::Keyer::new(
+                cx.root,
+                preset,
+                &paths,
+                &prepared.heldout,
+                plan,
+                req.trials,
+                max_steps,
+                req.eval_seed,
+            )
+            .context("baseline cache key")?,
+        )
+    };
+    let mut hits: Vec<reuse::Entry> = Vec::new();
+    let mut fresh: Vec<(String, u64, reuse::KeyParts)> = Vec::new();
+    let mut to_train = Vec::new();
+    for j in jobs {
+        if let Some(k) = keyer.as_ref().filter(|_| req.baselines.contains(&j.method)) {
+            let parts = k.parts(&j);
+            if let Some(e) = reuse::load(cx.root, &reuse::key_of(&parts), expected)? {
+                hits.push(e);
+                continue;
+            }
+            fresh.push((j.method.clone(), j.seed, parts));
+        }
+        to_train.push(j);
+    }
+    let mut reused: Vec<results::Reused> = Vec::new();
+    for e in &hits {
+        let (m, s) = (&e.train.method, e.train.seed);
+        results::write_weights(&results::weights_path(&req.out, m, s), &e.weights)?;
+        let dir = req
+            .out
+            .join(results::POLICIES_DIR)
+            .join(format!("{m}-seed{s}"));
+        results::write_json(&dir.join("train.json"), &e.train)?;
+        reused.push(results::Reused {
+            method: m.clone(),
+            seed: s,
+            key: e.key.clone(),
+        });
+    }
+    if !reused.is_empty() {
+        info(format!(
+            "reused from {}: {}",
+            reuse::cache_root(cx.root).display(),
+            reused
+                .iter()
+                .map(|r| format!("{} seed {}", r.method, r.seed))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
     let t = Instant::now();
-    let outs = train_all(cx, &jobs).context("training")?;
+    let outs = train_all(cx, &to_train).context("training")?;
     info(format!(
         "training: {} policies ({:.0} s)",
         outs.len(),
@@ -116,13 +206,23 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
 
     let mut log = TrialLog::open(&req.out)?;
     let logged_before = log.done().len();
-    let max_steps = (preset.max_steps > 0).then_some(preset.max_steps);
+    for e in &hits {
+        for t in &e.trials {
+            if !log.done().contains(&t.key()) {
+                log.append(t.clone())?;
+            }
+        }
+    }
+    if !reused.is_empty() {
+        write_reused(&req.out, &reused)?;
+    }
     let mut units = Vec::new();
     for o in &outs {
         units.extend(eval_units(
             plan,
             &o.method,
             o.seed,
+            req.eval_seed,
             &o.policy_path,
             req.trials,
             max_steps,
@@ -155,6 +255,22 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         "evaluation: {ran} new trials of {planned} planned ({:.0} s), {logged_before} already logged",
         t.elapsed().as_secs_f64(),
     ));
+    // Baselines trained and fully evaluated here go into the cache for the next run.
+    for (m, s, parts) in &fresh {
+        let mine: Vec<TrialRecord> = log
+            .records()
+            .iter()
+            .filter(|t| &t.method == m && t.seed == *s && t.fault.is_none())
+            .cloned()
+            .collect();
+        let Some(o) = outs.iter().find(|o| &o.method == m && o.seed == *s) else {
+            continue;
+        };
+        if mine.len() == expected {
+            let rows = results::read_weights(&results::weights_path(&req.out, m, *s))?;
+            reuse::store(cx.root, parts, &mine, &rows, o).context("baseline cache")?;
+        }
+    }
     let all = log.into_records();
     let errored: Vec<&TrialRecord> = all.iter().filter(|t| t.error.is_some()).collect();
     if let Some(first) = errored.first() {
@@ -173,7 +289,136 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         planned,
         logged_before,
         early_stop: early,
+        reused,
+        beta_fallback,
     })
+}
+
+/// β̂ for the strategies: the preset's; else a fit cached for this corpus's fingerprint; else,
+/// when the preset says `measure_beta`, the pipeline's own scaling stage measures it (and caches
+/// it by fingerprint); else, or when the fit is unusable, the paper's value, said to be a
+/// fallback ([`super::FALLBACK`]).
+fn resolve_beta(
+    cx: &Context,
+    preset: &crate::presets::Preset,
+    prepared: &super::Prepared,
+    vocab: &[String],
+) -> anyhow::Result<(f64, String, String)> {
+    let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
+    let fp = reuse::corpus_fingerprint(&paths, &prepared.heldout)?;
+    let found = beta_for(cx.root, preset, Some(&fp));
+    if preset.strategy.beta.is_some() || !found.1.starts_with(super::FALLBACK) {
+        return Ok((found.0, found.1, fp));
+    }
+    if !preset.measure_beta {
+        return Ok((
+            found.0,
+            format!(
+                "{} (the preset does not measure it: measure_beta = false)",
+                super::FALLBACK
+            ),
+            fp,
+        ));
+    }
+    cx.reporter.report(Event::Info(format!(
+        "scaling: no fit cached for this corpus (fingerprint {}), measuring beta-hat",
+        &fp[..12]
+    )));
+    let t = Instant::now();
+    let spec = super::scaling::ScalingSpec {
+        sizes: None,
+        steps: preset.train.steps,
+        seed: 0,
+        seeds: preset.scaling_seeds.max(1),
+        bootstrap: 1000,
+    };
+    let r = super::scaling::run_scaling(cx, preset, &spec, vocab).context("scaling")?;
+    cx.reporter.report(Event::Info(format!(
+        "scaling: beta-hat = {:.3} (95% CI {:.3}-{:.3}) from {} sizes ({:.0} s){}",
+        r.scaling.beta,
+        r.beta_ci[0],
+        r.beta_ci[1],
+        r.sizes.len(),
+        t.elapsed().as_secs_f64(),
+        if r.usable { "" } else { ", unusable" }
+    )));
+    if r.usable {
+        let (b, src) = beta_for(cx.root, preset, Some(&fp));
+        return Ok((b, src, fp));
+    }
+    Ok((
+        found.0,
+        format!(
+            "{} (the measured fit was unusable: beta-hat = {:.3}; {})",
+            super::FALLBACK,
+            r.scaling.beta,
+            r.warnings.join("; ")
+        ),
+        fp,
+    ))
+}
+
+/// `reused.json`: the entries of earlier runs of this folder and these, each once.
+fn write_reused(out: &std::path::Path, now: &[results::Reused]) -> anyhow::Result<()> {
+    let path = out.join(results::REUSED_FILE);
+    let mut all: Vec<results::Reused> = if path.is_file() {
+        results::read_json(&path)?
+    } else {
+        Vec::new()
+    };
+    for r in now {
+        if !all.contains(r) {
+            all.push(r.clone());
+        }
+    }
+    results::write_json(&path, &all)?;
+    Ok(())
+}
+
+/// Jobs of strategies that train on the oracle corpus (the `oracle` row) get its datasets, all
+/// in one tier (it is one clean profile); the corpus is built first if missing. Other jobs are
+/// returned as they are, and nothing is built when no job needs it.
+fn on_oracle_corpus(
+    cx: &Context,
+    preset: &crate::presets::Preset,
+    mut jobs: Vec<crate::training::TrainJob>,
+) -> anyhow::Result<Vec<crate::training::TrainJob>> {
+    use crate::mixture::{registry, Corpus};
+    let Some(first) = jobs
+        .iter()
+        .find(|j| registry::corpus_of(&j.method) == Corpus::Oracle)
+    else {
+        return Ok(jobs);
+    };
+    let Some(manifest) = preset.oracle.clone() else {
+        return Err(BenchError::invalid(
+            first.method.clone(),
+            format!(
+                "preset '{}' names no oracle corpus (`oracle = ...`)",
+                preset.name
+            ),
+        )
+        .into());
+    };
+    let oracle_preset = crate::presets::Preset {
+        corpus: manifest,
+        ..preset.clone()
+    };
+    let t = Instant::now();
+    let prepared = prepare_corpus(cx, &oracle_preset).context("oracle corpus")?;
+    cx.reporter.report(Event::Info(format!(
+        "oracle corpus: {} datasets ready ({:.0} s)",
+        prepared.datasets.len(),
+        t.elapsed().as_secs_f64()
+    )));
+    let datasets = super::scaling::unscored_datasets(&prepared);
+    for j in jobs
+        .iter_mut()
+        .filter(|j| registry::corpus_of(&j.method) == Corpus::Oracle)
+    {
+        j.datasets = datasets.clone();
+    }
+    Ok(jobs)
 }
 
 /// `--stop-early`: rounds of paired trial indices until the sequential test decides (or the
