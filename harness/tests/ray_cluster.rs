@@ -74,7 +74,7 @@ eta = 0.1
 "#;
 
 fn root() -> PathBuf {
-    pyramidbench::paths::project_root()
+    pyramidbench::paths::project_root().unwrap()
 }
 
 fn bench(args: &[&str]) -> Command {
