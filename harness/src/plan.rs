@@ -233,6 +233,7 @@ pub fn calibrate(cx: &Context, preset: &Preset, eval: &EvalPlan) -> Result<Rates
             eval,
             "plan-calibration",
             0,
+            preset.eval_seed,
             &t.policy_path,
             1,
             max_steps,
