@@ -269,11 +269,14 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
         for r in prow {
             pt.push(r);
         }
-        main.push_table(&t);
+        // A run of the ceiling row alone has no Table 1 rows: no empty table then.
+        if !methods.is_empty() {
+            main.push_table(&t);
+            tests.push_table(&pt);
+        }
         if let Some(c) = ceiling_table(a, &tasks, split, &h) {
             main.push_table(&c);
         }
-        tests.push_table(&pt);
         let mut d = Table::new(
             format!("Per-cell details, {split} embodiments (all methods)"),
             &[
