@@ -13,6 +13,7 @@
 //! sees at that path.
 use crate::errors::{BenchError, Result};
 use crate::executor::{Executor, Unit, UnitResult};
+use crate::workers::log_tail;
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, BufReader, Write};
 use std::net::{TcpStream, ToSocketAddrs};
@@ -234,18 +235,6 @@ fn read_msg(r: &mut BufReader<ChildStdout>) -> Option<FromDriver> {
             Ok(_) => return serde_json::from_str(&line).ok(),
         }
     }
-}
-
-fn log_tail(path: &Path) -> String {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
-    text.lines()
-        .rev()
-        .map(str::trim)
-        .find(|l| !l.is_empty() && !l.contains("WARNING"))
-        .unwrap_or("no output")
-        .chars()
-        .take(300)
-        .collect()
 }
 
 impl Executor for RayExecutor {

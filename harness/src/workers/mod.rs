@@ -13,6 +13,7 @@ mod worker;
 
 pub use crate::executor::UnitResult;
 pub use context::WorkerContext;
+pub(crate) use pool::log_tail;
 pub use pool::{default_workers, Pool, PoolOptions};
 pub use protocol::{Reply, Request};
 pub use worker::worker_main;

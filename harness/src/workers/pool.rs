@@ -218,8 +218,8 @@ fn read_reply(r: &mut BufReader<ChildStdout>) -> Option<Reply> {
     }
 }
 
-/// The last meaningful line a worker wrote to its log (its error, usually).
-fn log_tail(path: &std::path::Path) -> String {
+/// The last meaningful line a worker (or the Ray driver) wrote to its log (its error, usually).
+pub(crate) fn log_tail(path: &std::path::Path) -> String {
     let text = std::fs::read_to_string(path).unwrap_or_default();
     text.lines()
         .rev()
