@@ -8,6 +8,7 @@ const EMBEDDED: &[(&str, &str)] = &[
     ("smoke", include_str!("../presets/smoke.toml")),
     ("default", include_str!("../presets/default.toml")),
     ("paper", include_str!("../presets/paper.toml")),
+    ("ci", include_str!("../presets/ci.toml")),
 ];
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
