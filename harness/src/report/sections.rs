@@ -1049,7 +1049,6 @@ mod tests {
                 trial: i,
                 trial_seed: 1000 + i,
                 success: win(i),
-                progress: if win(i) { 1.0 } else { 0.0 },
                 steps: 1,
                 ret: 0.0,
                 wall_s: 0.0,

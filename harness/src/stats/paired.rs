@@ -108,7 +108,6 @@ mod tests {
             trial,
             trial_seed,
             success,
-            progress: if success { 1.0 } else { 0.0 },
             steps: 1,
             ret: 0.0,
             wall_s: 0.0,
