@@ -316,7 +316,7 @@ fn baseline_seeds(a: &Analysis, task: &str, split: Split) -> usize {
 
 /// A tests-table cell: Welch and the paired test (nothing for the baseline itself).
 fn test_text(m: &str, a: &Analysis, w: &Option<WelchOutcome>, pc: Option<&PairCounts>) -> String {
-    if m == a.baseline {
+    if m == a.baseline || (w.is_none() && pc.is_none()) {
         return "—".into();
     }
     format!("Welch: {}; {}", welch_text(w), paired_text(pc))
