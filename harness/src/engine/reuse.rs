@@ -242,7 +242,7 @@ pub fn store(
     let key = key_of(parts);
     let base = cache_root(root);
     std::fs::create_dir_all(&base).map_err(|e| BenchError::io(&base, e))?;
-    let _lock = FileLock::exclusive(&base.join(format!("{key}.lock")))?;
+    let _lock = crate::paths::FileLock::wait(&base.join(format!("{key}.lock")))?;
     let dest = base.join(&key);
     if dest.join(ENTRY_FILE).is_file() {
         return Ok(key);
@@ -263,29 +263,6 @@ pub fn store(
     }
     std::fs::rename(&tmp, &dest).map_err(|e| BenchError::io(&dest, e))?;
     Ok(key)
-}
-
-/// A blocking exclusive `flock` on a file, released when dropped.
-struct FileLock {
-    _file: std::fs::File,
-}
-
-impl FileLock {
-    fn exclusive(path: &Path) -> Result<FileLock> {
-        use std::os::unix::io::AsRawFd;
-        let f = std::fs::OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(path)
-            .map_err(|e| BenchError::io(path, e))?;
-        // SAFETY: flock on a descriptor this function owns.
-        let rc = unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX) };
-        if rc != 0 {
-            return Err(BenchError::io(path, std::io::Error::last_os_error()));
-        }
-        Ok(FileLock { _file: f })
-    }
 }
 
 #[cfg(test)]

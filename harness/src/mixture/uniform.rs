@@ -10,20 +10,28 @@ pub(crate) const ENTRY: Entry = Entry {
     table2: false,
     corpus: Corpus::Main,
     about: "equal probability per dataset",
-    build: Build::Own(|cfg| Ok(Box::new(Uniform { k: cfg.k }))),
+    build: Build::Own(|cfg| {
+        Ok(Box::new(Uniform {
+            name: "uniform",
+            k: cfg.k,
+        }))
+    }),
 };
 
-struct Uniform {
-    k: usize,
+/// Equal weight per dataset, never updated; `name` is the strategy it serves (`uniform`, or
+/// `oracle` on the oracle corpus).
+pub(crate) struct Uniform {
+    pub name: &'static str,
+    pub k: usize,
 }
 
 impl Strategy for Uniform {
     fn name(&self) -> &str {
-        "uniform"
+        self.name
     }
     fn initial_weights(&self, input: &MixtureInput) -> Result<Mixture> {
         let t = tiers::tiering(input, self.k)?;
-        Mixture::from_datasets("uniform", t, vec![1.0; input.datasets.len()], None, None)
+        Mixture::from_datasets(self.name, t, vec![1.0; input.datasets.len()], None, None)
     }
     fn update_interval(&self, _total_steps: u64) -> Option<u64> {
         None
