@@ -226,15 +226,7 @@ pub fn is_loopback(address: &str) -> bool {
 }
 
 fn read_msg(r: &mut BufReader<ChildStdout>) -> Option<FromDriver> {
-    let mut line = String::new();
-    loop {
-        line.clear();
-        match r.read_line(&mut line) {
-            Ok(0) | Err(_) => return None,
-            Ok(_) if line.trim().is_empty() => continue,
-            Ok(_) => return serde_json::from_str(&line).ok(),
-        }
-    }
+    crate::workers::read_json_line(r)
 }
 
 impl Executor for RayExecutor {

@@ -13,8 +13,8 @@ mod worker;
 
 pub use crate::executor::UnitResult;
 pub use context::WorkerContext;
-pub(crate) use pool::log_tail;
 pub use pool::{default_workers, Pool, PoolOptions};
+pub(crate) use pool::{log_tail, read_json_line};
 pub use protocol::{Reply, Request};
 pub use worker::worker_main;
 

@@ -5,7 +5,7 @@ use super::Job;
 use crate::errors::{BenchError, Result};
 use crate::executor::{Executor, Unit, UnitResult};
 use std::collections::VecDeque;
-use std::io::{BufRead, BufReader, Write};
+use std::io::{BufReader, Write};
 use std::path::PathBuf;
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::sync::mpsc;
@@ -207,6 +207,14 @@ fn spawn(slot: usize, opts: &PoolOptions) -> std::result::Result<Proc, String> {
 }
 
 fn read_reply(r: &mut BufReader<ChildStdout>) -> Option<Reply> {
+    read_json_line(r)
+}
+
+/// The next non-blank line of `r` parsed as JSON; None at end of stream, on a read error or on a
+/// line that does not parse (the caller treats all three as a lost peer).
+pub(crate) fn read_json_line<T: serde::de::DeserializeOwned>(
+    r: &mut impl std::io::BufRead,
+) -> Option<T> {
     let mut line = String::new();
     loop {
         line.clear();
