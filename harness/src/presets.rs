@@ -307,7 +307,7 @@ mod tests {
             assert_eq!(p.name, n);
         }
         let d = load("default").unwrap();
-        assert_eq!(d.trials, 100);
+        // Issue 15's comparison rows over at least 2 seeds; the oracle row stays reachable.
         assert_eq!(d.seeds, 2);
         assert_eq!(
             d.baselines,
@@ -315,11 +315,15 @@ mod tests {
                 "uniform",
                 "quality-filter",
                 "temperature",
-                "pyramidmix-static",
-                "oracle"
+                "pyramidmix-static"
             ]
         );
         assert!(d.oracle.is_some());
+        assert_eq!(
+            d.trials * d.seeds,
+            100,
+            "100 trials per cell over the seeds"
+        );
     }
 
     #[test]

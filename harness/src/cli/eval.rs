@@ -36,7 +36,7 @@ pub struct Args {
     /// Trials per task x embodiment (overrides the preset).
     #[arg(long, value_parser = common::at_least_one::<u64>)]
     pub trials: Option<u64>,
-    /// Comma list of tasks (default: the preset's, else all).
+    /// Comma list of tasks, or `all` (default: the preset's, else all).
     #[arg(long)]
     pub tasks: Option<String>,
     /// Comma list of robots (default: the split's, per the preset).

@@ -30,7 +30,7 @@ pub struct Args {
     /// method and training seed meets the same episodes; another value gives disjoint ones.
     #[arg(long)]
     pub eval_seed: Option<u64>,
-    /// Comma list of tasks (default: the preset's, else all).
+    /// Comma list of tasks, or `all` (default: the preset's, else all).
     #[arg(long)]
     pub tasks: Option<String>,
     /// Comma list of robots to evaluate on (default: the split's, per the preset).
@@ -206,9 +206,7 @@ pub fn eval_plan(
     tasks: Option<&str>,
     embodiments: Option<&str>,
 ) -> anyhow::Result<EvalPlan> {
-    let tasks_arg = tasks
-        .map(str::to_string)
-        .or_else(|| (!preset.tasks.is_empty()).then(|| preset.tasks.join(",")));
+    let tasks_arg = task_filter(&preset.tasks, tasks);
     let (robots_arg, per_split) = preset.robot_selection(embodiments);
     let pairs = common::filter_pairs(
         common::registry_pairs(None)?,
@@ -226,6 +224,16 @@ pub fn eval_plan(
         ));
     }
     Ok(plan)
+}
+
+/// The task filter of a run: `--tasks` (`all`: every task of the suite, whatever the preset
+/// lists), else the preset's list, else none (all tasks).
+fn task_filter(preset_tasks: &[String], arg: Option<&str>) -> Option<String> {
+    match arg.map(str::trim) {
+        Some("all") => None,
+        Some(t) => Some(t.to_string()),
+        None => (!preset_tasks.is_empty()).then(|| preset_tasks.join(",")),
+    }
 }
 
 /// Table 1 (seen / unseen) for what ran; `reused` rows were taken from the baseline cache.
@@ -286,5 +294,14 @@ mod tests {
             .to_string();
         assert!(e.contains("unifrom"), "{e}");
         assert!(parse_baselines(Some("all"), &preset).is_err());
+    }
+
+    #[test]
+    fn task_filter_takes_the_flag_then_the_preset_and_all_lifts_it() {
+        let preset = vec!["drawer".to_string(), "stack".to_string()];
+        assert_eq!(task_filter(&preset, None).as_deref(), Some("drawer,stack"));
+        assert_eq!(task_filter(&preset, Some("pour")).as_deref(), Some("pour"));
+        assert_eq!(task_filter(&preset, Some(" all ")), None);
+        assert_eq!(task_filter(&[], None), None);
     }
 }
