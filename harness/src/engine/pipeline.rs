@@ -320,6 +320,11 @@ fn resolve_beta(
             fp,
         ));
     }
+    if let Some(r) = super::scaling::cached_report(cx.root, preset, &fp) {
+        // Measured before on this very corpus and design, and unusable (a usable fit would have
+        // been found above): its verdict stands; measuring again would give the same numbers.
+        return Ok((found.0, unusable_fallback(&r), fp));
+    }
     cx.reporter.report(Event::Info(format!(
         "scaling: no fit cached for this corpus (fingerprint {}), measuring beta-hat",
         &fp[..12]
@@ -346,16 +351,23 @@ fn resolve_beta(
         let (b, src) = beta_for(cx.root, preset, Some(&fp));
         return Ok((b, src, fp));
     }
-    Ok((
-        found.0,
-        format!(
-            "{} (the measured fit was unusable: beta-hat = {:.3}; {})",
-            super::FALLBACK,
-            r.scaling.beta,
-            r.warnings.join("; ")
-        ),
-        fp,
-    ))
+    Ok((found.0, unusable_fallback(&r), fp))
+}
+
+/// The β̂ source of a run whose corpus was measured and gave an unusable fit.
+fn unusable_fallback(r: &super::scaling::ScalingReport) -> String {
+    let mut why = r.warnings.clone();
+    if crate::theory::closed_form::check_beta(r.scaling.beta).is_err()
+        && !why.iter().any(|w| w.contains("Assumption 1"))
+    {
+        why.push("outside (0, 1), the range of Assumption 1".into());
+    }
+    format!(
+        "{} (the measured fit was unusable: beta-hat = {:.3}; {})",
+        super::FALLBACK,
+        r.scaling.beta,
+        why.join("; ")
+    )
 }
 
 /// `reused.json`: the entries of earlier runs of this folder and these, each once.

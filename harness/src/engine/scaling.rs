@@ -8,9 +8,11 @@
 //! N never gives a dataset fewer episodes ([`allocate`]). Normalisation statistics and the task
 //! vocabulary are those of the whole corpus at every N, so the losses are in the same units.
 //!
-//! A usable fit (β̂ inside the fit's bounds, A > 0) is written to [`super::scaling_path`] in the
-//! [`results::Scaling`] format (plus intervals and provenance), where [`super::beta_for`] reads
-//! it; the full report always goes to `cache/scaling/<corpus>/report.json`.
+//! A usable fit (β̂ inside the fit's bounds and in Assumption 1's (0, 1), A > 0) is written to
+//! [`super::scaling_path`] in the [`results::Scaling`] format (plus intervals and provenance),
+//! where [`super::beta_for`] reads it; the full report, usable or not, always goes to
+//! `cache/scaling/<corpus>/report.json` ([`cached_report`] reads it back, so a run does not
+//! measure an unusable corpus again).
 use super::{
     prepare_corpus, scaling_path, strategy_config, train_all, train_dataset, trainer_config,
     Context, Prepared,
@@ -41,7 +43,7 @@ pub struct ScalingSpec {
 }
 
 /// One measured size.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct SizeResult {
     pub n: u64,
     pub seed: u64,
@@ -52,7 +54,7 @@ pub struct SizeResult {
 }
 
 /// `cache/scaling/<corpus>.json`: [`results::Scaling`] plus intervals and provenance.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct ScalingReport {
     #[serde(flatten)]
     pub scaling: results::Scaling,
@@ -79,7 +81,7 @@ pub struct ScalingReport {
     pub corpus_fingerprint: String,
     /// Why the fit should not be trusted (empty = no reservation found).
     pub warnings: Vec<String>,
-    /// Written to [`scaling_path`] (β̂ inside the fit's bounds and A > 0).
+    /// Written to [`scaling_path`] (β̂ inside the fit's bounds and in (0, 1), A > 0).
     pub usable: bool,
     /// Where the usable fit was written, if it was.
     pub written: Option<String>,
@@ -266,6 +268,18 @@ fn run_dir(root: &Path, preset: &Preset) -> PathBuf {
         .join(super::corpus_name(root, preset))
 }
 
+/// The last scaling report of the preset's corpus, if it measured this very corpus
+/// (`fingerprint`) with the preset's policy design and training steps: a run that finds one
+/// takes its verdict (usable or not) instead of measuring again.
+pub fn cached_report(root: &Path, preset: &Preset, fingerprint: &str) -> Option<ScalingReport> {
+    let bytes = std::fs::read(run_dir(root, preset).join("report.json")).ok()?;
+    let r: ScalingReport = serde_json::from_slice(&bytes).ok()?;
+    (r.corpus_fingerprint == fingerprint
+        && r.policy == preset.policy_json()
+        && r.steps == preset.train.steps)
+        .then_some(r)
+}
+
 /// Builds the corpus if needed, trains one policy per size, fits, writes the result.
 pub fn run_scaling(
     cx: &Context,
@@ -343,7 +357,16 @@ pub fn run_scaling(
     let fit = fit_with_bootstrap(&points, spec.bootstrap, spec.seed)?;
     let warnings = diagnose(&fit, sizes.len());
     let f = fit.fit;
-    let usable = f.a > 0.0 && f.beta > BETA_MIN * 10.0 && f.beta < BETA_MAX * 0.999;
+    let mut warnings = warnings;
+    let in_assumption = crate::theory::closed_form::check_beta(f.beta).is_ok();
+    if !in_assumption {
+        warnings.push(format!(
+            "beta-hat = {:.3} is outside (0, 1), the range of Assumption 1 where Eq. (3) is defined",
+            f.beta
+        ));
+    }
+    let usable =
+        f.a > 0.0 && f.beta > BETA_MIN * 10.0 && f.beta < BETA_MAX * 0.999 && in_assumption;
     let mut report = ScalingReport {
         scaling: results::Scaling {
             points: results_
@@ -490,6 +513,71 @@ mod tests {
             cache.join("scaling").join("big.json")
         );
         assert_eq!(run_dir(root, &p), cache.join("scaling").join("big"));
+    }
+
+    fn report(beta: f64, fingerprint: &str, preset: &Preset) -> ScalingReport {
+        ScalingReport {
+            scaling: results::Scaling {
+                points: vec![ScalingPoint { n: 3, loss: 1.5 }],
+                a: 2.0,
+                beta,
+                l_inf: 0.1,
+            },
+            a_ci: [1.0, 3.0],
+            beta_ci: [0.2, 0.4],
+            l_inf_ci: [0.0, 0.2],
+            ci_level: 0.95,
+            sse: 0.0,
+            bootstrap: 10,
+            preset: preset.name.clone(),
+            corpus: preset.corpus.clone(),
+            method: "uniform".into(),
+            policy: preset.policy_json(),
+            steps: preset.train.steps,
+            seed: 0,
+            seeds: 1,
+            datasets: vec![],
+            heldout: vec![],
+            sizes: vec![],
+            corpus_fingerprint: fingerprint.into(),
+            warnings: vec![],
+            usable: false,
+            written: None,
+        }
+    }
+
+    #[test]
+    fn a_cached_report_counts_only_for_the_same_corpus_and_design() {
+        let tmp = tempfile::tempdir().unwrap();
+        let root = tmp.path();
+        let preset = crate::presets::load("smoke").unwrap();
+        assert!(
+            cached_report(root, &preset, "fp").is_none(),
+            "nothing measured yet"
+        );
+        let path = run_dir(root, &preset).join("report.json");
+        write_json(&path, &report(1.977, "fp", &preset)).unwrap();
+        let r = cached_report(root, &preset, "fp").expect("same corpus and design");
+        assert_eq!(r.scaling.beta, 1.977);
+        assert!(
+            cached_report(root, &preset, "other").is_none(),
+            "another corpus"
+        );
+        let mut longer = preset.clone();
+        longer.train.steps += 1;
+        assert!(
+            cached_report(root, &longer, "fp").is_none(),
+            "other training steps"
+        );
+        let mut wider = preset.clone();
+        wider
+            .train
+            .policy
+            .insert("lr".into(), toml::Value::Float(0.5));
+        assert!(
+            cached_report(root, &wider, "fp").is_none(),
+            "another policy design"
+        );
     }
 
     #[test]

@@ -150,9 +150,15 @@ fn fmt_p(p: f64) -> String {
     }
 }
 
-/// The task columns of Table 1: the paper's five, then any other task that ran.
+/// The task columns of Table 1: the paper's five in its order, those that ran, then any other.
 pub fn table_tasks(a: &Analysis) -> Vec<String> {
-    let mut t: Vec<String> = TASKS.iter().map(|s| s.to_string()).collect();
+    // The paper's column order, for the tasks the runs evaluated (a run of 3 tasks gets 3
+    // columns, not 2 of dashes), then any other task.
+    let mut t: Vec<String> = TASKS
+        .iter()
+        .filter(|s| a.tasks.iter().any(|x| x == *s))
+        .map(|s| s.to_string())
+        .collect();
     for x in &a.tasks {
         if !t.contains(x) {
             t.push(x.clone());
