@@ -484,3 +484,42 @@ fn report_flags_an_incomplete_run_and_refuses_an_empty_one() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn a_tier_that_starts_at_one_is_no_collapse() {
+    // Quality-filter trains on Tier 1 alone from the first step: its 1.0 is its design, not a
+    // mixture the online update ran onto one tier.
+    let d = tempfile::tempdir().unwrap();
+    let (run, out) = (d.path().join("run"), d.path().join("out"));
+    make_run(
+        &run,
+        &[("uniform", 0.5), ("quality-filter", 0.5)],
+        1,
+        10,
+        5,
+        None,
+    );
+    let mut rows = Vec::new();
+    for step in [0u64, 1000] {
+        for (k, v) in [1.0, 0.0, 0.0].iter().enumerate() {
+            rows.push(WeightRow {
+                step,
+                kind: WeightKind::WeightTier,
+                index: k as u64 + 1,
+                name: format!("tier{}", k + 1),
+                value: *v,
+            });
+        }
+    }
+    write_weights(&weights_path(&run, "quality-filter", 0), &rows).unwrap();
+    let (ok, text) = bench(&[
+        "report",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{text}");
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("No collapse"), "{md}");
+    assert!(!md.contains("quality-filter seed 0: Tier 1"), "{md}");
+}

@@ -585,26 +585,42 @@ pub fn weights(runs: &[&RunFolder], methods: &[String]) -> Section {
 
 /// The tier weights at the last logged step of one weights log, by tier index.
 fn final_tier_weights(rows: &[WeightRow]) -> Vec<(u64, f64)> {
+    tier_weights_at(rows, |steps| steps.max())
+}
+
+/// The tier weights at the first logged step of one weights log, by tier index.
+fn first_tier_weights(rows: &[WeightRow]) -> Vec<(u64, f64)> {
+    tier_weights_at(rows, |steps| steps.min())
+}
+
+fn tier_weights_at(
+    rows: &[WeightRow],
+    pick: impl Fn(&mut dyn Iterator<Item = u64>) -> Option<u64>,
+) -> Vec<(u64, f64)> {
     let tiers = rows.iter().filter(|r| r.kind == WeightKind::WeightTier);
-    let Some(last) = tiers.clone().map(|r| r.step).max() else {
+    let Some(at) = pick(&mut tiers.clone().map(|r| r.step)) else {
         return Vec::new();
     };
     let mut v: Vec<(u64, f64)> = tiers
-        .filter(|r| r.step == last)
+        .filter(|r| r.step == at)
         .map(|r| (r.index, r.value))
         .collect();
     v.sort_by_key(|x| x.0);
     v
 }
 
-/// Every (method, seed, tier, weight) whose training ended with a tier above [`COLLAPSE`].
+/// Every (method, seed, tier, weight) whose training ended with a tier above [`COLLAPSE`] that
+/// started at or below it: the update ran the mixture there (Quality-filter's Tier 1 at 1.0 from
+/// the first step is its design, not a collapse).
 pub fn collapses(runs: &[&RunFolder]) -> Vec<(String, u64, u64, f64)> {
     let mut out = Vec::new();
     for r in runs {
         for ((m, seed), rows) in &r.weights {
+            let start = first_tier_weights(rows);
+            let started_above = |tier: u64| start.iter().any(|&(t, w)| t == tier && w > COLLAPSE);
             if let Some(&(tier, w)) = final_tier_weights(rows)
                 .iter()
-                .filter(|x| x.1 > COLLAPSE)
+                .filter(|x| x.1 > COLLAPSE && !started_above(x.0))
                 .max_by(|a, b| a.1.total_cmp(&b.1))
             {
                 out.push((m.clone(), *seed, tier, w));
