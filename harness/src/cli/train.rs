@@ -42,7 +42,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let cx = Context::new(&root, exec.as_ref(), &bars);
     let prepared = engine::prepare_corpus(&cx, &preset)?;
     let table = engine::quality_table(&cx, &preset, &prepared)?;
-    let (beta, beta_src) = engine::beta_for(&root, &preset, None);
+    // β̂ of this very corpus (by fingerprint), as the main job would take it; `bench train`
+    // does not run the scaling stage itself.
+    let (beta, beta_src) = match engine::known_beta(&root, &preset, &prepared)?.0 {
+        Some(known) => known,
+        None => (
+            crate::theory::check::PAPER_BETA,
+            format!(
+                "{} (no fit for this corpus yet: `bench run` or `bench theory scaling` measures it)",
+                engine::FALLBACK
+            ),
+        ),
+    };
     let strategy = engine::strategy_config(&preset, beta);
     let vocab: Vec<String> = engine::task_texts()?.into_values().collect();
     let default_parent = root.join("runs").join(&preset.name).join("policies");

@@ -30,7 +30,7 @@ pub use eval::{
     TrialCells,
 };
 pub use expert::{expert_check, CheckRow};
-pub use pipeline::{fault_summary, run, RunOutcome};
+pub use pipeline::{fault_summary, known_beta, run, RunOutcome};
 pub use prepare::{prepare_corpus, quality_table, Prepared};
 pub use train::{train_all, train_dataset, train_job, train_jobs};
 

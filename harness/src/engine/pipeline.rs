@@ -304,27 +304,11 @@ fn resolve_beta(
     prepared: &super::Prepared,
     vocab: &[String],
 ) -> anyhow::Result<(f64, String, String)> {
-    let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
-    let fp = reuse::corpus_fingerprint(&paths, &prepared.heldout)?;
+    let (known, fp) = known_beta(cx.root, preset, prepared)?;
+    if let Some((b, src)) = known {
+        return Ok((b, src, fp));
+    }
     let found = beta_for(cx.root, preset, Some(&fp));
-    if preset.strategy.beta.is_some() || !found.1.starts_with(super::FALLBACK) {
-        return Ok((found.0, found.1, fp));
-    }
-    if !preset.measure_beta {
-        return Ok((
-            found.0,
-            format!(
-                "{} (the preset does not measure it: measure_beta = false)",
-                super::FALLBACK
-            ),
-            fp,
-        ));
-    }
-    if let Some(r) = super::scaling::cached_report(cx.root, preset, &fp) {
-        // Measured before on this very corpus and design, and unusable (a usable fit would have
-        // been found above): its verdict stands; measuring again would give the same numbers.
-        return Ok((found.0, unusable_fallback(&r), fp));
-    }
     cx.reporter.report(Event::Info(format!(
         "scaling: no fit cached for this corpus (fingerprint {}), measuring beta-hat",
         &fp[..12]
@@ -352,6 +336,37 @@ fn resolve_beta(
         return Ok((b, src, fp));
     }
     Ok((found.0, unusable_fallback(&r), fp))
+}
+
+/// β̂ as far as it is known without measuring, with the corpus fingerprint: the preset's; a
+/// usable fit cached for this corpus; the paper's value when the preset does not measure it or
+/// this corpus and design were measured before and gave an unusable fit (the source says
+/// which). `None`: nothing known, the corpus is to be measured (`bench run` does it,
+/// `bench train` says the fallback).
+pub fn known_beta(
+    root: &std::path::Path,
+    preset: &crate::presets::Preset,
+    prepared: &super::Prepared,
+) -> anyhow::Result<(Option<(f64, String)>, String)> {
+    let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
+    let fp = reuse::corpus_fingerprint(&paths, &prepared.heldout)?;
+    let found = beta_for(root, preset, Some(&fp));
+    if preset.strategy.beta.is_some() || !found.1.starts_with(super::FALLBACK) {
+        return Ok((Some(found), fp));
+    }
+    if !preset.measure_beta {
+        let why = format!(
+            "{} (the preset does not measure it: measure_beta = false)",
+            super::FALLBACK
+        );
+        return Ok((Some((found.0, why)), fp));
+    }
+    if let Some(r) = super::scaling::cached_report(root, preset, &fp) {
+        // Measured before on this very corpus and design, and unusable (a usable fit would have
+        // been found above): its verdict stands; measuring again would give the same numbers.
+        return Ok((Some((found.0, unusable_fallback(&r))), fp));
+    }
+    Ok((None, fp))
 }
 
 /// The β̂ source of a run whose corpus was measured and gave an unusable fit.
