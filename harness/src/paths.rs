@@ -103,7 +103,8 @@ pub fn cache_dir(root: &Path) -> PathBuf {
     }
 }
 
-/// Writes `bytes` to `path` atomically: a temporary sibling, fsync, then rename.
+/// Writes `bytes` to `path` atomically: a temporary sibling, fsync, then rename. A write that
+/// fails (a full disk) removes its temporary file and names `path`; `path` keeps its old bytes.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     use std::io::Write;
     let parent = path.parent().unwrap_or(Path::new("."));
@@ -113,12 +114,18 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "out".into());
     let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
-    {
-        let mut f = std::fs::File::create(&tmp).map_err(|e| BenchError::io(&tmp, e))?;
-        f.write_all(bytes).map_err(|e| BenchError::io(&tmp, e))?;
-        f.sync_all().map_err(|e| BenchError::io(&tmp, e))?;
+    let written = std::fs::File::create(&tmp).and_then(|mut f| {
+        f.write_all(bytes)?;
+        f.sync_all()
+    });
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(BenchError::io(path, e));
     }
-    std::fs::rename(&tmp, path).map_err(|e| BenchError::io(path, e))
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        BenchError::io(path, e)
+    })
 }
 
 /// `git rev-parse HEAD` of the project, with `-dirty` when the tree has changes; "unknown"
@@ -264,8 +271,9 @@ impl DirLock {
     }
 }
 
-/// An exclusive `flock` on a file, waited for (short critical sections: read-modify-write of a
-/// small shared file such as `imports.json`). Released when the value drops or the holder dies.
+/// An exclusive `flock` on a file, waited for (a shared file's read-modify-write such as
+/// `imports.json`, or a cache entry being built). Released when the value drops or the holder
+/// dies however it dies; the file carries the holder's pid for a waiter's message.
 #[derive(Debug)]
 pub struct FileLock {
     _file: std::fs::File,
@@ -273,27 +281,59 @@ pub struct FileLock {
 
 impl FileLock {
     pub fn wait(path: &Path) -> Result<FileLock> {
+        Self::wait_noting(path, |_| {})
+    }
+
+    /// Like [`FileLock::wait`]; when another process holds the lock, `on_busy` is told who
+    /// (`pid N`, or `another process`) once before waiting.
+    pub fn wait_noting(path: &Path, on_busy: impl FnOnce(String)) -> Result<FileLock> {
+        use std::io::{Read, Seek, Write};
         use std::os::unix::io::AsRawFd;
         if let Some(parent) = path.parent() {
             std::fs::create_dir_all(parent).map_err(|e| BenchError::io(parent, e))?;
         }
-        let f = std::fs::OpenOptions::new()
+        let io = |e| BenchError::io(path, e);
+        let mut f = std::fs::OpenOptions::new()
             .create(true)
             .truncate(false)
+            .read(true)
             .write(true)
             .open(path)
-            .map_err(|e| BenchError::io(path, e))?;
-        loop {
+            .map_err(io)?;
+        let flock = |op| {
             // SAFETY: flock on a descriptor this function owns.
-            let rc = unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX) };
+            let rc = unsafe { libc::flock(f.as_raw_fd(), op) };
             if rc == 0 {
-                return Ok(FileLock { _file: f });
+                Ok(())
+            } else {
+                Err(std::io::Error::last_os_error())
             }
-            let err = std::io::Error::last_os_error();
-            if err.kind() != std::io::ErrorKind::Interrupted {
-                return Err(BenchError::io(path, err));
+        };
+        match flock(libc::LOCK_EX | libc::LOCK_NB) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                let mut pid = String::new();
+                let _ = (&f).read_to_string(&mut pid);
+                let pid = pid.trim();
+                on_busy(if pid.is_empty() {
+                    "another process".into()
+                } else {
+                    format!("pid {pid}")
+                });
+                loop {
+                    match flock(libc::LOCK_EX) {
+                        Ok(()) => break,
+                        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                        Err(e) => return Err(io(e)),
+                    }
+                }
             }
+            Err(e) => return Err(io(e)),
         }
+        f.set_len(0).map_err(io)?;
+        f.rewind().map_err(io)?;
+        writeln!(f, "{}", std::process::id()).map_err(io)?;
+        Ok(FileLock { _file: f })
     }
 }
 
@@ -420,6 +460,31 @@ mod tests {
         assert!(live.exists() && other.exists());
         assert!(p.join("policies/uniform-seed0").is_dir());
         drop(lock);
+    }
+
+    #[test]
+    fn a_waiting_lock_hears_the_holder_then_gets_it_once_released() {
+        let d = tempfile::tempdir().unwrap();
+        let path = d.path().join("entry.lock");
+        // Free: taken at once, nobody is named.
+        drop(FileLock::wait_noting(&path, |h| panic!("free lock reported busy ({h})")).unwrap());
+        let held = FileLock::wait(&path).unwrap();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let waiter = std::thread::spawn({
+            let path = path.clone();
+            move || {
+                let _l = FileLock::wait_noting(&path, |h| tx.send(h).unwrap()).unwrap();
+                // Taken: the file now names the new holder.
+                std::fs::read_to_string(&path).unwrap().trim().to_string()
+            }
+        });
+        let holder = rx
+            .recv_timeout(std::time::Duration::from_secs(5))
+            .expect("the waiter is told the lock is busy");
+        assert_eq!(holder, format!("pid {}", std::process::id()));
+        assert!(!waiter.is_finished(), "it waits while the lock is held");
+        drop(held);
+        assert_eq!(waiter.join().unwrap(), std::process::id().to_string());
     }
 
     #[test]

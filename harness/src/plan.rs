@@ -167,6 +167,15 @@ pub fn cached_rates(root: &Path, preset: &Preset) -> Option<Rates> {
 /// Measures the rates on `cx.exec` (give it one worker: the rates are per core) and caches them.
 /// `eval` must hold one seen and one unseen robot per task.
 pub fn calibrate(cx: &Context, preset: &Preset, eval: &EvalPlan) -> Result<Rates> {
+    // One calibration of an entry at a time: two at once would also slow each other's rates.
+    let _lock = crate::paths::FileLock::wait_noting(
+        &rates_path(cx.root, preset).with_extension("lock"),
+        |holder| {
+            cx.reporter.report(crate::progress::Event::Info(format!(
+                "plan: waiting for another bench process calibrating this preset ({holder})"
+            )))
+        },
+    )?;
     let load_before = load_average();
     let prepared = engine::prepare_corpus(cx, preset)?;
     let first = prepared

@@ -44,6 +44,26 @@ pub fn proxy_overrides(q: &QualityPreset) -> serde_json::Value {
     o
 }
 
+/// `cache/quality/<key>.lock`, the key covering what a [`score`] call computes (datasets,
+/// held-out split, proxy config, seeds); the scores themselves are written atomically by
+/// `policies.quality`, each under its own content key.
+fn lock_path(
+    cache: &Path,
+    datasets: &[Dataset],
+    heldout: &[String],
+    q: &QualityPreset,
+) -> std::path::PathBuf {
+    use sha2::{Digest, Sha256};
+    let paths: Vec<&str> = datasets.iter().map(|d| d.path.as_str()).collect();
+    let key = serde_json::json!([paths, heldout, proxy_overrides(q), q.seeds]).to_string();
+    let hex: String = Sha256::digest(key.as_bytes())
+        .iter()
+        .take(8)
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    cache.join(format!("{hex}.lock"))
+}
+
 /// Scores every dataset under every proxy seed and tiers them (K tiers by percentiles).
 pub fn score(
     exec: &dyn Executor,
@@ -62,6 +82,9 @@ pub fn score(
     }
     let cache = crate::paths::cache_dir(root).join("quality");
     let seeds = q.seeds as usize;
+    // Two processes scoring the same datasets the same way: the second waits for the first
+    // and then finds every score in the cache, instead of training the same proxies again.
+    let _lock = crate::paths::FileLock::wait(&lock_path(&cache, datasets, heldout, q))?;
     let mut units = Vec::new();
     for d in datasets {
         for s in 0..seeds {

@@ -266,8 +266,38 @@ fn run_dir(root: &Path, preset: &Preset) -> PathBuf {
         .join(super::corpus_name(root, preset))
 }
 
-/// Builds the corpus if needed, trains one policy per size, fits, writes the result.
+/// The lock of the preset's scaling entry (`cache/scaling/<corpus>.lock`): held while one
+/// process trains the size policies (they share `cache/scaling/<corpus>/`) and writes the fit;
+/// `on_busy` hears who holds it before this one waits.
+pub fn lock(
+    root: &Path,
+    preset: &Preset,
+    on_busy: impl FnOnce(String),
+) -> Result<crate::paths::FileLock> {
+    let lock = crate::paths::cache_dir(root)
+        .join("scaling")
+        .join(format!("{}.lock", super::corpus_name(root, preset)));
+    crate::paths::FileLock::wait_noting(&lock, on_busy)
+}
+
+/// Builds the corpus if needed, trains one policy per size, fits, writes the result; under the
+/// scaling entry's [`lock`] (a second process waits for the first).
 pub fn run_scaling(
+    cx: &Context,
+    preset: &Preset,
+    spec: &ScalingSpec,
+    vocab: &[String],
+) -> Result<ScalingReport> {
+    let _lock = lock(cx.root, preset, |holder| {
+        cx.reporter.report(crate::progress::Event::Info(format!(
+            "scaling: waiting for another bench process measuring this corpus ({holder})"
+        )))
+    })?;
+    run_scaling_locked(cx, preset, spec, vocab)
+}
+
+/// [`run_scaling`] for a caller that holds the [`lock`].
+pub fn run_scaling_locked(
     cx: &Context,
     preset: &Preset,
     spec: &ScalingSpec,
