@@ -224,23 +224,40 @@ pub fn verify_files(dest: &Path, name: &str) -> std::result::Result<bool, String
     let Ok(want) = serde_json::from_slice::<std::collections::BTreeMap<String, u64>>(&bytes) else {
         return Ok(false); // an unreadable record is replaced, like a missing one
     };
-    let have = file_sizes(&dest.join(name)).map_err(|e| format!("unreadable: {e}"))?;
-    for (f, size) in &want {
+    compare_sizes(&want, &dest.join(name), "when built")?;
+    Ok(true)
+}
+
+/// `Err(why)` when a file of `want` (relative path -> size) is missing under `dir` or has
+/// another size (`why` ends with `when`: "when built", "at import"), or a parquet file is
+/// there that `want` lacks. Other extra files (a reader's own cache) are no corruption.
+fn compare_sizes(
+    want: &std::collections::BTreeMap<String, u64>,
+    dir: &Path,
+    when: &str,
+) -> std::result::Result<(), String> {
+    let have = file_sizes(dir).map_err(|e| format!("unreadable: {e}"))?;
+    for (f, size) in want {
         match have.get(f) {
             None => return Err(format!("{f} is missing")),
-            Some(h) if h != size => return Err(format!("{f} is {h} bytes, {size} when built")),
+            Some(h) if h != size => return Err(format!("{f} is {h} bytes, {size} {when}")),
             _ => {}
         }
     }
-    // A parquet file that was not there is read as data; other extra files (a reader's own
-    // cache) are no corruption.
     if let Some(f) = have
         .keys()
         .find(|f| f.ends_with(".parquet") && !want.contains_key(*f))
     {
-        return Err(format!("{f} was not there when built"));
+        return Err(format!("{f} was not there {when}"));
     }
-    Ok(true)
+    Ok(())
+}
+
+/// The lock of a manifest's cache folder (`<dest>/.lock`), held while its status is read and
+/// its missing datasets are built, so two bench processes never build (and replace) the same
+/// dataset at once; the second waits, then finds it built. `on_busy` hears who holds it.
+pub fn lock(dest: &Path, on_busy: impl FnOnce(String)) -> Result<crate::paths::FileLock> {
+    crate::paths::FileLock::wait_noting(&dest.join(".lock"), on_busy)
 }
 
 /// Builds every dataset not yet built (all with `force`) through the `control` path, in
@@ -354,6 +371,119 @@ pub fn write_imports(
     crate::paths::write_atomic(&imports_path(root), &bytes)
 }
 
+/// What `bench data import` recorded of an import (`<cache>/imports/<name>.json`): its folder,
+/// the size of every file and the content hash (`envs.collect.lerobot_v3.content_hash`, the
+/// one the quality cache keys on), so a run can tell the dataset changed since.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ImportRecord {
+    pub path: String,
+    pub content_hash: String,
+    pub files: std::collections::BTreeMap<String, u64>,
+}
+
+pub fn import_record_path(root: &Path, name: &str) -> PathBuf {
+    crate::paths::cache_dir(root)
+        .join("imports")
+        .join(format!("{name}.json"))
+}
+
+/// Records import `name` at `path` with its content hash (atomic write).
+pub fn record_import(root: &Path, name: &str, path: &Path, content_hash: &str) -> Result<()> {
+    let rec = ImportRecord {
+        path: path.to_string_lossy().into_owned(),
+        content_hash: content_hash.to_string(),
+        files: file_sizes(path).map_err(|e| BenchError::io(path, e))?,
+    };
+    let bytes = serde_json::to_vec_pretty(&rec).map_err(|e| BenchError::Python {
+        context: "import record".into(),
+        message: e.to_string(),
+    })?;
+    crate::paths::write_atomic(&import_record_path(root, name), &bytes)
+}
+
+/// The record of import `name`, if there is one (imports made before records: none).
+pub fn read_import_record(root: &Path, name: &str) -> Result<Option<ImportRecord>> {
+    let p = import_record_path(root, name);
+    match std::fs::read(&p) {
+        Ok(bytes) => serde_json::from_slice(&bytes)
+            .map(Some)
+            .map_err(|e| BenchError::Config {
+                path: p,
+                reason: e.to_string(),
+            }),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(BenchError::io(&p, e)),
+    }
+}
+
+/// Removes the record of import `name` (`bench data remove`); none is fine.
+pub fn remove_import_record(root: &Path, name: &str) -> Result<()> {
+    let p = import_record_path(root, name);
+    match std::fs::remove_file(&p) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(BenchError::io(&p, e)),
+        _ => Ok(()),
+    }
+}
+
+/// The one-line refusal of an import whose files are not what was imported.
+fn import_changed(name: &str, path: &str, why: &str) -> BenchError {
+    BenchError::Config {
+        path: path.into(),
+        reason: format!(
+            "import '{name}' changed since `bench data import`: {why}; restore it, or `bench data remove {name}` and import it again"
+        ),
+    }
+}
+
+/// The folder is gone, or (given a record) a file is missing, resized or new.
+fn files_problem(rec: Option<&ImportRecord>, path: &str) -> Option<String> {
+    let dir = Path::new(path);
+    if !dir.is_dir() {
+        return Some("the folder is gone".into());
+    }
+    compare_sizes(&rec?.files, dir, "at import").err()
+}
+
+/// Checks import `name` at `path` against its record: first the folder and every file's size
+/// (cheap, names the file), then, with the folder's `content_hash` now (`now_hash` is only
+/// called once the sizes match), the hash. `Ok(false)`: no record to check against.
+pub fn verify_import(
+    rec: Option<&ImportRecord>,
+    name: &str,
+    path: &str,
+    now_hash: impl FnOnce() -> Result<String>,
+) -> Result<bool> {
+    if let Some(why) = files_problem(rec, path) {
+        return Err(import_changed(name, path, &why));
+    }
+    let Some(rec) = rec else {
+        return Ok(false);
+    };
+    let now = now_hash().map_err(|e| import_changed(name, path, &e.to_string()))?;
+    if now != rec.content_hash {
+        let short = |h: &str| h.chars().take(12).collect::<String>();
+        return Err(import_changed(
+            name,
+            path,
+            &format!(
+                "content hash {} at import, {} now (same file sizes, other bytes)",
+                short(&rec.content_hash),
+                short(&now)
+            ),
+        ));
+    }
+    Ok(true)
+}
+
+/// Why import `name` at `path` no longer matches its record by folder and file sizes (what
+/// `bench data list` shows; a run also compares the content hash), or `None`.
+pub fn import_problem(root: &Path, name: &str, path: &str) -> Option<String> {
+    match read_import_record(root, name) {
+        Ok(rec) => files_problem(rec.as_ref(), path),
+        Err(e) => Some(e.to_string()),
+    }
+}
+
 /// Validates `path` as import `name` as a manifest entry would be (name, no clash with a corpus
 /// dataset, PyramidBench's state/action shapes, seen robots only, finite values; see
 /// `envs/collect/importing/validate.py`); its summary, or a one-line error naming the culprit.
@@ -431,6 +561,57 @@ mod tests {
         }];
         verify_built(d.path(), &mut st);
         assert_eq!(st[0].status, BuildStatus::Missing);
+    }
+
+    #[test]
+    fn an_import_is_checked_against_its_record_sizes_first_then_the_hash() {
+        let d = tempfile::tempdir().unwrap();
+        let root = d.path().join("root");
+        let ds = d.path().join("ds");
+        std::fs::create_dir_all(ds.join("data")).unwrap();
+        let parquet = ds.join("data/file-000.parquet");
+        std::fs::write(&parquet, vec![1u8; 100]).unwrap();
+        let p = ds.to_string_lossy().into_owned();
+        let never = || -> Result<String> { panic!("the hash is not asked for") };
+        // No record (an import made before records): nothing to compare against.
+        assert!(!verify_import(None, "x", &p, never).unwrap());
+        record_import(&root, "x", &ds, "h1").unwrap();
+        let rec = read_import_record(&root, "x").unwrap().expect("recorded");
+        assert_eq!(rec.files["data/file-000.parquet"], 100);
+        assert!(verify_import(Some(&rec), "x", &p, || Ok("h1".into())).unwrap());
+        // Same sizes, another hash.
+        let e = verify_import(Some(&rec), "x", &p, || Ok("h2".into()))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(
+                "import 'x' changed since `bench data import`: content hash h1 at import, h2 now"
+            ) && e.contains("bench data remove x"),
+            "{e}"
+        );
+        // Another size: named without hashing.
+        std::fs::write(&parquet, vec![1u8; 90]).unwrap();
+        let e = verify_import(Some(&rec), "x", &p, never)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("data/file-000.parquet is 90 bytes, 100 at import"),
+            "{e}"
+        );
+        std::fs::remove_file(&parquet).unwrap();
+        let e = verify_import(Some(&rec), "x", &p, never)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("data/file-000.parquet is missing"), "{e}");
+        std::fs::remove_dir_all(&ds).unwrap();
+        let e = verify_import(Some(&rec), "x", &p, never)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("the folder is gone"), "{e}");
+        // Removing the import removes its record; removing again is fine.
+        remove_import_record(&root, "x").unwrap();
+        assert!(read_import_record(&root, "x").unwrap().is_none());
+        remove_import_record(&root, "x").unwrap();
     }
 
     #[test]

@@ -167,3 +167,100 @@ fn concurrent_imports_all_land() {
         serde_json::from_slice(&std::fs::read(cache.join("imports.json")).unwrap()).unwrap();
     assert_eq!(got.keys().cloned().collect::<Vec<_>>(), ["d0", "d1", "d2"]);
 }
+
+#[test]
+fn a_run_refuses_an_import_whose_files_changed_or_vanished_since_import() {
+    let t = tempfile::tempdir().unwrap();
+    let cache = t.path().join("cache");
+    let good = dataset(&t.path().join("good"), "Panda", 7, false);
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    let (code, _, err) = bench(&cache, &["data", "import", &s(&good), "--name", "mine"]);
+    assert_eq!(code, 0, "{err}");
+    let record: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(cache.join("imports/mine.json")).unwrap())
+            .expect("the import is recorded");
+    assert_eq!(record["content_hash"].as_str().map(str::len), Some(64));
+    let parquet = walk(&good)
+        .into_iter()
+        .find(|p| p.extension().is_some_and(|e| e == "parquet"))
+        .expect("a parquet file");
+    let rel = parquet
+        .strip_prefix(&good)
+        .unwrap()
+        .to_string_lossy()
+        .into_owned();
+    let size = std::fs::metadata(&parquet).unwrap().len();
+    assert_eq!(record["files"][&rel], size);
+
+    // A run stops at the import, in one line naming it, before any dataset is built.
+    let out = t.path().join("run");
+    let run_refused = |needle: &str| {
+        let (code, _, err) = bench(
+            &cache,
+            &[
+                "run",
+                "--preset",
+                "smoke",
+                "--method",
+                "uniform",
+                "--workers",
+                "1",
+                "--out",
+                &s(&out),
+            ],
+        );
+        let line = err.lines().last().unwrap_or("");
+        assert!(
+            code != 0
+                && line.starts_with("error: ")
+                && line.contains("import 'mine' changed since `bench data import`")
+                && line.contains(&s(&good))
+                && line.contains(needle),
+            "{err}"
+        );
+        assert!(!cache.join("corpus").exists(), "nothing was built");
+    };
+    // One more byte (a torn rewrite, an append).
+    let bytes = std::fs::read(&parquet).unwrap();
+    let mut longer = bytes.clone();
+    longer.push(0);
+    std::fs::write(&parquet, &longer).unwrap();
+    run_refused(&format!("{rel} is {} bytes, {size} at import", size + 1));
+    let (code, out_list, err) = bench(&cache, &["data", "list", "--preset", "smoke"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out_list.contains(&format!(
+            "changed since import ({rel} is {} bytes",
+            size + 1
+        )),
+        "{out_list}"
+    );
+    // The same size, other bytes: the content hash tells (or the reader, if it no longer
+    // parses).
+    let mut other = bytes.clone();
+    let mid = other.len() / 2;
+    other[mid] ^= 0xff;
+    std::fs::write(&parquet, &other).unwrap();
+    run_refused("");
+    // Gone.
+    std::fs::rename(&good, t.path().join("moved")).unwrap();
+    run_refused("the folder is gone");
+
+    // remove takes its record too.
+    let (code, _, err) = bench(&cache, &["data", "remove", "mine"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!cache.join("imports/mine.json").exists());
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}

@@ -43,6 +43,7 @@ fn make_run(
         beta: None,
         beta_source: None,
         corpus_fingerprint: None,
+        fingerprint: None,
     };
     write_json(&dir.join("run.json"), &meta).unwrap();
     let mut batch = Vec::new();

@@ -102,3 +102,87 @@ fn a_killed_run_redoes_only_the_missing_trials() {
         .sum();
     assert_eq!(counted, 8);
 }
+
+/// `bench(preset, out)` with stderr kept: (success, stderr).
+fn run_kept(mut c: Command) -> (bool, String) {
+    let o = c.stderr(std::process::Stdio::piped()).output().unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn a_folder_of_another_preset_content_is_refused_and_the_same_content_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let small = PRESET.replace("trials = 4", "trials = 1");
+    let write = |name: &str, text: &str| {
+        let p = tmp.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let preset = write("preset.toml", &small);
+    let out = tmp.path().join("run");
+    let (ok, err) = run_kept(bench(&preset, &out));
+    assert!(ok, "the first run finishes: {err}");
+    let files = || {
+        [
+            "trials.jsonl",
+            "run.json",
+            "policies/uniform-seed0/policy.pt",
+        ]
+        .map(|f| std::fs::read(out.join(f)).unwrap_or_else(|e| panic!("{f}: {e}")))
+    };
+    let before = files();
+
+    // The same preset name with another training length: refused at once, nothing touched.
+    let changed = write(
+        "changed.toml",
+        &small.replace("[train]\nsteps = 20", "[train]\nsteps = 40"),
+    );
+    assert_ne!(std::fs::read(&changed).unwrap(), small.as_bytes());
+    let (ok, err) = run_kept(bench(&changed, &out));
+    assert!(!ok, "a changed preset is refused");
+    let line = err.lines().last().unwrap_or("");
+    assert!(
+        line.starts_with("error: ")
+            && line.contains(&out.display().to_string())
+            && line.contains("train.steps is 20 there, 40 now")
+            && line.contains("another --out or delete the folder"),
+        "{err}"
+    );
+    assert!(files() == before, "the folder is left as it was");
+
+    // Another file of the same content, whose run-size fields the flags pin to this run's:
+    // resumed, nothing redone.
+    let same = write(
+        "same.toml",
+        &small
+            .replace("seeds = 1\ntrials = 1", "seeds = 3\ntrials = 5")
+            .replace("record = 0", "record = 2"),
+    );
+    let mut c = bench(&same, &out);
+    c.args(["--seeds", "1", "--trials", "1", "--record", "0"]);
+    let (ok, err) = run_kept(c);
+    assert!(ok, "{err}");
+    assert!(err.contains("evaluation: 0 new trials"), "{err}");
+    assert_eq!(files()[0], before[0], "no trial added");
+
+    // A folder made before fingerprints: resumed with one warning, then fingerprinted.
+    let run_json = out.join("run.json");
+    let mut meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&run_json).unwrap()).unwrap();
+    meta.as_object_mut().unwrap().remove("fingerprint");
+    std::fs::write(&run_json, serde_json::to_vec_pretty(&meta).unwrap()).unwrap();
+    let (ok, err) = run_kept(bench(&preset, &out));
+    assert!(ok, "{err}");
+    assert_eq!(err.matches("records no fingerprint").count(), 1, "{err}");
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&run_json).unwrap()).unwrap();
+    assert_eq!(meta["fingerprint"]["train.steps"], 20, "{meta}");
+    let (ok, err) = run_kept(bench(&changed, &out));
+    assert!(
+        !ok && err.contains("train.steps is 20 there, 40 now"),
+        "{err}"
+    );
+}

@@ -113,6 +113,14 @@ fn build(
     let (lists, control) = manifests(preset, controller)?;
     for (manifest, heldout) in lists {
         let dest = corpus::dest_for(&root, &manifest);
+        // Another bench process building this manifest finishes first; its datasets are
+        // then built and skipped here.
+        let _lock = corpus::lock(&dest, |holder| {
+            eprintln!(
+                "waiting for another bench process building {} ({holder})",
+                dest.display()
+            )
+        })?;
         let status = corpus::status(&root, &manifest, &dest, control)?;
         let names: Vec<String> = status
             .iter()
@@ -222,7 +230,10 @@ fn list(preset: &str, json: bool, controller: Option<ControlPath>) -> anyhow::Re
                 v["heldout"] = serde_json::json!(h);
                 v
             })
-            .chain(imports.iter().map(|(n, p)| serde_json::json!({"name": n, "path": p, "profile": "imported", "status": "built"})))
+            .chain(imports.iter().map(|(n, p)| match corpus::import_problem(&root, n, p) {
+                None => serde_json::json!({"name": n, "path": p, "profile": "imported", "status": "built"}),
+                Some(why) => serde_json::json!({"name": n, "path": p, "profile": "imported", "status": "changed", "problem": why}),
+            }))
             .collect();
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
@@ -253,7 +264,10 @@ fn list(preset: &str, json: bool, controller: Option<ControlPath>) -> anyhow::Re
                 "-".into(),
                 "-".into(),
                 "-".into(),
-                p.clone(),
+                match corpus::import_problem(&root, n, p) {
+                    None => p.clone(),
+                    Some(why) => format!("changed since import ({why}): {p}"),
+                },
             ]
         }))
         .collect();
@@ -325,6 +339,7 @@ fn import(path: &Path, name: Option<String>) -> anyhow::Result<()> {
             .unwrap_or_else(|| "imported".into())
     });
     let info = corpus::check_import(&abs, &name)?;
+    let hash = crate::engine::content_hash(&corpus::inspect(&abs, false)?)?;
     let _lock = crate::paths::FileLock::wait(&corpus::imports_lock_path(&root))?;
     let mut imports = corpus::read_imports(&root)?;
     let abs_s = abs.to_string_lossy().into_owned();
@@ -340,6 +355,8 @@ fn import(path: &Path, name: Option<String>) -> anyhow::Result<()> {
             format!("{abs_s} is already imported as '{other}'")
         ));
     }
+    // The record first: an import listed in imports.json always has one.
+    corpus::record_import(&root, &name, &abs, &hash)?;
     imports.insert(name.clone(), abs_s);
     corpus::write_imports(&root, &imports)?;
     println!(
@@ -371,6 +388,7 @@ fn remove(name: &str) -> anyhow::Result<()> {
         ));
     };
     corpus::write_imports(&root, &imports)?;
+    corpus::remove_import_record(&root, name)?;
     println!("removed import {name} ({path} left in place)");
     Ok(())
 }

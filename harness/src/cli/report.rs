@@ -42,6 +42,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Completeness::Complete => {}
         }
     }
+    if let Some(note) = report::fingerprint_note(&report::primary_runs(&runs)) {
+        eprintln!("warning: {note}");
+    }
     let out = args.out.unwrap_or_else(|| args.run_dirs[0].join("report"));
     let r = report::build(&runs)?;
     report::write(&r, &out).with_context(|| format!("writing report to {}", out.display()))?;

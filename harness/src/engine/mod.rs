@@ -16,6 +16,7 @@
 pub mod early_stop;
 mod eval;
 mod expert;
+pub mod fingerprint;
 pub mod outside;
 mod pipeline;
 mod prepare;
@@ -31,7 +32,7 @@ pub use eval::{
 };
 pub use expert::{expert_check, CheckRow};
 pub use pipeline::{fault_summary, run, RunOutcome};
-pub use prepare::{prepare_corpus, quality_table, Prepared};
+pub use prepare::{content_hash, prepare_corpus, quality_table, Prepared};
 pub use train::{train_all, train_dataset, train_job, train_jobs};
 
 use crate::corpus::DatasetStatus;
@@ -207,47 +208,99 @@ pub fn trainer_config(preset: &Preset, task_vocab: &[String]) -> serde_json::Val
     cfg
 }
 
-/// run.json of a run; an existing one must describe the same run (else a clear error). A folder
-/// made with the old method-dependent trial seeding (no `eval_seed` in its run.json) is refused:
-/// its trials were drawn on other episodes and cannot be continued with common ones.
-pub fn write_meta(out: &Path, meta: &RunMeta) -> Result<()> {
+/// How [`write_meta`] found the run folder.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MetaCheck {
+    /// No run.json yet: written.
+    Fresh,
+    /// The same run: resumed.
+    Same,
+    /// A folder made before fingerprints (no `fingerprint` in its run.json): resumed without
+    /// comparing the inputs, and the current fingerprint recorded for the next resume.
+    Legacy,
+}
+
+/// The warning for [`MetaCheck::Legacy`].
+pub fn legacy_warning(out: &Path) -> String {
+    format!(
+        "{} records no fingerprint (made before fingerprints): resumed without checking that the preset's contents are the same; the current ones are recorded from now on",
+        out.join(results::RUN_FILE).display()
+    )
+}
+
+/// run.json of a run; an existing one must describe the same run (else a one-line error naming
+/// the first field that differs). A folder made with the old method-dependent trial seeding (no
+/// `eval_seed` in its run.json) is refused: its trials were drawn on other episodes and cannot
+/// be continued with common ones. The fingerprint (`meta.fingerprint`, see [`fingerprint`]) is
+/// compared field by field (in `fields`' order) where the folder has one, and recorded
+/// (`meta.fingerprint`) where it is new.
+pub fn write_meta(out: &Path, meta: &RunMeta, fields: &fingerprint::Fields) -> Result<MetaCheck> {
     let path = out.join(results::RUN_FILE);
-    if path.exists() {
-        let old: RunMeta = results::read_json(&path)?;
-        if old.eval_seed.is_none() {
-            return Err(BenchError::Config {
-                path,
-                reason: "this run folder was made with the old method-dependent trial seeding (no eval_seed); it cannot be resumed with common evaluation episodes: pass --out to start a new one".into(),
-            });
-        }
-        if old.eval_seed != meta.eval_seed {
-            return Err(BenchError::Config {
-                path,
-                reason: format!(
-                    "this run folder holds trials of eval seed {}, not {}; pass --out to start a new one",
-                    old.eval_seed.unwrap_or_default(),
-                    meta.eval_seed.unwrap_or_default()
-                ),
-            });
-        }
-        let same = old.preset == meta.preset
-            && old.methods == meta.methods
-            && old.seeds == meta.seeds
-            && old.trials == meta.trials
-            && old.tasks == meta.tasks
-            && old.embodiments == meta.embodiments
-            && old.controller == meta.controller;
-        if !same {
-            return Err(BenchError::Config {
-                path,
-                reason:
-                    "this run folder holds a run with other settings; pass --out to start a new one"
-                        .into(),
-            });
-        }
-        return Ok(());
+    if !path.exists() {
+        let meta = RunMeta {
+            fingerprint: Some(fingerprint::to_map(fields)),
+            ..meta.clone()
+        };
+        results::write_json(&path, &meta)?;
+        return Ok(MetaCheck::Fresh);
     }
-    results::write_json(&path, meta)
+    let mut old: RunMeta = results::read_json(&path)?;
+    if old.eval_seed.is_none() {
+        return Err(BenchError::Config {
+            path,
+            reason: "this run folder was made with the old method-dependent trial seeding (no eval_seed); it cannot be resumed with common evaluation episodes: pass --out to start a new one".into(),
+        });
+    }
+    if old.eval_seed != meta.eval_seed {
+        return Err(BenchError::Config {
+            path,
+            reason: format!(
+                "this run folder holds trials of eval seed {}, not {}; pass --out to start a new one",
+                old.eval_seed.unwrap_or_default(),
+                meta.eval_seed.unwrap_or_default()
+            ),
+        });
+    }
+    let settings = |m: &RunMeta| -> fingerprint::Fields {
+        [
+            ("preset", serde_json::json!(m.preset)),
+            ("methods", serde_json::json!(m.methods)),
+            ("seeds", serde_json::json!(m.seeds)),
+            ("trials", serde_json::json!(m.trials)),
+            ("tasks", serde_json::json!(m.tasks)),
+            ("embodiments", serde_json::json!(m.embodiments)),
+            ("controller", serde_json::json!(m.controller.as_str())),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
+    };
+    let recorded = fingerprint::to_map(&settings(&old));
+    let now = settings(meta);
+    let first = |rec: &results::fingerprint::Fingerprint, now: &fingerprint::Fields| {
+        results::fingerprint::first_difference(rec, now.iter().map(|(k, v)| (k.as_str(), v)), true)
+    };
+    if let Some(d) = first(&recorded, &now) {
+        return Err(BenchError::Config {
+            path,
+            reason: format!(
+                "this run folder holds a run with other settings: {d}; pass --out to start a new one"
+            ),
+        });
+    }
+    match &old.fingerprint {
+        Some(rec) => {
+            if let Some(d) = first(rec, fields) {
+                return Err(fingerprint::mismatch(&path, &d));
+            }
+            Ok(MetaCheck::Same)
+        }
+        None => {
+            old.fingerprint = Some(fingerprint::to_map(fields));
+            results::write_json(&path, &old)?;
+            Ok(MetaCheck::Legacy)
+        }
+    }
 }
 
 pub fn now_rfc3339() -> String {

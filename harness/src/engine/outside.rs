@@ -142,8 +142,18 @@ pub fn evaluate_outside(
         beta: None,
         beta_source: None,
         corpus_fingerprint: None,
+        fingerprint: None,
     };
-    write_meta(&req.out, &meta)?;
+    // What else an outside policy's trials depend on: the step cap (the policy itself is
+    // checked against outside.json below).
+    let fields: super::fingerprint::Fields =
+        vec![("max_steps".into(), serde_json::json!(req.max_steps))];
+    if write_meta(&req.out, &meta, &fields)? == super::MetaCheck::Legacy {
+        cx.reporter
+            .report(crate::progress::Event::Warning(super::legacy_warning(
+                &req.out,
+            )));
+    }
     let outside = OutsideMeta {
         name: req.name.clone(),
         policy: req.policy.clone(),

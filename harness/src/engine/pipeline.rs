@@ -1,10 +1,11 @@
 //! `bench run` as one library call: the stages in order, each resumable.
 use super::early_stop::{self, EarlyStopState};
+use super::fingerprint;
 use super::reuse;
 use super::{
     beta_for, embodiments_of, eval_units, measured_scaling, now_rfc3339, prepare_corpus,
     quality_table, record_training, run_trials, strategy_config, train_all, train_jobs, write_meta,
-    Context, EvalPlan, EvalUnit, RunRequest,
+    Context, EvalPlan, EvalUnit, MetaCheck, RunRequest,
 };
 use crate::errors::BenchError;
 use crate::progress::{self, Event, Stage};
@@ -62,8 +63,14 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         beta: None,
         beta_source: None,
         corpus_fingerprint: None,
+        fingerprint: None,
     };
-    write_meta(&req.out, &meta)?;
+    // A folder of another preset content is refused here, before anything is built or run.
+    let fields = fingerprint::of_run(cx.root, req, plan);
+    if write_meta(&req.out, &meta, &fields)? == MetaCheck::Legacy {
+        cx.reporter
+            .report(Event::Warning(super::legacy_warning(&req.out)));
+    }
 
     let t = Instant::now();
     let prepared = prepare_corpus(cx, preset).context("corpus")?;
@@ -73,6 +80,11 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         prepared.heldout.len(),
         t.elapsed().as_secs_f64()
     ));
+    // Other data than the folder's trials came from (a rebuilt or re-imported dataset) is
+    // refused before quality.json or a policy is overwritten.
+    let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
+    let fp = reuse::corpus_fingerprint(&paths, &prepared.heldout)?;
+    fingerprint::check_and_record(&req.out, &fingerprint::corpus_field(&fp))?;
     let t = Instant::now();
     let table = quality_table(cx, preset, &prepared).context("quality")?;
     results::write_json(&req.out.join(results::QUALITY_FILE), &table.rows())?;
@@ -88,8 +100,9 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
     ));
 
     let vocab: Vec<String> = plan.task_text.values().cloned().collect();
-    let (beta, beta_src, fp) = resolve_beta(cx, preset, &prepared, &vocab)?;
+    let (beta, beta_src) = resolve_beta(cx, preset, &fp, &vocab)?;
     info(format!("beta-hat = {beta:.3} ({beta_src})"));
+    fingerprint::check_and_record(&req.out, &fingerprint::beta_field(beta))?;
     // The fit behind a measured β̂ travels with the run, for the report's Fig. 2.
     if preset.strategy.beta.is_none() {
         if let Some(fit) = measured_scaling(cx.root, preset, Some(&fp)) {
@@ -301,14 +314,12 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
 fn resolve_beta(
     cx: &Context,
     preset: &crate::presets::Preset,
-    prepared: &super::Prepared,
+    fp: &str,
     vocab: &[String],
-) -> anyhow::Result<(f64, String, String)> {
-    let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
-    let fp = reuse::corpus_fingerprint(&paths, &prepared.heldout)?;
-    let found = beta_for(cx.root, preset, Some(&fp));
+) -> anyhow::Result<(f64, String)> {
+    let found = beta_for(cx.root, preset, Some(fp));
     if preset.strategy.beta.is_some() || !found.1.starts_with(super::FALLBACK) {
-        return Ok((found.0, found.1, fp));
+        return Ok(found);
     }
     if !preset.measure_beta {
         return Ok((
@@ -317,8 +328,17 @@ fn resolve_beta(
                 "{} (the preset does not measure it: measure_beta = false)",
                 super::FALLBACK
             ),
-            fp,
         ));
+    }
+    // One process measures it; another one waiting here then finds its fit.
+    let _lock = super::scaling::lock(cx.root, preset, |holder| {
+        cx.reporter.report(Event::Info(format!(
+            "scaling: waiting for another bench process measuring beta-hat on this corpus ({holder})"
+        )))
+    })?;
+    let found = beta_for(cx.root, preset, Some(fp));
+    if !found.1.starts_with(super::FALLBACK) {
+        return Ok(found);
     }
     cx.reporter.report(Event::Info(format!(
         "scaling: no fit cached for this corpus (fingerprint {}), measuring beta-hat",
@@ -332,7 +352,7 @@ fn resolve_beta(
         seeds: preset.scaling_seeds.max(1),
         bootstrap: 1000,
     };
-    let r = super::scaling::run_scaling(cx, preset, &spec, vocab).context("scaling")?;
+    let r = super::scaling::run_scaling_locked(cx, preset, &spec, vocab).context("scaling")?;
     cx.reporter.report(Event::Info(format!(
         "scaling: beta-hat = {:.3} (95% CI {:.3}-{:.3}) from {} sizes ({:.0} s){}",
         r.scaling.beta,
@@ -343,8 +363,7 @@ fn resolve_beta(
         if r.usable { "" } else { ", unusable" }
     )));
     if r.usable {
-        let (b, src) = beta_for(cx.root, preset, Some(&fp));
-        return Ok((b, src, fp));
+        return Ok(beta_for(cx.root, preset, Some(fp)));
     }
     Ok((
         found.0,
@@ -354,7 +373,6 @@ fn resolve_beta(
             r.scaling.beta,
             r.warnings.join("; ")
         ),
-        fp,
     ))
 }
 

@@ -15,11 +15,21 @@ pub struct Prepared {
 }
 
 /// Builds whatever of the preset's corpus and held-out split is missing or stale.
+/// Imports are checked first: one whose files changed since `bench data import` fails the
+/// stage in one line before anything is built. Each manifest's folder is locked while its
+/// status is read and its missing datasets built ([`corpus::lock`]).
 pub fn prepare_corpus(cx: &Context, preset: &Preset) -> Result<Prepared> {
+    let imported = checked_imports(cx)?;
     let mut datasets = Vec::new();
     let mut heldout = Vec::new();
     for (manifest, is_heldout) in [(&preset.corpus, false), (&preset.heldout, true)] {
         let dest = corpus::dest_for(cx.root, manifest);
+        let _lock = corpus::lock(&dest, |holder| {
+            cx.reporter.report(progress::Event::Info(format!(
+                "corpus: waiting for another bench process building {} ({holder})",
+                dest.display()
+            )))
+        })?;
         let status = cx
             .catalog
             .status(cx.root, manifest, &dest, preset.controller)?;
@@ -66,9 +76,46 @@ pub fn prepare_corpus(cx: &Context, preset: &Preset) -> Result<Prepared> {
             }
         }
     }
+    datasets.extend(imported);
+    if datasets.is_empty() {
+        return Err(BenchError::invalid(
+            "corpus",
+            "the manifest has no datasets",
+        ));
+    }
+    Ok(Prepared { datasets, heldout })
+}
+
+/// The imported datasets, each checked against what `bench data import` recorded (file sizes,
+/// then content hash); an import recorded before such records is recorded now, with a warning.
+fn checked_imports(cx: &Context) -> Result<Vec<Dataset>> {
+    let mut out = Vec::new();
     for (name, path) in corpus::read_imports(cx.root)? {
-        let info = cx.catalog.inspect(Path::new(&path))?;
-        datasets.push(Dataset {
+        let rec = corpus::read_import_record(cx.root, &name)?;
+        let mut seen = None;
+        let checked = corpus::verify_import(rec.as_ref(), &name, &path, || {
+            let v = cx.catalog.inspect(Path::new(&path))?;
+            let h = content_hash(&v)?;
+            seen = Some(v);
+            Ok(h)
+        })?;
+        let info = match seen {
+            Some(v) => v,
+            None => cx
+                .catalog
+                .inspect(Path::new(&path))
+                .map_err(|e| BenchError::Config {
+                    path: path.clone().into(),
+                    reason: format!("import '{name}': {e}"),
+                })?,
+        };
+        if !checked {
+            corpus::record_import(cx.root, &name, Path::new(&path), &content_hash(&info)?)?;
+            cx.reporter.report(progress::Event::Warning(format!(
+                "import '{name}' ({path}) had no record of its files (imported before records): its files as they are now are recorded and checked from now on"
+            )));
+        }
+        out.push(Dataset {
             name,
             path,
             profile: "imported".into(),
@@ -80,13 +127,18 @@ pub fn prepare_corpus(cx: &Context, preset: &Preset) -> Result<Prepared> {
             scores: None,
         });
     }
-    if datasets.is_empty() {
-        return Err(BenchError::invalid(
-            "corpus",
-            "the manifest has no datasets",
-        ));
-    }
-    Ok(Prepared { datasets, heldout })
+    Ok(out)
+}
+
+/// `content_hash` of a dataset summary (`envs.collect.collect.inspect_dataset`).
+pub fn content_hash(info: &serde_json::Value) -> Result<String> {
+    info.get("content_hash")
+        .and_then(|h| h.as_str())
+        .map(str::to_string)
+        .ok_or_else(|| BenchError::Python {
+            context: "inspect_dataset".into(),
+            message: "the summary has no content_hash".into(),
+        })
 }
 
 /// Quality scores of the prepared corpus (cached per dataset content and proxy config): the

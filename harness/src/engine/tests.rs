@@ -242,13 +242,23 @@ fn fixture(methods: &[&str], trials: u64) -> Fixture {
 }
 
 fn run_with(f: &Fixture, exec: &FakeExecutor, rec: &Recorder) -> anyhow::Result<RunOutcome> {
+    run_req(f, &f.req, exec, rec)
+}
+
+/// `req` run in the fixture's checkout and cache.
+fn run_req(
+    f: &Fixture,
+    req: &RunRequest,
+    exec: &FakeExecutor,
+    rec: &Recorder,
+) -> anyhow::Result<RunOutcome> {
     let cx = Context {
         root: &f.root,
         exec,
         reporter: rec,
         catalog: &f.catalog,
     };
-    run(&cx, &f.req, &f.plan)
+    run(&cx, req, &f.plan)
 }
 
 #[test]
@@ -583,4 +593,211 @@ fn beta_hat_is_a_fit_of_this_corpus_or_a_fallback_said_in_run_json_and_the_table
     f.req.out = f.root.join("run3");
     let out = run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
     assert!(out.beta_fallback.is_some());
+}
+
+#[test]
+fn a_folder_of_other_inputs_is_refused_naming_the_field_and_execution_settings_resume() {
+    let f = fixture(&["uniform"], 2);
+    // The smoke manifest as the fixture's checkout holds it.
+    let manifest = f.root.join("envs/collect/corpus/corpus-smoke.toml");
+    std::fs::create_dir_all(manifest.parent().unwrap()).unwrap();
+    std::fs::write(&manifest, "[corpus]\n# one\n").unwrap();
+    run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    let run_json = f.req.out.join(results::RUN_FILE);
+    let before = results::read_trials(&f.req.out).unwrap();
+    let meta: results::RunMeta = results::read_json(&run_json).unwrap();
+    let rec = meta.fingerprint.clone().expect("a fingerprint is recorded");
+    assert_eq!(
+        rec["train.steps"],
+        serde_json::json!(f.req.preset.train.steps)
+    );
+    assert_eq!(rec["eval_seed"], serde_json::json!(0));
+    assert!(rec["corpus.sha256"].is_string(), "{rec:?}");
+    assert_eq!(rec["beta"], serde_json::json!(0.5));
+    assert_eq!(
+        rec["corpus_fingerprint"],
+        serde_json::json!(meta.corpus_fingerprint)
+    );
+
+    // What does not change a trial: the preset's name-less run size fields, record, the
+    // command line. The folder resumes, nothing is redone.
+    let mut same = f.req.clone();
+    same.preset.record = 3;
+    same.preset.seeds = 5;
+    same.preset.trials = 9;
+    same.command = "another command line".into();
+    let (exec, rec) = (FakeExecutor::new(), Recorder::default());
+    let out = run_req(&f, &same, &exec, &rec).unwrap();
+    assert_eq!((out.ran, out.logged_before), (0, 4));
+    assert!(rec.warnings().is_empty(), "{:?}", rec.warnings());
+
+    // Other inputs: refused before anything runs, in one line naming the folder and the field.
+    let refused = |tweak: &dyn Fn(&mut RunRequest), needle: &str| {
+        let mut g = f.req.clone();
+        tweak(&mut g);
+        let exec = FakeExecutor::new();
+        let e = crate::errors::one_line(&run_req(&f, &g, &exec, &Recorder::default()).unwrap_err());
+        assert!(
+            e.contains(&f.req.out.display().to_string())
+                && e.contains(needle)
+                && e.contains("pass another --out or delete the folder"),
+            "{e}"
+        );
+        assert!(!e.contains('\n'), "{e}");
+        assert_eq!(exec.submitted().len(), 0, "nothing ran: {e}");
+        assert_eq!(results::read_trials(&f.req.out).unwrap(), before);
+    };
+    let steps = f.req.preset.train.steps;
+    refused(
+        &|g| g.preset.train.steps = steps * 2,
+        &format!("train.steps is {steps} there, {} now", steps * 2),
+    );
+    refused(
+        &|g| {
+            g.preset
+                .train
+                .policy
+                .insert("lr".into(), toml::Value::Float(0.5));
+        },
+        "train.policy.lr is",
+    );
+    refused(&|g| g.preset.strategy.k += 1, "strategy.k is");
+    refused(&|g| g.preset.max_steps += 1, "max_steps is");
+    refused(
+        &|g| g.preset.corpus = "envs/collect/corpus/corpus-ci.toml".into(),
+        "corpus is smoke there",
+    );
+    // The same manifest name with other contents.
+    std::fs::write(&manifest, "[corpus]\n# two\n").unwrap();
+    refused(&|_| {}, "corpus.sha256 is");
+    std::fs::write(&manifest, "[corpus]\n# one\n").unwrap();
+
+    // Data that changed under the same preset: refused once the corpus is known, before the
+    // quality stage rewrites quality.json.
+    let ds = crate::corpus::dest_for(&f.root, &f.req.preset.corpus).join("a");
+    std::fs::create_dir_all(ds.join("meta")).unwrap();
+    std::fs::write(
+        ds.join("meta/pyramidbench.json"),
+        b"{\"fingerprint\": \"rebuilt\"}",
+    )
+    .unwrap();
+    let exec = FakeExecutor::new();
+    let e = crate::errors::one_line(&run_with(&f, &exec, &Recorder::default()).unwrap_err());
+    assert!(e.contains("corpus_fingerprint is"), "{e}");
+    assert_eq!(exec.count("pycall:quality_score"), 0);
+    assert_eq!(exec.count("train"), 0);
+    std::fs::remove_dir_all(ds.join("meta")).unwrap();
+
+    // A folder made before fingerprints resumes with one warning; the current fingerprint is
+    // recorded, so the next resume is silent and checked.
+    let mut legacy: serde_json::Value = results::read_json(&run_json).unwrap();
+    legacy.as_object_mut().unwrap().remove("fingerprint");
+    std::fs::write(&run_json, serde_json::to_vec(&legacy).unwrap()).unwrap();
+    let rec = Recorder::default();
+    let out = run_with(&f, &FakeExecutor::new(), &rec).unwrap();
+    assert_eq!(out.ran, 0);
+    assert_eq!(rec.warnings(), vec![super::legacy_warning(&f.req.out)]);
+    let meta: results::RunMeta = results::read_json(&run_json).unwrap();
+    assert!(meta.fingerprint.is_some());
+    let rec = Recorder::default();
+    run_with(&f, &FakeExecutor::new(), &rec).unwrap();
+    assert!(rec.warnings().is_empty(), "{:?}", rec.warnings());
+    refused(&|g| g.preset.strategy.eta *= 2.0, "strategy.eta is");
+}
+
+#[test]
+fn a_beta_hat_that_changed_since_the_folder_was_made_is_refused_and_the_report_flags_mixed_inputs()
+{
+    let mut f = fixture(&["uniform"], 1);
+    f.req.preset.strategy.beta = None;
+    f.req.preset.measure_beta = false;
+    run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    let meta: results::RunMeta = results::read_json(&f.req.out.join(results::RUN_FILE)).unwrap();
+    // A fit of this corpus appears in the cache after the run: a resume would train with
+    // another β̂ than the folder's policies were trained with.
+    let fit = serde_json::json!({
+        "points": [{"n": 3, "loss": 1.0}], "A": 1.0, "beta": 0.42, "L_inf": 0.1,
+        "corpus_fingerprint": meta.corpus_fingerprint.clone().unwrap(),
+    });
+    let path = super::scaling_path(&f.root, &f.req.preset);
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::write(&path, serde_json::to_vec(&fit).unwrap()).unwrap();
+    let exec = FakeExecutor::new();
+    let e = crate::errors::one_line(&run_with(&f, &exec, &Recorder::default()).unwrap_err());
+    assert!(e.contains("beta is 0.38 there, 0.42 now"), "{e}");
+    assert_eq!(exec.count("train"), 0);
+
+    // A new folder with that β̂ and another step count: the report of both says its Table 1
+    // mixes inputs, naming the first field that differs.
+    let run1 = f.req.out.clone();
+    f.req.out = f.root.join("run2");
+    f.req.preset.train.steps += 1;
+    run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    let load = |d: &Path| results::RunFolder::load(d).unwrap();
+    let rep = crate::report::build(&[load(&run1), load(&f.req.out)]).unwrap();
+    assert!(
+        rep.markdown
+            .contains("Table 1 combines runs made with other inputs")
+            && rep.markdown.contains(&format!(
+                "beta is 0.38 in {}, 0.42 in {}",
+                run1.display(),
+                f.req.out.display()
+            )),
+        "{}",
+        rep.markdown
+    );
+    // One folder alone, or two of the same inputs: no such note.
+    let rep = crate::report::build(&[load(&run1)]).unwrap();
+    assert!(!rep.markdown.contains("other inputs"));
+    f.req.out = f.root.join("run3");
+    run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
+    let rep = crate::report::build(&[load(&f.root.join("run2")), load(&f.req.out)]).unwrap();
+    assert!(!rep.markdown.contains("other inputs"), "{}", rep.markdown);
+}
+
+#[test]
+fn two_processes_preparing_one_corpus_build_each_dataset_once() {
+    // Collecting takes a while (as a real simulation does), so both start while nothing is
+    // built; without the lock on the manifest's folder each would build all four datasets.
+    let f = fixture(&["uniform"], 1);
+    let slow = || {
+        FakeExecutor::failing(|u| {
+            if u.payload["function"] == "collect_by_name" {
+                std::thread::sleep(std::time::Duration::from_millis(150));
+            }
+            None
+        })
+    };
+    let start = std::sync::Barrier::new(2);
+    let (counts, waited): (Vec<usize>, Vec<bool>) = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..2)
+            .map(|_| {
+                s.spawn(|| {
+                    let (exec, rec) = (slow(), Recorder::default());
+                    let catalog = FakeCatalog {
+                        heldout_manifest: f.req.preset.heldout.clone(),
+                    };
+                    let cx = Context {
+                        root: &f.root,
+                        exec: &exec,
+                        reporter: &rec,
+                        catalog: &catalog,
+                    };
+                    start.wait();
+                    let p = prepare_corpus(&cx, &f.req.preset).unwrap();
+                    assert_eq!((p.datasets.len(), p.heldout.len()), (3, 1));
+                    let waited = rec.events().iter().any(|e| {
+                        matches!(e, Event::Info(l) if l.contains("waiting for another bench process"))
+                    });
+                    (exec.count("pycall:collect_by_name"), waited)
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).unzip()
+    });
+    assert_eq!(counts.iter().sum::<usize>(), 4, "{counts:?}");
+    assert!(
+        waited.iter().any(|w| *w),
+        "one of them waited for the other"
+    );
 }

@@ -63,6 +63,43 @@ pub fn primary_runs(runs: &[RunFolder]) -> Vec<&RunFolder> {
         .collect()
 }
 
+/// A note when the runs combined into Table 1 were made with other inputs: the first pair
+/// whose recorded fingerprints differ and the first field in which they do (runs made before
+/// fingerprints are named as unchecked).
+pub fn fingerprint_note(runs: &[&RunFolder]) -> Option<String> {
+    use crate::results::fingerprint::between;
+    let name = |r: &RunFolder| r.dir.display().to_string();
+    let with: Vec<&RunFolder> = runs
+        .iter()
+        .copied()
+        .filter(|r| r.meta.fingerprint.is_some())
+        .collect();
+    let unchecked: Vec<String> = runs
+        .iter()
+        .filter(|r| r.meta.fingerprint.is_none())
+        .map(|r| name(r))
+        .collect();
+    let first = with.first()?;
+    let differing = with.iter().skip(1).find_map(|r| {
+        let (a, b) = (
+            first.meta.fingerprint.as_ref()?,
+            r.meta.fingerprint.as_ref()?,
+        );
+        between(a, b).map(|d| (r, d))
+    });
+    match differing {
+        Some((r, d)) => Some(format!(
+            "Table 1 combines runs made with other inputs ({}); their rows do not come from one experiment.",
+            d.between_places(&name(first), &name(r))
+        )),
+        None if !unchecked.is_empty() => Some(format!(
+            "Table 1 combines runs whose inputs could not be compared: {} record no fingerprint (made before fingerprints).",
+            unchecked.join(", ")
+        )),
+        None => None,
+    }
+}
+
 /// Builds the report of a set of run folders.
 pub fn build(runs: &[RunFolder]) -> Result<Report> {
     if runs.is_empty() {
@@ -96,6 +133,9 @@ pub fn build(runs: &[RunFolder]) -> Result<Report> {
     let mut notes: Vec<String> = Vec::new();
     if trials.is_empty() {
         notes.push("The run folders hold no trial records yet.".into());
+    }
+    if let Some(n) = fingerprint_note(&primary) {
+        notes.push(n);
     }
     if !a.methods.iter().any(|m| m == BASELINE) {
         notes.push("Uniform did not run, so no Welch test against it (no † / ‡ marks).".into());

@@ -15,6 +15,7 @@
 //! [`read_trials`] and skip every [`TrialKey`] already present (resume); at the end call
 //! [`write_summary`]. Nothing counts twice: [`build_summary`] keeps the first record of each key.
 pub mod baseline;
+pub mod fingerprint;
 
 use crate::errors::{BenchError, Result};
 use crate::paths::write_atomic;
@@ -103,6 +104,12 @@ pub struct RunMeta {
     /// cache are keyed by.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub corpus_fingerprint: Option<String>,
+    /// What the results depend on beyond the fields above (`engine::fingerprint`): the
+    /// resolved preset contents, manifest hashes, then the corpus fingerprint and β̂. A folder
+    /// is resumed only by a run with the same; absent in folders made before fingerprints
+    /// (resumed with a warning, and the current one recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingerprint: Option<fingerprint::Fingerprint>,
 }
 
 /// `reused.json`: one (method, seed) of a run taken from the baseline cache.
@@ -845,6 +852,130 @@ mod tests {
         );
         // Report/regress read it without error.
         assert_eq!(read_trials(d.path()).unwrap().len(), 4);
+    }
+
+    /// Set in the child process of [`a_real_full_disk_tears_no_line_and_loses_no_record`]: the
+    /// small tmpfs it runs on.
+    const FULL_DISK_DIR: &str = "PYRAMIDBENCH_TEST_FULL_DISK";
+
+    /// Fills the file system of `dir` (a filler file up to "No space left on device"), then
+    /// frees `free` bytes of it.
+    fn fill(dir: &Path, free: u64) -> PathBuf {
+        let filler = dir.join("filler");
+        let mut f = std::fs::File::create(&filler).unwrap();
+        let block = vec![0u8; 4096];
+        while f.write_all(&block).is_ok() {}
+        let len = f.metadata().unwrap().len();
+        f.set_len(len.saturating_sub(free)).unwrap();
+        filler
+    }
+
+    #[test]
+    fn a_real_full_disk_tears_no_line_and_loses_no_record() {
+        if let Some(dir) = std::env::var_os(FULL_DISK_DIR) {
+            return full_disk_child(Path::new(&dir));
+        }
+        // A real full disk: a 256 KiB tmpfs mounted in a private mount namespace (unshare), in
+        // which this same test runs again as the child.
+        let can = std::process::Command::new("unshare")
+            .args(["-rm", "true"])
+            .status()
+            .is_ok_and(|s| s.success());
+        if !can {
+            eprintln!("skipped: unshare -rm is not permitted here, no tmpfs can be mounted");
+            return;
+        }
+        let d = tempfile::tempdir().unwrap();
+        let name = "results::tests::a_real_full_disk_tears_no_line_and_loses_no_record";
+        let out = std::process::Command::new("unshare")
+            .args([
+                "-rm",
+                "sh",
+                "-c",
+                r#"mount -t tmpfs -o size=256k tmpfs "$1" && exec "$2" --exact "$3" --nocapture --test-threads 1"#,
+                "sh",
+            ])
+            .arg(d.path())
+            .arg(std::env::current_exe().unwrap())
+            .arg(name)
+            .env(FULL_DISK_DIR, d.path())
+            .output()
+            .unwrap();
+        let text = format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(out.status.success(), "{text}");
+        assert!(text.contains("1 passed"), "the child ran the test: {text}");
+        assert!(
+            std::fs::read_dir(d.path()).unwrap().next().is_none(),
+            "the tmpfs was private to the child"
+        );
+    }
+
+    fn full_disk_child(dir: &Path) {
+        let p = dir.join(TRIALS_FILE);
+        let filler = fill(dir, 8192);
+        // Append until the disk is full: the failing append names the log and the cause.
+        let mut log = TrialLog::open(dir).unwrap();
+        let mut logged = Vec::new();
+        let err = (0..10_000u64)
+            .find_map(|t| {
+                let r = rec("uniform", 0, t, t % 3 == 0);
+                match log.append(r.clone()) {
+                    Ok(()) => {
+                        logged.push(r);
+                        None
+                    }
+                    Err(e) => Some(e.to_string()),
+                }
+            })
+            .expect("the disk fills up");
+        assert!(
+            err.contains("No space left on device") && err.contains(&p.display().to_string()),
+            "{err}"
+        );
+        assert!(logged.len() > 5, "some trials fit: {}", logged.len());
+        let bytes = std::fs::read(&p).unwrap();
+        assert_ne!(
+            bytes.last(),
+            Some(&b'\n'),
+            "the full disk tore the last line"
+        );
+        // An atomic write on the full disk fails naming its file and leaves no temporary file.
+        let summary = dir.join(SUMMARY_FILE);
+        let e = write_json(&summary, &build_summary(&logged))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("No space left on device") && e.contains(SUMMARY_FILE),
+            "{e}"
+        );
+        let names: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert!(!names.iter().any(|n| n.contains(".tmp-")), "{names:?}");
+        // Space freed: the next run reads every whole record and appends through the real
+        // code; the fragment goes aside, every line is whole, nothing is lost or doubled.
+        std::fs::remove_file(&filler).unwrap();
+        let mut log = TrialLog::open(dir).unwrap();
+        assert_eq!(log.records(), &logged[..]);
+        let n = logged.len() as u64;
+        for t in n..n + 3 {
+            let r = rec("uniform", 0, t, true);
+            log.append(r.clone()).unwrap();
+            logged.push(r);
+        }
+        let text = std::fs::read_to_string(&p).unwrap();
+        let back: Vec<TrialRecord> = text
+            .lines()
+            .map(|l| serde_json::from_str(l).expect("every line whole"))
+            .collect();
+        assert_eq!(back, logged);
+        assert!(torn_path(&p).is_file(), "the fragment was moved aside");
+        write_json(&summary, &build_summary(&logged)).unwrap();
     }
 
     #[test]
