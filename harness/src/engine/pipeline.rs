@@ -330,7 +330,7 @@ fn resolve_beta(
             ),
         ));
     }
-    // One process measures it; another one waiting here then finds its fit.
+    // One process measures it; another one waiting here then finds its fit (or its verdict).
     let _lock = super::scaling::lock(cx.root, preset, |holder| {
         cx.reporter.report(Event::Info(format!(
             "scaling: waiting for another bench process measuring beta-hat on this corpus ({holder})"
@@ -339,6 +339,11 @@ fn resolve_beta(
     let found = beta_for(cx.root, preset, Some(fp));
     if !found.1.starts_with(super::FALLBACK) {
         return Ok(found);
+    }
+    if let Some(r) = super::scaling::cached_report(cx.root, preset, fp) {
+        // Measured before on this very corpus and design, and unusable (a usable fit would have
+        // been found above): its verdict stands; measuring again would give the same numbers.
+        return Ok((found.0, unusable_fallback(&r)));
     }
     cx.reporter.report(Event::Info(format!(
         "scaling: no fit cached for this corpus (fingerprint {}), measuring beta-hat",
@@ -365,15 +370,23 @@ fn resolve_beta(
     if r.usable {
         return Ok(beta_for(cx.root, preset, Some(fp)));
     }
-    Ok((
-        found.0,
-        format!(
-            "{} (the measured fit was unusable: beta-hat = {:.3}; {})",
-            super::FALLBACK,
-            r.scaling.beta,
-            r.warnings.join("; ")
-        ),
-    ))
+    Ok((found.0, unusable_fallback(&r)))
+}
+
+/// The β̂ source of a run whose corpus was measured and gave an unusable fit.
+fn unusable_fallback(r: &super::scaling::ScalingReport) -> String {
+    let mut why = r.warnings.clone();
+    if crate::theory::closed_form::check_beta(r.scaling.beta).is_err()
+        && !why.iter().any(|w| w.contains("Assumption 1"))
+    {
+        why.push("outside (0, 1), the range of Assumption 1".into());
+    }
+    format!(
+        "{} (the measured fit was unusable: beta-hat = {:.3}; {})",
+        super::FALLBACK,
+        r.scaling.beta,
+        why.join("; ")
+    )
 }
 
 /// `reused.json`: the entries of earlier runs of this folder and these, each once.
