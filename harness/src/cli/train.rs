@@ -44,7 +44,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let table = engine::quality_table(&cx, &preset, &prepared)?;
     // β̂ of this very corpus (by fingerprint), as the main job would take it; `bench train`
     // does not run the scaling stage itself.
-    let (beta, beta_src) = match engine::known_beta(&root, &preset, &prepared)?.0 {
+    let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
+    let fp = engine::reuse::corpus_fingerprint(&paths, &prepared.heldout)?;
+    let (beta, beta_src) = match engine::known_beta(&root, &preset, &fp) {
         Some(known) => known,
         None => (
             crate::theory::check::PAPER_BETA,

@@ -1,10 +1,11 @@
 //! `bench run` as one library call: the stages in order, each resumable.
 use super::early_stop::{self, EarlyStopState};
+use super::fingerprint;
 use super::reuse;
 use super::{
     beta_for, embodiments_of, eval_units, measured_scaling, now_rfc3339, prepare_corpus,
     quality_table, record_training, run_trials, strategy_config, train_all, train_jobs, write_meta,
-    Context, EvalPlan, EvalUnit, RunRequest,
+    Context, EvalPlan, EvalUnit, MetaCheck, RunRequest,
 };
 use crate::errors::BenchError;
 use crate::progress::{self, Event, Stage};
@@ -62,8 +63,14 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         beta: None,
         beta_source: None,
         corpus_fingerprint: None,
+        fingerprint: None,
     };
-    write_meta(&req.out, &meta)?;
+    // A folder of another preset content is refused here, before anything is built or run.
+    let fields = fingerprint::of_run(cx.root, req, plan);
+    if write_meta(&req.out, &meta, &fields)? == MetaCheck::Legacy {
+        cx.reporter
+            .report(Event::Warning(super::legacy_warning(&req.out)));
+    }
 
     let t = Instant::now();
     let prepared = prepare_corpus(cx, preset).context("corpus")?;
@@ -73,6 +80,11 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         prepared.heldout.len(),
         t.elapsed().as_secs_f64()
     ));
+    // Other data than the folder's trials came from (a rebuilt or re-imported dataset) is
+    // refused before quality.json or a policy is overwritten.
+    let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
+    let fp = reuse::corpus_fingerprint(&paths, &prepared.heldout)?;
+    fingerprint::check_and_record(&req.out, &fingerprint::corpus_field(&fp))?;
     let t = Instant::now();
     let table = quality_table(cx, preset, &prepared).context("quality")?;
     results::write_json(&req.out.join(results::QUALITY_FILE), &table.rows())?;
@@ -88,8 +100,9 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
     ));
 
     let vocab: Vec<String> = plan.task_text.values().cloned().collect();
-    let (beta, beta_src, fp) = resolve_beta(cx, preset, &prepared, &vocab)?;
+    let (beta, beta_src) = resolve_beta(cx, preset, &fp, &vocab)?;
     info(format!("beta-hat = {beta:.3} ({beta_src})"));
+    fingerprint::check_and_record(&req.out, &fingerprint::beta_field(beta))?;
     // The fit behind a measured β̂ travels with the run, for the report's Fig. 2.
     if preset.strategy.beta.is_none() {
         if let Some(fit) = measured_scaling(cx.root, preset, Some(&fp)) {
@@ -301,14 +314,22 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
 fn resolve_beta(
     cx: &Context,
     preset: &crate::presets::Preset,
-    prepared: &super::Prepared,
+    fp: &str,
     vocab: &[String],
-) -> anyhow::Result<(f64, String, String)> {
-    let (known, fp) = known_beta(cx.root, preset, prepared)?;
-    if let Some((b, src)) = known {
-        return Ok((b, src, fp));
+) -> anyhow::Result<(f64, String)> {
+    if let Some(known) = known_beta(cx.root, preset, fp) {
+        return Ok(known);
     }
-    let found = beta_for(cx.root, preset, Some(&fp));
+    // One process measures it; another one waiting here then finds its fit (or its verdict).
+    let _lock = super::scaling::lock(cx.root, preset, |holder| {
+        cx.reporter.report(Event::Info(format!(
+            "scaling: waiting for another bench process measuring beta-hat on this corpus ({holder})"
+        )))
+    })?;
+    if let Some(known) = known_beta(cx.root, preset, fp) {
+        return Ok(known);
+    }
+    let found = beta_for(cx.root, preset, Some(fp));
     cx.reporter.report(Event::Info(format!(
         "scaling: no fit cached for this corpus (fingerprint {}), measuring beta-hat",
         &fp[..12]
@@ -321,7 +342,7 @@ fn resolve_beta(
         seeds: preset.scaling_seeds.max(1),
         bootstrap: 1000,
     };
-    let r = super::scaling::run_scaling(cx, preset, &spec, vocab).context("scaling")?;
+    let r = super::scaling::run_scaling_locked(cx, preset, &spec, vocab).context("scaling")?;
     cx.reporter.report(Event::Info(format!(
         "scaling: beta-hat = {:.3} (95% CI {:.3}-{:.3}) from {} sizes ({:.0} s){}",
         r.scaling.beta,
@@ -332,13 +353,12 @@ fn resolve_beta(
         if r.usable { "" } else { ", unusable" }
     )));
     if r.usable {
-        let (b, src) = beta_for(cx.root, preset, Some(&fp));
-        return Ok((b, src, fp));
+        return Ok(beta_for(cx.root, preset, Some(fp)));
     }
-    Ok((found.0, unusable_fallback(&r), fp))
+    Ok((found.0, unusable_fallback(&r)))
 }
 
-/// β̂ as far as it is known without measuring, with the corpus fingerprint: the preset's; a
+/// β̂ as far as it is known without measuring the corpus of fingerprint `fp`: the preset's; a
 /// usable fit cached for this corpus; the paper's value when the preset does not measure it or
 /// this corpus and design were measured before and gave an unusable fit (the source says
 /// which). `None`: nothing known, the corpus is to be measured (`bench run` does it,
@@ -346,27 +366,22 @@ fn resolve_beta(
 pub fn known_beta(
     root: &std::path::Path,
     preset: &crate::presets::Preset,
-    prepared: &super::Prepared,
-) -> anyhow::Result<(Option<(f64, String)>, String)> {
-    let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
-    let fp = reuse::corpus_fingerprint(&paths, &prepared.heldout)?;
-    let found = beta_for(root, preset, Some(&fp));
+    fp: &str,
+) -> Option<(f64, String)> {
+    let found = beta_for(root, preset, Some(fp));
     if preset.strategy.beta.is_some() || !found.1.starts_with(super::FALLBACK) {
-        return Ok((Some(found), fp));
+        return Some(found);
     }
     if !preset.measure_beta {
         let why = format!(
             "{} (the preset does not measure it: measure_beta = false)",
             super::FALLBACK
         );
-        return Ok((Some((found.0, why)), fp));
+        return Some((found.0, why));
     }
-    if let Some(r) = super::scaling::cached_report(root, preset, &fp) {
-        // Measured before on this very corpus and design, and unusable (a usable fit would have
-        // been found above): its verdict stands; measuring again would give the same numbers.
-        return Ok((Some((found.0, unusable_fallback(&r))), fp));
-    }
-    Ok((None, fp))
+    // Measured before on this very corpus and design, and unusable (a usable fit would have
+    // been found above): its verdict stands; measuring again would give the same numbers.
+    super::scaling::cached_report(root, preset, fp).map(|r| (found.0, unusable_fallback(&r)))
 }
 
 /// The β̂ source of a run whose corpus was measured and gave an unusable fit.
