@@ -11,6 +11,7 @@
 //! - [`sim`]: the environment boundary: a Rust-owned episode loop over Python simulators.
 //! - [`workers`]: worker processes (`bench` re-executed), a typed protocol over stdio.
 //! - [`ray`]: the same units on a Ray cluster (one `bench worker` per Ray actor).
+//! - [`shared`]: `--shared-dir`, the folder units' files travel through on a cluster.
 //! - [`mixture`]: mixture strategies, each registered by name.
 //! - [`theory`]: the paper's closed forms, the exact mixture loss and the scaling-law fit.
 //! - [`stats`]: Welch's t-test, Wilson intervals, detectable effects, sequential tests.
@@ -32,6 +33,7 @@ pub mod recording;
 pub mod report;
 pub mod results;
 pub mod seed;
+pub mod shared;
 pub mod sim;
 pub mod stats;
 pub mod theory;

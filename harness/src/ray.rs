@@ -8,13 +8,17 @@
 //! actor is restarted and its unit retried once; a unit that failed twice is an `Err` outcome with
 //! the reason. Every unit index gets at most one outcome (a duplicate would be dropped).
 //!
-//! Nodes must have the project installed at the same path as the driver (`scripts/setup`), and
-//! the files units read and write (the cache, run folders) must be on a file system every node
-//! sees at that path.
+//! Nodes must have the project installed at the same path as the driver (`scripts/setup`). The
+//! files units read and write (the cache, run folders) must either be on a file system every
+//! node sees at that path, or travel through a shared dir ([`crate::shared`], `--shared-dir`):
+//! then each unit's paths are rewritten to the shared dir's mirror before it is sent, staged in
+//! before the batch and copied back before its outcome is handed on.
 use crate::errors::{BenchError, Result};
 use crate::executor::{Executor, Unit, UnitResult};
+use crate::shared::{Named, SharedDir, Staged};
 use crate::workers::log_tail;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeSet;
 use std::io::{BufRead, BufReader, Write};
 use std::net::{TcpStream, ToSocketAddrs};
 use std::path::{Path, PathBuf};
@@ -36,6 +40,10 @@ pub struct RayOptions {
     pub exe: Option<PathBuf>,
     /// At most this many slots (default: every CPU of the cluster).
     pub workers: Option<usize>,
+    /// Files units name under the cache or the run folder go through this folder
+    /// (`--shared-dir`); the actors' logs go there too. Without it, those paths themselves
+    /// must be on a file system every node mounts at the same path.
+    pub shared: Option<SharedDir>,
 }
 
 impl RayOptions {
@@ -46,6 +54,7 @@ impl RayOptions {
             root,
             exe: None,
             workers: None,
+            shared: None,
         }
     }
 }
@@ -86,6 +95,7 @@ pub struct RayExecutor {
     nodes: usize,
     log: PathBuf,
     driver: Mutex<Option<Driver>>,
+    shared: Option<(SharedDir, crate::paths::DirLock)>,
 }
 
 fn ray_err(address: &str, reason: impl Into<String>) -> BenchError {
@@ -124,8 +134,16 @@ pub fn check_address(address: &str) -> Result<()> {
 impl RayExecutor {
     /// Connects to the cluster and starts the actors (one `bench worker` each); fails in one
     /// line naming the address when no cluster answers there.
-    pub fn connect(opts: RayOptions) -> Result<Self> {
+    pub fn connect(mut opts: RayOptions) -> Result<Self> {
         check_address(&opts.address)?;
+        let shared = match opts.shared.take() {
+            Some(s) => {
+                let lock = crate::shared::lock(&s)?;
+                opts.log_dir = s.log_dir();
+                Some((s, lock))
+            }
+            None => None,
+        };
         let python = crate::paths::venv_python(&opts.root)?;
         let exe = match &opts.exe {
             Some(e) => e.clone(),
@@ -154,6 +172,10 @@ impl RayExecutor {
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::from(err));
+        if shared.is_some() {
+            // The workers get paths under the shared dir only, not this machine's cache.
+            cmd.env_remove("PYRAMIDBENCH_CACHE");
+        }
         let mut child = cmd
             .spawn()
             .map_err(|e| ray_err(&opts.address, format!("cannot start the Ray driver: {e}")))?;
@@ -179,6 +201,7 @@ impl RayExecutor {
                 nodes,
                 log,
                 driver: Mutex::new(Some(d)),
+                shared,
             }),
             Some(FromDriver::Fatal { reason }) => {
                 let _ = d.child.wait();
@@ -203,6 +226,29 @@ impl RayExecutor {
     pub fn nodes(&self) -> usize {
         self.nodes
     }
+
+    /// The shared dir units' files go through, if any.
+    pub fn shared(&self) -> Option<&SharedDir> {
+        self.shared.as_ref().map(|(s, _)| s)
+    }
+}
+
+/// A unit's payload as a node sees it (paths under the shared dir) and the paths it names.
+fn to_nodes(
+    shared: Option<&SharedDir>,
+    units: &[Unit],
+) -> (Vec<serde_json::Value>, Vec<BTreeSet<Named>>) {
+    units
+        .iter()
+        .map(|u| {
+            let mut named = BTreeSet::new();
+            let payload = match shared {
+                Some(s) => s.to_shared(&u.payload, &mut named),
+                None => u.payload.clone(),
+            };
+            (payload, named)
+        })
+        .unzip()
 }
 
 /// For a loopback address, the setting that keeps Ray's driver on loopback: without it Ray
@@ -266,11 +312,19 @@ impl Executor for RayExecutor {
                 ))
             })
         };
-        for (i, u) in units.iter().enumerate() {
+        let shared = self.shared();
+        let (payloads, mut named) = to_nodes(shared, &units);
+        let sync_err =
+            |e: BenchError| ray_err(&self.address, format!("{}: {e}", crate::shared::FLAG));
+        let mut staged = match shared {
+            Some(s) => s.stage_in(named.iter().flatten()).map_err(sync_err)?,
+            None => Staged::default(),
+        };
+        for (i, (u, payload)) in units.iter().zip(&payloads).enumerate() {
             send(&ToDriver::Run {
                 id: i as u64,
                 kind: &u.kind,
-                payload: &u.payload,
+                payload,
             })?;
         }
         send(&ToDriver::Go)?;
@@ -279,31 +333,63 @@ impl Executor for RayExecutor {
             .map_err(|e| stopped(format!("the Ray driver stopped ({e})")))?;
         let mut seen = vec![false; units.len()];
         loop {
-            match read_msg(&mut d.stdout) {
-                Some(FromDriver::Done { id, output }) => {
-                    if let Some(i) = fresh(&mut seen, id) {
-                        on_outcome(i, Ok(output));
+            // Err: the driver cannot go on (it is stopped, and the batch with it).
+            let step: Result<()> = match read_msg(&mut d.stdout) {
+                Some(FromDriver::Done { id, output }) => match fresh(&mut seen, id) {
+                    None => Ok(()),
+                    Some(i) => match shared {
+                        None => Ok(Some(output)),
+                        Some(s) => bring_back(s, &mut named[i], &mut staged, Some(output))
+                            .map_err(sync_err),
                     }
-                }
-                Some(FromDriver::Failed { id, reason }) => {
-                    if let Some(i) = fresh(&mut seen, id) {
-                        on_outcome(i, Err(reason));
+                    .map(|output| on_outcome(i, Ok(output.unwrap_or_default()))),
+                },
+                Some(FromDriver::Failed { id, reason }) => match fresh(&mut seen, id) {
+                    None => Ok(()),
+                    Some(i) => match shared {
+                        None => Ok(None),
+                        Some(s) => {
+                            bring_back(s, &mut named[i], &mut staged, None).map_err(sync_err)
+                        }
                     }
-                }
-                Some(FromDriver::BatchDone) => return Ok(()),
+                    .map(|_| on_outcome(i, Err(reason))),
+                },
+                // Once more, all together: a folder several units wrote into (the corpus, the
+                // quality cache) may have been copied back while one was still writing.
+                Some(FromDriver::BatchDone) => match shared {
+                    None => return Ok(()),
+                    Some(s) => match s.stage_out(named.iter().flatten(), &mut staged) {
+                        Ok(()) => return Ok(()),
+                        Err(e) => Err(sync_err(e)),
+                    },
+                },
                 Some(FromDriver::Fatal { reason }) => return Err(stopped(reason)),
-                Some(FromDriver::Ready { .. }) | None => {
-                    let _ = d.child.kill();
-                    let _ = d.child.wait();
-                    *guard = None;
-                    return Err(ray_err(
-                        &self.address,
-                        format!("the Ray driver stopped: {}", log_tail(&self.log)),
-                    ));
-                }
+                Some(FromDriver::Ready { .. }) | None => Err(ray_err(
+                    &self.address,
+                    format!("the Ray driver stopped: {}", log_tail(&self.log)),
+                )),
+            };
+            if let Err(e) = step {
+                let _ = d.child.kill();
+                let _ = d.child.wait();
+                *guard = None;
+                return Err(e);
             }
         }
     }
+}
+
+/// What a unit wrote under the shared dir, copied back before its outcome is handed on; the
+/// outcome's paths are the local ones again.
+fn bring_back(
+    s: &SharedDir,
+    named: &mut BTreeSet<Named>,
+    staged: &mut Staged,
+    output: Option<serde_json::Value>,
+) -> Result<Option<serde_json::Value>> {
+    let output = output.map(|o| s.to_local(&o, named));
+    s.stage_out(named.iter(), staged)?;
+    Ok(output)
 }
 
 /// The index of a unit's first outcome; `None` for an unknown id or a second outcome.

@@ -30,6 +30,11 @@ pub struct ExecArgs {
     /// With --executor ray: the head node's host:port (default: $RAY_ADDRESS, as Ray itself).
     #[arg(long)]
     pub ray_address: Option<String>,
+    /// With --executor ray: a folder every node mounts (a cluster file system); the files units
+    /// read and write (corpus, quality results, policies, recordings) go through it, so no node
+    /// needs this machine's cache or run folder.
+    #[arg(long)]
+    pub shared_dir: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -41,11 +46,14 @@ pub enum ExecutorKind {
 impl ExecArgs {
     /// The executor the flags ask for: the local pool of `workers` processes, or the Ray cluster
     /// (at most `workers` slots when `--workers` was given, else every CPU of the cluster).
-    /// Nothing is written when the cluster cannot be reached.
+    /// With `--shared-dir`, the files units name under the cache, the imported datasets and
+    /// `travel` (the command's output folders) go through the shared folder. Nothing is written
+    /// when the cluster cannot be reached or the shared folder is unusable.
     pub fn executor(
         &self,
         root: &std::path::Path,
         workers_arg: Option<usize>,
+        travel: &[&std::path::Path],
     ) -> Result<Box<dyn crate::executor::Executor>> {
         match self.executor {
             ExecutorKind::Local => {
@@ -55,6 +63,7 @@ impl ExecArgs {
                         "only with --executor ray",
                     ));
                 }
+                self.shared(root, travel)?;
                 let pool = crate::workers::Pool::new(crate::workers::PoolOptions::new(
                     root.to_path_buf(),
                     workers(workers_arg),
@@ -76,8 +85,48 @@ impl ExecArgs {
                 };
                 let mut opts = crate::ray::RayOptions::new(root.to_path_buf(), address);
                 opts.workers = workers_arg;
+                opts.shared = self.shared(root, travel)?;
                 Ok(Box::new(crate::ray::RayExecutor::connect(opts)?))
             }
+        }
+    }
+}
+
+impl ExecArgs {
+    /// `--shared-dir`, checked (it exists and is writable; refused with the local executor,
+    /// whose workers share this machine's files already), with what travels through it: the
+    /// cache, the imported datasets and `travel`.
+    pub fn shared(
+        &self,
+        root: &std::path::Path,
+        travel: &[&std::path::Path],
+    ) -> Result<Option<crate::shared::SharedDir>> {
+        let Some(dir) = &self.shared_dir else {
+            return Ok(None);
+        };
+        if self.executor == ExecutorKind::Local {
+            return Err(BenchError::invalid(
+                crate::shared::FLAG,
+                "only with --executor ray (local workers share this machine's files already)",
+            ));
+        }
+        let mut shared = crate::shared::SharedDir::open(dir)?;
+        shared.travel(&crate::paths::cache_dir(root))?;
+        for (_, path) in crate::corpus::read_imports(root)? {
+            shared.travel(std::path::Path::new(&path))?;
+        }
+        for t in travel {
+            shared.travel(t)?;
+        }
+        Ok(Some(shared))
+    }
+
+    /// An output folder as units will name it: absolute with `--executor ray` (a node does not
+    /// run in this directory, and `--shared-dir` maps absolute paths only).
+    pub fn place(&self, out: PathBuf) -> Result<PathBuf> {
+        match self.executor {
+            ExecutorKind::Local => Ok(out),
+            ExecutorKind::Ray => std::path::absolute(&out).map_err(|e| BenchError::io(&out, e)),
         }
     }
 }

@@ -103,7 +103,7 @@ fn build(
     controller: Option<ControlPath>,
 ) -> anyhow::Result<()> {
     let root = common::root_with_python()?;
-    let exec = exec.executor(&root, workers)?;
+    let exec = exec.executor(&root, workers, &[])?;
     let t = std::time::Instant::now();
     let only: Option<Vec<String>> =
         only.map(|s| s.split(',').map(|x| x.trim().to_string()).collect());

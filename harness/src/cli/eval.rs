@@ -110,10 +110,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     outside::check_policy(&policy)?;
     let plan = run_cmd::eval_plan(&preset, args.tasks.as_deref(), args.embodiments.as_deref())?;
     common::check_plan_size(1, 1, trials, Some(plan.pairs.len() as u64), args.yes)?;
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| root.join("runs").join(format!("eval-{name}")));
+    let out = args.exec.place(
+        args.out
+            .clone()
+            .unwrap_or_else(|| root.join("runs").join(format!("eval-{name}"))),
+    )?;
     let req = OutsideRequest {
         preset: preset.name.clone(),
         policy,
@@ -126,7 +127,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         out: out.clone(),
         command: std::env::args().collect::<Vec<_>>().join(" "),
     };
-    let exec = args.exec.executor(&root, args.workers)?;
+    let checkpoint = req.policy.checkpoint.as_ref().map(std::path::PathBuf::from);
+    let mut travel: Vec<&std::path::Path> = vec![req.out.as_path()];
+    travel.extend(checkpoint.as_deref());
+    let exec = args.exec.executor(&root, args.workers, &travel)?;
     let bars = Bars::new();
     let rep = outside::evaluate_outside(&Context::new(&root, exec.as_ref(), &bars), &req, &plan)
         .context("evaluation")?;

@@ -30,7 +30,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         preset.strategy.k = k;
     }
     let root = common::root_with_python()?;
-    let exec = args.exec.executor(&root, args.workers)?;
+    let exec = args.exec.executor(&root, args.workers, &[])?;
     let t = std::time::Instant::now();
     let bars = Bars::new();
     let cx = Context::new(&root, exec.as_ref(), &bars);

@@ -152,8 +152,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // Refused before anything starts or is written; again once the cells are known.
     common::check_plan_size(n_methods, seeds, trials, None, args.yes)?;
     let root = common::root_with_python()?;
+    let out = args.exec.place(
+        args.out
+            .clone()
+            .unwrap_or_else(|| root.join("runs").join(&preset.name)),
+    )?;
     // Before anything is printed or written: a cluster that does not answer is refused here.
-    let exec = args.exec.executor(&root, args.workers)?;
+    let exec = args.exec.executor(&root, args.workers, &[out.as_path()])?;
     let plan = eval_plan(&preset, args.tasks.as_deref(), args.embodiments.as_deref())?;
     let planned = common::check_plan_size(
         n_methods,
@@ -163,10 +168,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.yes,
     )?;
     eprintln!("plan: {planned} trials");
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| root.join("runs").join(&preset.name));
     let req_preset_eval_seed = preset.eval_seed;
     let req = RunRequest {
         preset,

@@ -37,7 +37,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         preset.train.steps = s;
     }
     let root = common::root_with_python()?;
-    let exec = args.exec.executor(&root, args.workers)?;
+    let default_parent = root.join("runs").join(&preset.name).join("policies");
+    let out = args.out.clone().map(|o| args.exec.place(o)).transpose()?;
+    let parent = args.exec.place(default_parent)?;
+    let exec = args
+        .exec
+        .executor(&root, args.workers, &[out.as_deref().unwrap_or(&parent)])?;
     let bars = Bars::new();
     let cx = Context::new(&root, exec.as_ref(), &bars);
     let prepared = engine::prepare_corpus(&cx, &preset)?;
@@ -45,7 +50,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let (beta, beta_src) = engine::beta_for(&root, &preset, None);
     let strategy = engine::strategy_config(&preset, beta);
     let vocab: Vec<String> = engine::task_texts()?.into_values().collect();
-    let default_parent = root.join("runs").join(&preset.name).join("policies");
     let jobs = engine::train_jobs(
         &preset,
         &methods,
@@ -56,10 +60,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &vocab,
         |m, s| {
             let folder = format!("{m}-seed{s}");
-            match (&args.out, methods.len()) {
+            match (&out, methods.len()) {
                 (Some(o), 1) => o.clone(),
                 (Some(o), _) => o.join(folder),
-                (None, _) => default_parent.join(folder),
+                (None, _) => parent.join(folder),
             }
         },
     );
