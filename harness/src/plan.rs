@@ -7,7 +7,9 @@
 //! training step), two quality proxies of the preset's model at [`CAL_PROXY_STEPS`] steps
 //! (fixed cost + seconds per step, from the two lengths), and one trial of that barely trained
 //! policy per task on one seen and one unseen robot (seconds per control step, and the control
-//! steps of a trial: it fails, so it runs to the step limit, an upper bound for a trained policy).
+//! steps of a trial: it fails, so it runs to the step limit, an upper bound for a trained policy),
+//! and the collection of the corpus manifest's first dataset into a scratch folder (seconds per
+//! collected episode; the corpus stage of datasets not yet cached is their episodes at that rate).
 use crate::engine::{self, Context, EvalPlan};
 use crate::errors::{BenchError, Result};
 use crate::executor;
@@ -34,6 +36,10 @@ pub struct Rates {
     pub control_step_s: f64,
     /// Control steps of one calibration trial per task (the step limit when it fails).
     pub steps_per_trial: BTreeMap<String, f64>,
+    /// Corpus collection: seconds per kept episode (one dataset of the manifest, collected).
+    pub collect_episode_s: f64,
+    /// The dataset that was collected for it.
+    pub collect_dataset: String,
     /// When and under what load the rates were measured.
     pub measured_at: String,
     pub load_average: String,
@@ -65,16 +71,51 @@ impl StagePlan {
     }
 }
 
+/// What the corpus stage has to do: datasets of the corpus and held-out manifests, those
+/// already built (cached), and the episodes of the others (from their manifest entries).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CorpusWork {
+    pub datasets: u64,
+    pub heldout: u64,
+    pub built: u64,
+    pub episodes_to_build: u64,
+}
+
+impl CorpusWork {
+    /// Counts a manifest's datasets (`heldout`: the held-out manifest's); a dataset not built
+    /// (missing or stale) adds its episodes to the work.
+    pub fn add(&mut self, status: &[crate::corpus::DatasetStatus], heldout: bool) {
+        let n = status.len() as u64;
+        if heldout {
+            self.heldout += n;
+        } else {
+            self.datasets += n;
+        }
+        for s in status {
+            if s.status == crate::corpus::BuildStatus::Built {
+                self.built += 1;
+            } else {
+                self.episodes_to_build += s.episodes;
+            }
+        }
+    }
+}
+
 /// The stages of `methods x seeds x trials` of `preset` on the cells of `eval`.
 pub fn stages(
     preset: &Preset,
     methods: u64,
-    datasets: u64,
-    built: u64,
-    heldout: u64,
+    corpus: CorpusWork,
     eval: &EvalPlan,
     rates: &Rates,
 ) -> Vec<StagePlan> {
+    let CorpusWork {
+        datasets,
+        heldout,
+        built,
+        episodes_to_build,
+    } = corpus;
+    let to_build = (datasets + heldout).saturating_sub(built);
     let q = &preset.quality;
     let trainings = methods * preset.seeds;
     let trials_per_cell = methods * preset.seeds * preset.trials;
@@ -94,7 +135,12 @@ pub fn stages(
             units: datasets + heldout,
             train_steps: 0,
             control_steps: 0,
-            unit_core_s: 0.0,
+            // The mean dataset still to build, at the measured collection rate.
+            unit_core_s: if to_build > 0 {
+                episodes_to_build as f64 * rates.collect_episode_s / to_build as f64
+            } else {
+                0.0
+            },
             cached: built,
         },
         StagePlan {
@@ -150,6 +196,7 @@ pub fn rates_path(root: &Path, preset: &Preset) -> PathBuf {
         "max_steps": preset.max_steps,
         "controller": preset.controller,
         "cal": [CAL_TRAIN_STEPS, CAL_PROXY_STEPS[0], CAL_PROXY_STEPS[1]],
+        "collect": 1,
     })
     .to_string();
     let hash = crate::seed::derive(&["plan-rates".into(), key.as_str().into()]);
@@ -270,6 +317,29 @@ pub fn calibrate(cx: &Context, preset: &Preset, eval: &EvalPlan) -> Result<Rates
         if steps == 0 {
             return Err(worker_err("the calibration trials ran no step"));
         }
+        // Collection: the manifest's first dataset, built again into the scratch folder.
+        let built = crate::corpus::build(
+            cx.exec,
+            cx.root,
+            &preset.corpus,
+            &scratch.join("corpus"),
+            std::slice::from_ref(&first.name),
+            true,
+            preset.controller,
+            |_, _| {},
+        )?;
+        let c = built
+            .first()
+            .ok_or_else(|| worker_err("the calibration collection gave no output"))?;
+        if c.skipped || c.episodes == 0 || !(c.seconds.is_finite() && c.seconds > 0.0) {
+            return Err(worker_err(format!(
+                "the calibration collection of '{}' measured nothing ({} episodes in {} s{})",
+                c.name,
+                c.episodes,
+                c.seconds,
+                if c.skipped { ", skipped" } else { "" }
+            )));
+        }
         Ok(Rates {
             train_step_s: 1.0 / t.steps_per_s,
             proxy_fixed_s,
@@ -279,6 +349,8 @@ pub fn calibrate(cx: &Context, preset: &Preset, eval: &EvalPlan) -> Result<Rates
                 .into_iter()
                 .map(|(k, v)| (k, mean(v.into_iter())))
                 .collect(),
+            collect_episode_s: c.seconds / c.episodes as f64,
+            collect_dataset: c.name.clone(),
             measured_at: engine::now_rfc3339(),
             load_average: format!("{load_before} -> {}", load_average()),
         })
@@ -338,6 +410,8 @@ mod tests {
             steps_per_trial: [("drawer".to_string(), 200.0), ("stack".to_string(), 400.0)]
                 .into_iter()
                 .collect(),
+            collect_episode_s: 0.5,
+            collect_dataset: String::new(),
             measured_at: String::new(),
             load_average: String::new(),
         }
@@ -366,9 +440,32 @@ mod tests {
             ],
             0,
         );
-        let s = stages(&preset, 3, 4, 4, 1, &eval, &rates());
-        // corpus: 4 + 1 held-out units, 4 already built (the held-out one is not).
+        let work = CorpusWork {
+            datasets: 4,
+            heldout: 1,
+            built: 4,
+            episodes_to_build: 30,
+        };
+        let s = stages(&preset, 3, work, &eval, &rates());
+        // corpus: 4 + 1 held-out units, 4 already built (the held-out one is not); it has 30
+        // episodes at 0.5 s each: 15 s, one round however many cores.
         assert_eq!((s[0].units, s[0].cached), (5, 4));
+        assert!((s[0].unit_core_s - 15.0).abs() < 1e-12);
+        assert!((s[0].wall_s(1) - 15.0).abs() < 1e-12 && (s[0].wall_s(8) - 15.0).abs() < 1e-12);
+        // Three datasets to build (90 episodes): 15 s each on average, two rounds on 2 cores.
+        let three = CorpusWork {
+            built: 2,
+            episodes_to_build: 90,
+            ..work
+        };
+        let c = &stages(&preset, 3, three, &eval, &rates())[0];
+        assert!((c.wall_s(2) - 30.0).abs() < 1e-12 && (c.wall_s(3) - 15.0).abs() < 1e-12);
+        let none = CorpusWork {
+            built: 5,
+            episodes_to_build: 0,
+            ..work
+        };
+        assert_eq!(stages(&preset, 3, none, &eval, &rates())[0].wall_s(1), 0.0);
         // quality: 4 datasets x 3 seeds, 50 steps each: 5 + 50 x 0.1 = 10 s per unit.
         assert_eq!((s[1].units, s[1].train_steps), (12, 600));
         assert!((s[1].unit_core_s - 10.0).abs() < 1e-12);
@@ -382,6 +479,41 @@ mod tests {
         assert!((s[3].unit_core_s * 180.0 - core_s).abs() < 1e-9);
         assert!((s[3].wall_s(180) - core_s / 180.0).abs() < 1e-9);
         assert!((s[3].wall_s(1) - core_s).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_corpus_work_counts_what_is_not_built_and_its_episodes() {
+        use crate::corpus::{BuildStatus, DatasetStatus};
+        let ds = |episodes: u64, status: BuildStatus| DatasetStatus {
+            name: format!("d{episodes}"),
+            profile: "teleop".into(),
+            embodiments: vec!["Panda".into()],
+            tasks: vec!["stack".into()],
+            episodes,
+            seed: 0,
+            suite: "robosuite".into(),
+            intended_tier: None,
+            status,
+            estimated_steps: None,
+            problem: None,
+        };
+        let mut w = CorpusWork::default();
+        w.add(
+            &[
+                ds(10, BuildStatus::Built),
+                ds(20, BuildStatus::Missing),
+                ds(30, BuildStatus::Stale),
+            ],
+            false,
+        );
+        w.add(&[ds(5, BuildStatus::Missing)], true);
+        let want = CorpusWork {
+            datasets: 3,
+            heldout: 1,
+            built: 1,
+            episodes_to_build: 55,
+        };
+        assert_eq!(w, want);
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! `bench plan`: what a run of a preset costs, stage by stage, and its wall time on clusters of
 //! N nodes x C cores, from per-core rates measured on this machine (`crate::plan`).
 use super::common::{self, markdown_table};
-use crate::corpus::{self, BuildStatus};
+use crate::corpus;
 use crate::engine::Context;
 use crate::progress::Bars;
 use crate::workers::{Pool, PoolOptions};
@@ -46,18 +46,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let preset = crate::presets::load(&args.preset)?;
     let root = common::root_with_python()?;
     let eval = super::run::eval_plan(&preset, None, None)?;
-    let count = |manifest: &str| -> anyhow::Result<(u64, u64)> {
-        let st = corpus::status(
-            &root,
-            manifest,
-            &corpus::dest_for(&root, manifest),
-            preset.controller,
-        )?;
-        let built = st.iter().filter(|s| s.status == BuildStatus::Built).count() as u64;
-        Ok((st.len() as u64, built))
-    };
-    let (datasets, built) = count(&preset.corpus)?;
-    let (heldout, heldout_built) = count(&preset.heldout)?;
+    let mut work = crate::plan::CorpusWork::default();
+    for (manifest, heldout) in [(&preset.corpus, false), (&preset.heldout, true)] {
+        let dest = corpus::dest_for(&root, manifest);
+        work.add(
+            &corpus::status(&root, manifest, &dest, preset.controller)?,
+            heldout,
+        );
+    }
     let cached = (!args.recalibrate)
         .then(|| crate::plan::cached_rates(&root, &preset))
         .flatten();
@@ -65,7 +61,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(r) => r,
         None => {
             eprintln!(
-                "plan: measuring per-core rates on one worker (a {}-step training, two proxies, one trial per task on one seen and one unseen robot)",
+                "plan: measuring per-core rates on one worker (a {}-step training, two proxies, one trial per task on one seen and one unseen robot, the collection of one dataset)",
                 crate::plan::CAL_TRAIN_STEPS
             );
             let pool = Pool::new(PoolOptions::new(root.clone(), 1)?)?;
@@ -80,15 +76,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             r
         }
     };
-    let stages = crate::plan::stages(
-        &preset,
-        methods.len() as u64,
-        datasets,
-        built + heldout_built,
-        heldout,
-        &eval,
-        &rates,
-    );
+    let stages = crate::plan::stages(&preset, methods.len() as u64, work, &eval, &rates);
     let trials = methods.len() as u64 * preset.seeds * preset.trials * eval.pairs.len() as u64;
     if args.json {
         let walls: Vec<_> = shapes
@@ -147,11 +135,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 } else {
                     s.control_steps.to_string()
                 },
-                if s.stage == "corpus" && todo > 0 {
-                    "not estimated".into()
-                } else {
-                    format!("{:.1}", todo as f64 * s.unit_core_s / 3600.0)
-                },
+                format!("{:.1}", todo as f64 * s.unit_core_s / 3600.0),
             ];
             r.extend(shapes.iter().map(|&(n, c)| hours(s.wall_s(n * c))));
             r
@@ -188,9 +172,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let head_refs: Vec<&str> = head.iter().map(String::as_str).collect();
     println!("{}", markdown_table(&head_refs, &rows));
     println!(
-        "per-core rates, measured on this machine {} (load average {}): training {:.1} steps/s, quality proxy {:.1} s + {:.0} steps/s, evaluation {:.0} control steps/s per core; {}",
+        "per-core rates, measured on this machine {} (load average {}): corpus collection {:.2} s per episode ({}), training {:.1} steps/s, quality proxy {:.1} s + {:.0} steps/s, evaluation {:.0} control steps/s per core; {}",
         rates.measured_at,
         rates.load_average,
+        rates.collect_episode_s,
+        rates.collect_dataset,
         1.0 / rates.train_step_s,
         rates.proxy_fixed_s,
         if rates.proxy_step_s > 0.0 { 1.0 / rates.proxy_step_s } else { f64::INFINITY },
