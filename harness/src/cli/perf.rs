@@ -392,14 +392,26 @@ pub(crate) fn worker_scaling(
     })
 }
 
-/// Runs episode units through `pool`, timed; the first failed episode is an error.
+/// Runs episode units through `pool`, timed, with its workers' CPU time; the first failed
+/// episode is an error.
 pub(crate) fn run_episodes(pool: &Pool, units: Vec<EpisodeJob>) -> anyhow::Result<Rate> {
+    run_episodes_on(pool, units, &|| pool_cpu_secs(pool))
+}
+
+/// Runs episode units on any executor, timed (wall clock); `cpu()` is the CPU seconds its
+/// processes have used so far (NaN where not known, as for Ray). The first failed episode is
+/// an error.
+pub(crate) fn run_episodes_on(
+    exec: &dyn crate::executor::Executor,
+    units: Vec<EpisodeJob>,
+    cpu: &dyn Fn() -> f64,
+) -> anyhow::Result<Rate> {
     let trials = units.len() as u64;
-    let cpu0 = pool_cpu_secs(pool);
+    let cpu0 = cpu();
     let t = Instant::now();
     let mut steps = 0u64;
     let mut err = None;
-    pool.run(units, |_, r| match r {
+    crate::executor::run(exec, &units, |_, r| match r {
         Ok(o) => match o.error {
             Some(e) => {
                 err.get_or_insert(e);
@@ -418,7 +430,7 @@ pub(crate) fn run_episodes(pool: &Pool, units: Vec<EpisodeJob>) -> anyhow::Resul
         trials,
         steps,
         secs,
-        cpu_secs: pool_cpu_secs(pool) - cpu0,
+        cpu_secs: cpu() - cpu0,
     })
 }
 

@@ -316,6 +316,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     let workers = common::workers(a.workers);
     let preset = crate::presets::load(&a.preset)?;
     let root = common::root_with_python()?;
+    // Checked (and refused with the local executor) before anything runs.
+    let shared = a.exec.shared(&root, &[])?;
     let preset_tasks = (!preset.tasks.is_empty()).then(|| preset.tasks.join(","));
     let pairs = common::filter_pairs(
         common::registry_pairs(None)?,
@@ -382,6 +384,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                 root: &root,
                 address,
                 workers: a.workers,
+                shared,
                 per_slot: a.scaling_episodes,
                 repeats: a.repeats,
                 json: a.json,

@@ -7,46 +7,24 @@
 //! and at `--workers` slots. At each slot count the local pool and the Ray executor run the
 //! same trials (the preset's uniform policy on one cell), alternating which goes first.
 use super::super::common::{markdown_table, median};
-use super::{alternate, Rate};
-use crate::executor::{self, Executor};
+use super::{alternate, run_episodes_on, Rate};
+use crate::executor::Executor;
 use crate::jobs::EpisodeJob;
 use crate::ray::{LocalCluster, RayExecutor, RayOptions};
 use crate::workers::{Pool, PoolOptions};
 use anyhow::Context;
-use std::time::Instant;
 
 /// Runs episode units on any executor, timed (wall clock; CPU time is not known for Ray).
-pub(crate) fn run_on(exec: &dyn Executor, units: Vec<EpisodeJob>) -> anyhow::Result<Rate> {
-    let trials = units.len() as u64;
-    let t = Instant::now();
-    let mut steps = 0u64;
-    let mut err = None;
-    executor::run(exec, &units, |_, r| match r {
-        Ok(o) => match o.error {
-            Some(e) => {
-                err.get_or_insert(e);
-            }
-            None => steps += o.steps,
-        },
-        Err(e) => {
-            err.get_or_insert(e);
-        }
-    })?;
-    if let Some(e) = err {
-        anyhow::bail!("episode failed: {e}");
-    }
-    Ok(Rate {
-        trials,
-        steps,
-        secs: t.elapsed().as_secs_f64(),
-        cpu_secs: f64::NAN,
-    })
+fn run_on(exec: &dyn Executor, units: Vec<EpisodeJob>) -> anyhow::Result<Rate> {
+    run_episodes_on(exec, units, &|| f64::NAN)
 }
 
 pub struct Setup<'a> {
     pub root: &'a std::path::Path,
     pub address: Option<String>,
     pub workers: Option<usize>,
+    /// `--shared-dir`: the policy and every other file the trials name go through it.
+    pub shared: Option<crate::shared::SharedDir>,
     pub per_slot: u64,
     pub repeats: usize,
     pub json: bool,
@@ -79,6 +57,7 @@ pub fn compare(s: Setup, make: impl Fn(u64) -> EpisodeJob) -> anyhow::Result<()>
         let pool = Pool::new(PoolOptions::new(s.root.to_path_buf(), n)?)?;
         let mut opts = RayOptions::new(s.root.to_path_buf(), address.clone());
         opts.workers = Some(n);
+        opts.shared = s.shared.clone();
         let ray = RayExecutor::connect(opts)?;
         let nodes = ray.nodes().min(n);
         let units = |i0: u64| -> Vec<EpisodeJob> {
