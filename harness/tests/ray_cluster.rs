@@ -8,7 +8,16 @@
 //!   the run finishes, Ray restarted the actor, every trial is there exactly once and equal to the
 //!   local executor's (scripted-expert trials, real successes and step counts);
 //! - a unit that kills its worker twice is recorded failed with the reason, the others finish;
-//! - a bad `--ray-address`: one-line error naming it, exit 1, nothing written.
+//! - a bad `--ray-address`: one-line error naming it, exit 1, nothing written;
+//! - `bench run --shared-dir`, the driver killed mid-evaluation and the command run again: the
+//!   same trials as an uninterrupted local run (none lost or doubled), the same policy, and the
+//!   files the units used (corpus, quality results, the policy, the actors' logs) in the shared
+//!   dir, under its mirror of the local paths;
+//! - a missing, non-folder or read-only `--shared-dir`, or one with the local executor: one line
+//!   naming the flag, exit 1, nothing written.
+mod common;
+
+use common::{kill_when_logged, lines, resume_run, trial_keys, RESUME_PRESET, RESUME_TRIALS};
 use pyramidbench::executor::{self, Executor};
 use pyramidbench::jobs::ProbeJob;
 use pyramidbench::ray::{LocalCluster, RayExecutor, RayOptions};
@@ -291,7 +300,123 @@ fn on_a_two_node_ray_cluster_outcomes_equal_the_local_executor_and_a_killed_work
     let e = got[&1].as_ref().unwrap_err();
     assert!(e.contains("failed 2 times"), "{e}");
     drop(exec);
+
+    // 4. Through a shared dir, the driver (bench) killed mid-evaluation, the command run again.
+    let preset = tmp.path().join("resume.toml");
+    std::fs::write(&preset, RESUME_PRESET).unwrap();
+    let shared = tmp.path().join("shared");
+    std::fs::create_dir(&shared).unwrap();
+    let (ray_out, local_out) = (
+        tmp.path().join("resume-ray"),
+        tmp.path().join("resume-local"),
+    );
+    let on_ray = || {
+        let mut c = resume_run(&preset, &ray_out);
+        c.args(["--executor", "ray", "--ray-address", &addr, "--shared-dir"])
+            .arg(&shared);
+        c
+    };
+    let trials = ray_out.join("trials.jsonl");
+    let mut child = on_ray().spawn().unwrap();
+    let killed_at = kill_when_logged(&mut child, &trials, 2, Duration::from_secs(600))
+        .expect("the Ray run got as far as two trials and its driver was killed");
+    assert!(killed_at < RESUME_TRIALS, "killed before the end");
+    let mut again = on_ray();
+    again.stderr(Stdio::piped());
+    ok(
+        again,
+        "the same bench run --executor ray --shared-dir again",
+    );
+    let mut local = resume_run(&preset, &local_out);
+    local.stderr(Stdio::piped());
+    ok(local, "bench run (local, uninterrupted)");
+    let recs = lines(&trials);
+    assert_eq!(recs.len(), RESUME_TRIALS, "no trial lost or logged twice");
+    assert_eq!(
+        trial_keys(&recs),
+        trial_keys(&lines(&local_out.join("trials.jsonl")))
+    );
+    assert_eq!(
+        outcomes(&trials),
+        outcomes(&local_out.join("trials.jsonl")),
+        "the same trials as the uninterrupted local run"
+    );
+    let mirror = |local: &Path| {
+        shared
+            .canonicalize()
+            .unwrap()
+            .join("mirror")
+            .join(local.strip_prefix("/").unwrap())
+    };
+    let policy = "policies/uniform-seed0/policy.pt";
+    let trained = std::fs::read(ray_out.join(policy)).unwrap();
+    assert_eq!(
+        trained,
+        std::fs::read(local_out.join(policy)).unwrap(),
+        "the policy trained through the shared dir is the local one, byte for byte"
+    );
+    assert_eq!(
+        std::fs::read(mirror(&ray_out.join(policy))).unwrap(),
+        trained,
+        "the training unit wrote it under the shared dir"
+    );
+    let cache = pyramidbench::paths::cache_dir(&root());
+    for (what, dir) in [
+        ("the corpus", cache.join("corpus/smoke")),
+        ("the held-out split", cache.join("corpus/heldout-smoke")),
+        ("the quality results", cache.join("quality")),
+    ] {
+        let n = std::fs::read_dir(mirror(&dir))
+            .map(|d| d.count())
+            .unwrap_or(0);
+        assert!(
+            n > 0,
+            "{what} travelled through the shared dir ({})",
+            mirror(&dir).display()
+        );
+    }
+    assert!(
+        !lines(&shared.join("logs/ray-pids.jsonl")).is_empty(),
+        "the actors log into the shared dir"
+    );
     drop(cluster);
+}
+
+#[test]
+fn a_bad_shared_dir_is_one_line_naming_the_flag_exit_1_nothing_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let port = {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        l.local_addr().unwrap().port()
+    };
+    let addr = format!("127.0.0.1:{port}");
+    let file = tmp.path().join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let missing = tmp.path().join("missing");
+    let here = tmp.path().to_path_buf();
+    let ray: &[&str] = &["--executor", "ray", "--ray-address", addr.as_str()];
+    let cases: [(&[&str], &Path, &str); 4] = [
+        (ray, missing.as_path(), "missing"),
+        (ray, file.as_path(), "not a directory"),
+        (ray, Path::new("/proc"), "not writable"),
+        (&[], here.as_path(), "only with --executor ray"),
+    ];
+    for (i, (flags, dir, says)) in cases.into_iter().enumerate() {
+        let out_dir = tmp.path().join(format!("run-{i}"));
+        let mut c = bench(&["run", "--method", "uniform", "--preset", "smoke"]);
+        c.arg("--out").arg(&out_dir).args(flags);
+        c.arg("--shared-dir").arg(dir);
+        let out = c.output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{err}");
+        let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert_eq!(lines.len(), 1, "one line: {err}");
+        assert!(
+            lines[0].contains("--shared-dir") && lines[0].contains(says),
+            "names the flag and why: {err}"
+        );
+        assert!(!out_dir.exists(), "nothing written");
+    }
 }
 
 #[test]
