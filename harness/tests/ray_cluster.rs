@@ -17,7 +17,9 @@
 //!   naming the flag, exit 1, nothing written.
 mod common;
 
-use common::{kill_when_logged, lines, resume_run, trial_keys, RESUME_PRESET, RESUME_TRIALS};
+use common::{
+    kill_when_logged, lines, resume_preset, resume_run, small_preset, trial_keys, RESUME_TRIALS,
+};
 use pyramidbench::executor::{self, Executor};
 use pyramidbench::jobs::ProbeJob;
 use pyramidbench::ray::{LocalCluster, RayExecutor, RayOptions};
@@ -25,62 +27,6 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
-
-const RUN_PRESET: &str = r#"
-name = "ray-run-test"
-corpus = "smoke"
-heldout = "envs/collect/corpus/heldout-smoke.toml"
-suite = "robosuite"
-seeds = 1
-trials = 3
-tasks = ["stack", "drawer"]
-robots_per_split = 1
-max_steps = 40
-record = 0
-[quality]
-steps = 20
-seeds = 1
-model = "mlp"
-[train]
-steps = 20
-batch = 64
-alignment_batch = 32
-checkpoint_every = 10
-log_every = 5
-policy = { model = "mlp", lr = 1e-3 }
-[strategy]
-k = 3
-eta = 0.1
-"#;
-
-/// Scripted-expert trials on Drawer (seen + unseen robot, the task's own step limit): real
-/// successes with step counts that differ from trial to trial.
-const EVAL_PRESET: &str = r#"
-name = "ray-eval-test"
-corpus = "smoke"
-heldout = "envs/collect/corpus/heldout-smoke.toml"
-suite = "robosuite"
-seeds = 1
-trials = 4
-tasks = ["drawer"]
-robots_per_split = 1
-max_steps = 0
-record = 0
-[quality]
-steps = 20
-seeds = 1
-model = "mlp"
-[train]
-steps = 20
-batch = 64
-alignment_batch = 32
-checkpoint_every = 10
-log_every = 5
-policy = { model = "mlp", lr = 1e-3 }
-[strategy]
-k = 3
-eta = 0.1
-"#;
 
 fn root() -> PathBuf {
     pyramidbench::paths::project_root().unwrap()
@@ -164,7 +110,11 @@ fn on_a_two_node_ray_cluster_outcomes_equal_the_local_executor_and_a_killed_work
 
     // 1. bench run: every stage's units on Ray, then the same run on the local pool.
     let preset = tmp.path().join("run.toml");
-    std::fs::write(&preset, RUN_PRESET).unwrap();
+    std::fs::write(
+        &preset,
+        small_preset("ray-run-test", 3, r#"["stack", "drawer"]"#, 40),
+    )
+    .unwrap();
     let run = |out: &Path, ray: bool| {
         let mut c = bench(&["run", "--method", "uniform", "--workers", "2", "--preset"]);
         c.arg(&preset).arg("--out").arg(out);
@@ -195,7 +145,13 @@ fn on_a_two_node_ray_cluster_outcomes_equal_the_local_executor_and_a_killed_work
 
     // 2. Scripted-expert trials on Ray; one Ray worker killed by pid once trials are running.
     let preset = tmp.path().join("eval.toml");
-    std::fs::write(&preset, EVAL_PRESET).unwrap();
+    // Scripted-expert trials on Drawer (seen + unseen robot, the task's own step limit): real
+    // successes with step counts that differ from trial to trial.
+    std::fs::write(
+        &preset,
+        small_preset("ray-eval-test", 4, r#"["drawer"]"#, 0),
+    )
+    .unwrap();
     let eval = |out: &Path| {
         let mut c = bench(&[
             "eval",
@@ -303,7 +259,7 @@ fn on_a_two_node_ray_cluster_outcomes_equal_the_local_executor_and_a_killed_work
 
     // 4. Through a shared dir, the driver (bench) killed mid-evaluation, the command run again.
     let preset = tmp.path().join("resume.toml");
-    std::fs::write(&preset, RESUME_PRESET).unwrap();
+    std::fs::write(&preset, resume_preset()).unwrap();
     let shared = tmp.path().join("shared");
     std::fs::create_dir(&shared).unwrap();
     let (ray_out, local_out) = (

@@ -2,14 +2,14 @@
 //! nothing counted twice. (The same on a Ray cluster, driver killed: `ray_cluster.rs`.)
 mod common;
 
-use common::{kill_when_logged, lines, resume_run, trial_keys, RESUME_PRESET, RESUME_TRIALS};
+use common::{kill_when_logged, lines, resume_preset, resume_run, trial_keys, RESUME_TRIALS};
 use std::time::Duration;
 
 #[test]
 fn a_killed_run_redoes_only_the_missing_trials() {
     let tmp = tempfile::tempdir().unwrap();
     let preset = tmp.path().join("preset.toml");
-    std::fs::write(&preset, RESUME_PRESET).unwrap();
+    std::fs::write(&preset, resume_preset()).unwrap();
     let out = tmp.path().join("run");
     let trials = out.join("trials.jsonl");
 

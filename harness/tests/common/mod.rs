@@ -5,17 +5,21 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// One task, two robots (one seen, one unseen), four trials each: 8 trials of 25 steps at most.
-pub const RESUME_PRESET: &str = r#"
-name = "resume-test"
+/// A small preset on the smoke corpus: `trials` per cell of `tasks` (a TOML list) on one seen
+/// and one unseen robot, at most `max_steps` control steps (0: each task's own limit), no
+/// recordings, a 20-step policy.
+pub fn small_preset(name: &str, trials: u64, tasks: &str, max_steps: u64) -> String {
+    format!(
+        r#"
+name = "{name}"
 corpus = "smoke"
 heldout = "envs/collect/corpus/heldout-smoke.toml"
 suite = "robosuite"
 seeds = 1
-trials = 4
-tasks = ["stack"]
+trials = {trials}
+tasks = {tasks}
 robots_per_split = 1
-max_steps = 25
+max_steps = {max_steps}
 record = 0
 [quality]
 steps = 20
@@ -27,13 +31,20 @@ batch = 64
 alignment_batch = 32
 checkpoint_every = 10
 log_every = 5
-policy = { model = "mlp", lr = 1e-3 }
+policy = {{ model = "mlp", lr = 1e-3 }}
 [strategy]
 k = 3
 eta = 0.1
-"#;
+"#
+    )
+}
 
-/// Trials of a [`RESUME_PRESET`] run: 1 task x 2 robots x 4.
+/// The resume test's preset: one task, two robots, four trials each, 25 steps at most.
+pub fn resume_preset() -> String {
+    small_preset("resume-test", 4, r#"["stack"]"#, 25)
+}
+
+/// Trials of a [`resume_preset`] run: 1 task x 2 robots x 4.
 pub const RESUME_TRIALS: usize = 8;
 
 /// `bench run --method uniform --workers 1` of `preset` into `out`, output discarded.
