@@ -247,3 +247,65 @@ fn mismatched_frames_are_rejected_with_the_culprit() {
     assert!(rec.is_empty());
     assert!(rec.write(Path::new("/nonexistent/x.rrd"), None).is_err());
 }
+
+/// `x.y.z` of the first token of `text` that is a version number.
+fn version_in(text: &str) -> Option<[u8; 3]> {
+    text.split_whitespace().find_map(|tok| {
+        let parts: Vec<u8> = tok
+            .trim_start_matches('v')
+            .split('.')
+            .map(|p| p.parse().ok())
+            .collect::<Option<_>>()?;
+        <[u8; 3]>::try_from(parts).ok()
+    })
+}
+
+/// A user opening our recordings with the viewer the lock installs gets no version warning: the
+/// writer version in the file's header (bytes 4..8 after the `RRF2` magic: major, minor, patch)
+/// is the version of the venv's rerun CLI (`rerun --version`) and of its Python SDK
+/// (`rerun.__version__`), the SDK reads the recording back (`rerun.dataframe.load_recording`), and
+/// neither the viewer's decoder (`rerun rrd print`) nor the SDK says "newer than the local Rerun
+/// version".
+#[test]
+fn recordings_carry_the_viewers_version_and_open_without_a_version_warning() {
+    let Some(cli) = rerun_cli() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("episode.rrd");
+    synthetic_episode(12).write(&path, None).expect("episode written");
+    let bytes = std::fs::read(&path).unwrap();
+    assert_eq!(&bytes[..4], b"RRF2", "not an rrd file");
+    let written = [bytes[4], bytes[5], bytes[6]];
+
+    let v = rerun(&cli, dir.path(), &["--version"]);
+    let v_text = String::from_utf8_lossy(&v.stdout).to_string();
+    let viewer = version_in(&v_text).unwrap_or_else(|| panic!("no version in {v_text:?}"));
+    assert_eq!(
+        written, viewer,
+        "the file was written by rerun {written:?}, the venv's viewer is {viewer:?} ({v_text})"
+    );
+
+    let printed = rerun(&cli, dir.path(), &["rrd", "print", &path.to_string_lossy()]);
+    let all = String::from_utf8_lossy(&printed.stdout).to_string()
+        + &String::from_utf8_lossy(&printed.stderr);
+    assert!(printed.status.success(), "{all}");
+    assert!(!all.contains("newer than the local"), "{all}");
+
+    let python = cli.with_file_name("python");
+    let script = "import sys, rerun as rr\n\
+                  rec = rr.dataframe.load_recording(sys.argv[1])\n\
+                  print(rr.__version__, rec.application_id())\n";
+    let out = Command::new(&python)
+        .args(["-c", script, &path.to_string_lossy()])
+        .env("HOME", dir.path())
+        .output()
+        .expect("the venv's python runs");
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout).to_string(),
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    );
+    assert!(out.status.success(), "{stderr}");
+    let sdk = version_in(&stdout).unwrap_or_else(|| panic!("no version in {stdout:?}"));
+    assert_eq!(written, sdk, "file {written:?}, Python SDK {stdout}");
+    assert!(stdout.contains("pyramidbench"), "application id: {stdout}");
+    assert!(!stderr.contains("newer than the local"), "{stderr}");
+}
