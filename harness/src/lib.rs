@@ -11,6 +11,7 @@
 //! - [`sim`]: the environment boundary: a Rust-owned episode loop over Python simulators.
 //! - [`workers`]: worker processes (`bench` re-executed), a typed protocol over stdio.
 //! - [`ray`]: the same units on a Ray cluster (one `bench worker` per Ray actor).
+//! - [`lerobot_export`]: built datasets copied out for LeRobot's own loader (`bench data export`).
 //! - [`mixture`]: mixture strategies, each registered by name.
 //! - [`theory`]: the paper's closed forms, the exact mixture loss and the scaling-law fit.
 //! - [`stats`]: Welch's t-test, Wilson intervals, detectable effects, sequential tests.
@@ -20,6 +21,7 @@ pub mod engine;
 pub mod errors;
 pub mod executor;
 pub mod jobs;
+pub mod lerobot_export;
 pub mod mixture;
 pub mod paths;
 pub mod plan;

@@ -1,4 +1,4 @@
-//! `bench data build|list|inspect|import|remove`: the demonstration corpus.
+//! `bench data build|list|inspect|export|import|remove`: the demonstration corpus.
 use super::common::{self, markdown_table};
 use crate::corpus;
 use crate::corpus::BuildStatus;
@@ -52,6 +52,27 @@ pub enum DataCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Copies built datasets to OUT/pyramidbench/<name>/ for LeRobot's own loader (repo id
+    /// pyramidbench/<name>), with OUT/export.json listing them.
+    Export {
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "default")]
+        preset: String,
+        /// Only these datasets, of the corpus or the held-out split (comma list); default every
+        /// corpus dataset.
+        #[arg(long)]
+        only: Option<String>,
+        /// The held-out datasets too (without --only).
+        #[arg(long)]
+        heldout: bool,
+        /// Replace datasets already in OUT.
+        #[arg(long)]
+        force: bool,
+        /// The control path the datasets were built by (default: the preset's).
+        #[arg(long)]
+        controller: Option<ControlPath>,
+    },
     /// Registers an external LeRobot v3.0 dataset as a source (validated first).
     Import {
         path: PathBuf,
@@ -79,6 +100,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             controller,
         } => list(&preset, json, controller),
         DataCommand::Inspect { name, preset, json } => inspect(&name, &preset, json),
+        DataCommand::Export {
+            out,
+            preset,
+            only,
+            heldout,
+            force,
+            controller,
+        } => export(crate::lerobot_export::ExportRequest {
+            preset,
+            only: only.map(|s| s.split(',').map(|x| x.trim().to_string()).collect()),
+            heldout,
+            out,
+            force,
+            controller,
+        }),
         DataCommand::Import { path, name } => import(&path, name),
         DataCommand::Remove { name } => remove(&name),
     }
@@ -310,6 +346,45 @@ fn inspect(name: &str, preset: &str, json: bool) -> anyhow::Result<()> {
             .map(|(k, v)| vec![k.clone(), v.to_string().trim_matches('"').to_string()])
             .collect();
         println!("{}", markdown_table(&["field", "value"], &rows));
+    }
+    Ok(())
+}
+
+fn export(req: crate::lerobot_export::ExportRequest) -> anyhow::Result<()> {
+    let root = common::root_with_python()?;
+    let rows = crate::lerobot_export::export(&root, &req)?;
+    let table: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            vec![
+                r.repo_id.clone(),
+                r.episodes.to_string(),
+                r.frames.to_string(),
+                r.profile.clone(),
+                r.embodiments.join(","),
+            ]
+        })
+        .collect();
+    println!(
+        "{}",
+        markdown_table(
+            &["repo_id", "episodes", "frames", "profile", "embodiments"],
+            &table
+        )
+    );
+    let out = req.out.canonicalize().unwrap_or(req.out.clone());
+    println!(
+        "{} LeRobot v3.0 datasets in {} (index: {})",
+        rows.len(),
+        out.display(),
+        out.join(crate::lerobot_export::INDEX_FILE).display(),
+    );
+    if let Some(first) = rows.first() {
+        println!(
+            "load one with LeRobotDataset(\"{}\", root=\"{}\")",
+            first.repo_id,
+            out.join(&first.root).display()
+        );
     }
     Ok(())
 }
