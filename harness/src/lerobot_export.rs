@@ -14,8 +14,9 @@
 //! `OUT/export.json` lists what the folder holds (name, repo id, folder, episodes, frames,
 //! profile, embodiments, held-out or not, content hash). Every dataset is copied into a temporary sibling,
 //! validated as LeRobot v3.0 there (`envs/collect/lerobot_v3.py`), then renamed into place, so
-//! a dataset folder that exists is whole. Nothing is written when a named dataset is not built
-//! or a destination exists without `force`.
+//! a dataset folder that exists is whole; concurrent exports into one folder take turns (a lock
+//! on `OUT/.export.lock`). Nothing is written when a named dataset is not built or a destination
+//! exists without `force`.
 use crate::corpus::{self, BuildStatus, DatasetStatus};
 use crate::errors::{BenchError, Result};
 use crate::sim::ControlPath;
@@ -27,6 +28,8 @@ use std::path::{Path, PathBuf};
 pub const NAMESPACE: &str = "pyramidbench";
 /// The index of an export folder.
 pub const INDEX_FILE: &str = "export.json";
+/// Held while an export writes into the folder.
+pub const LOCK_FILE: &str = ".export.lock";
 
 /// What to export.
 #[derive(Debug, Clone)]
@@ -129,20 +132,17 @@ pub fn export(root: &Path, req: &ExportRequest) -> Result<Vec<Exported>> {
             statuses.push((s, heldout, dest.clone()));
         }
     }
-    let plain: Vec<(DatasetStatus, bool)> = statuses
-        .iter()
-        .map(|(s, h, _)| (s.clone(), *h))
-        .collect();
+    let plain: Vec<(DatasetStatus, bool)> =
+        statuses.iter().map(|(s, h, _)| (s.clone(), *h)).collect();
     let chosen = select(&plain, req.only.as_deref(), req.heldout, &req.preset)?;
+    // One export into a folder at a time (the index is read, merged and rewritten).
+    let _lock = crate::paths::FileLock::wait(&req.out.join(LOCK_FILE))?;
     for (s, _) in &chosen {
         let target = dataset_dir(&req.out, &s.name);
         if target.exists() && !req.force {
             return Err(BenchError::invalid(
                 "--out",
-                format!(
-                    "{} exists (pass --force to replace it)",
-                    target.display()
-                ),
+                format!("{} exists (pass --force to replace it)", target.display()),
             ));
         }
     }
@@ -153,7 +153,8 @@ pub fn export(root: &Path, req: &ExportRequest) -> Result<Vec<Exported>> {
             .find(|(t, _, _)| t.name == s.name)
             .map(|(_, _, dest)| dest.join(&s.name))
             .unwrap_or_default();
-        let (episodes, frames, content_hash) = copy_validated(&src, &dataset_dir(&req.out, &s.name))?;
+        let (episodes, frames, content_hash) =
+            copy_validated(&src, &dataset_dir(&req.out, &s.name))?;
         rows.push(Exported {
             name: s.name.clone(),
             repo_id: format!("{NAMESPACE}/{}", s.name),
@@ -300,7 +301,10 @@ mod tests {
         let e = select(&all, Some(&["zz".to_string()]), false, "p")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("unknown dataset 'zz'") && e.contains("a, b, h"), "{e}");
+        assert!(
+            e.contains("unknown dataset 'zz'") && e.contains("a, b, h"),
+            "{e}"
+        );
 
         let mut stale = st("b", BuildStatus::Stale);
         stale.problem = Some("data/chunk-000/file-000.parquet is missing".into());

@@ -271,7 +271,9 @@ fn recordings_carry_the_viewers_version_and_open_without_a_version_warning() {
     let Some(cli) = rerun_cli() else { return };
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("episode.rrd");
-    synthetic_episode(12).write(&path, None).expect("episode written");
+    synthetic_episode(12)
+        .write(&path, None)
+        .expect("episode written");
     let bytes = std::fs::read(&path).unwrap();
     assert_eq!(&bytes[..4], b"RRF2", "not an rrd file");
     let written = [bytes[4], bytes[5], bytes[6]];
