@@ -55,6 +55,7 @@ pub enum DataCommand {
     /// Copies built datasets to OUT/pyramidbench/<name>/ for LeRobot's own loader (repo id
     /// pyramidbench/<name>), with OUT/export.json listing them.
     Export {
+        /// The export folder (created if missing).
         #[arg(long)]
         out: PathBuf,
         #[arg(long, default_value = "default")]
