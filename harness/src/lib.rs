@@ -12,6 +12,7 @@
 //! - [`workers`]: worker processes (`bench` re-executed), a typed protocol over stdio.
 //! - [`ray`]: the same units on a Ray cluster (one `bench worker` per Ray actor).
 //! - [`shared`]: `--shared-dir`, the folder units' files travel through on a cluster.
+//! - [`lerobot_export`]: built datasets copied out for LeRobot's own loader (`bench data export`).
 //! - [`mixture`]: mixture strategies, each registered by name.
 //! - [`theory`]: the paper's closed forms, the exact mixture loss and the scaling-law fit.
 //! - [`stats`]: Welch's t-test, Wilson intervals, detectable effects, sequential tests.
@@ -21,6 +22,7 @@ pub mod engine;
 pub mod errors;
 pub mod executor;
 pub mod jobs;
+pub mod lerobot_export;
 pub mod mixture;
 pub mod paths;
 pub mod plan;
