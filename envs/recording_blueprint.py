@@ -9,9 +9,10 @@ Layout: left, a 3D view of ``/world`` (Z up, from the recording's ``ViewCoordina
 the arena's walls and floor (``/world/scene/world/**``: MuJoCo's world body), so the viewer frames
 the robot, the table and the task's objects; right, separate time series for the actions
 (``/plots/action``), the gripper, reward / return / progress / success, and the text log.
-The Rust crate (rerun 0.23.4) has the blueprint archetypes but no builder, so the layout is made
-with the Python SDK's ``rerun.blueprint`` (one file per run folder; every episode recording
-shares the application id ``pyramidbench`` the blueprint is for).
+The Rust crate (rerun 0.23.1, the SDK's and viewer's version in uv.lock) has the blueprint
+archetypes but no builder, so the layout is made with the Python SDK's ``rerun.blueprint`` (one
+file per run folder; every episode recording shares the application id ``pyramidbench`` the
+blueprint is for).
 """
 
 from __future__ import annotations
