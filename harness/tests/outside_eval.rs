@@ -9,32 +9,14 @@ use pyramidbench::workers::{Pool, PoolOptions};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const PRESET: &str = r#"
-name = "outside-test"
-corpus = "smoke"
-heldout = "envs/collect/corpus/heldout-smoke.toml"
-suite = "robosuite"
-seeds = 1
-trials = 3
-tasks = ["drawer"]
-robots_per_split = 1
-max_steps = 0
-record = 1
-[quality]
-steps = 20
-seeds = 1
-model = "mlp"
-[train]
-steps = 20
-batch = 64
-alignment_batch = 32
-checkpoint_every = 10
-log_every = 5
-policy = { model = "mlp", lr = 1e-3 }
-[strategy]
-k = 3
-eta = 0.1
-"#;
+// Shared with the resume tests (`common::small_preset`): 3 Drawer trials on one seen and one
+// unseen robot, with the first trial of each cell recorded.
+#[allow(dead_code)] // this test uses only the preset of `common`
+mod common;
+
+fn preset_text() -> String {
+    common::small_preset("outside-test", 3, r#"["drawer"]"#, 0).replace("record = 0", "record = 1")
+}
 
 const SPEC: &str = "policies.examples.scripted_expert:make";
 
@@ -57,7 +39,7 @@ fn trials(dir: &Path) -> Vec<serde_json::Value> {
 fn outside_expert_reproduces_the_expert_controller_on_the_same_trials() {
     let tmp = tempfile::tempdir().unwrap();
     let preset = tmp.path().join("preset.toml");
-    std::fs::write(&preset, PRESET).unwrap();
+    std::fs::write(&preset, preset_text()).unwrap();
     let out = tmp.path().join("eval");
     let (p, o) = (preset.to_str().unwrap(), out.to_str().unwrap());
     let args = [

@@ -367,18 +367,7 @@ fn report_flags_a_collapse_and_compares_the_alignment_targets() {
         .collect();
     make_run(&run, &methods, 2, 10, 3, None);
     // pyramidmix seed 0 runs onto Tier 3, as measured in issue 20: 0.41/0.33/0.26 → 0.005/0.027/0.968.
-    let mut rows = Vec::new();
-    for (step, w) in [(0u64, [0.41, 0.33, 0.26]), (1000, [0.005, 0.027, 0.968])] {
-        for (k, v) in w.iter().enumerate() {
-            rows.push(WeightRow {
-                step,
-                kind: WeightKind::WeightTier,
-                index: k as u64 + 1,
-                name: format!("tier{}", k + 1),
-                value: *v,
-            });
-        }
-    }
+    let rows = tier_rows(&[(0, [0.41, 0.33, 0.26]), (1000, [0.005, 0.027, 0.968])]);
     write_weights(&weights_path(&run, "pyramidmix", 0), &rows).unwrap();
     // Held-out losses base and base + 0.02 over the two seeds: mean base + 0.01, std 0.0141.
     for (i, (m, _)) in methods.iter().enumerate() {
@@ -500,18 +489,7 @@ fn a_tier_that_starts_at_one_is_no_collapse() {
         5,
         None,
     );
-    let mut rows = Vec::new();
-    for step in [0u64, 1000] {
-        for (k, v) in [1.0, 0.0, 0.0].iter().enumerate() {
-            rows.push(WeightRow {
-                step,
-                kind: WeightKind::WeightTier,
-                index: k as u64 + 1,
-                name: format!("tier{}", k + 1),
-                value: *v,
-            });
-        }
-    }
+    let rows = tier_rows(&[(0, [1.0, 0.0, 0.0]), (1000, [1.0, 0.0, 0.0])]);
     write_weights(&weights_path(&run, "quality-filter", 0), &rows).unwrap();
     let (ok, text) = bench(&[
         "report",
@@ -523,4 +501,21 @@ fn a_tier_that_starts_at_one_is_no_collapse() {
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("No collapse"), "{md}");
     assert!(!md.contains("quality-filter seed 0: Tier 1"), "{md}");
+}
+
+/// Tier-weight rows of a weights log: (step, weights of tiers 1..3).
+fn tier_rows(at: &[(u64, [f64; 3])]) -> Vec<WeightRow> {
+    let mut rows = Vec::new();
+    for (step, w) in at {
+        for (k, v) in w.iter().enumerate() {
+            rows.push(WeightRow {
+                step: *step,
+                kind: WeightKind::WeightTier,
+                index: k as u64 + 1,
+                name: format!("tier{}", k + 1),
+                value: *v,
+            });
+        }
+    }
+    rows
 }

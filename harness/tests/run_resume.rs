@@ -3,6 +3,7 @@
 mod common;
 
 use common::{kill_when_logged, lines, resume_preset, resume_run, trial_keys, RESUME_TRIALS};
+use std::process::Command;
 use std::time::Duration;
 
 #[test]
@@ -38,7 +39,7 @@ fn a_killed_run_redoes_only_the_missing_trials() {
     assert_eq!(counted, RESUME_TRIALS as u64);
 }
 
-/// `bench(preset, out)` with stderr kept: (success, stderr).
+/// A `bench run` with its stderr kept: (success, stderr).
 fn run_kept(mut c: Command) -> (bool, String) {
     let o = c.stderr(std::process::Stdio::piped()).output().unwrap();
     (
@@ -50,7 +51,7 @@ fn run_kept(mut c: Command) -> (bool, String) {
 #[test]
 fn a_folder_of_another_preset_content_is_refused_and_the_same_content_resumes() {
     let tmp = tempfile::tempdir().unwrap();
-    let small = PRESET.replace("trials = 4", "trials = 1");
+    let small = resume_preset().replace("trials = 4", "trials = 1");
     let write = |name: &str, text: &str| {
         let p = tmp.path().join(name);
         std::fs::write(&p, text).unwrap();
@@ -58,7 +59,7 @@ fn a_folder_of_another_preset_content_is_refused_and_the_same_content_resumes() 
     };
     let preset = write("preset.toml", &small);
     let out = tmp.path().join("run");
-    let (ok, err) = run_kept(bench(&preset, &out));
+    let (ok, err) = run_kept(resume_run(&preset, &out));
     assert!(ok, "the first run finishes: {err}");
     let files = || {
         [
@@ -76,7 +77,7 @@ fn a_folder_of_another_preset_content_is_refused_and_the_same_content_resumes() 
         &small.replace("[train]\nsteps = 20", "[train]\nsteps = 40"),
     );
     assert_ne!(std::fs::read(&changed).unwrap(), small.as_bytes());
-    let (ok, err) = run_kept(bench(&changed, &out));
+    let (ok, err) = run_kept(resume_run(&changed, &out));
     assert!(!ok, "a changed preset is refused");
     let line = err.lines().last().unwrap_or("");
     assert!(
@@ -96,7 +97,7 @@ fn a_folder_of_another_preset_content_is_refused_and_the_same_content_resumes() 
             .replace("seeds = 1\ntrials = 1", "seeds = 3\ntrials = 5")
             .replace("record = 0", "record = 2"),
     );
-    let mut c = bench(&same, &out);
+    let mut c = resume_run(&same, &out);
     c.args(["--seeds", "1", "--trials", "1", "--record", "0"]);
     let (ok, err) = run_kept(c);
     assert!(ok, "{err}");
@@ -109,13 +110,13 @@ fn a_folder_of_another_preset_content_is_refused_and_the_same_content_resumes() 
         serde_json::from_slice(&std::fs::read(&run_json).unwrap()).unwrap();
     meta.as_object_mut().unwrap().remove("fingerprint");
     std::fs::write(&run_json, serde_json::to_vec_pretty(&meta).unwrap()).unwrap();
-    let (ok, err) = run_kept(bench(&preset, &out));
+    let (ok, err) = run_kept(resume_run(&preset, &out));
     assert!(ok, "{err}");
     assert_eq!(err.matches("records no fingerprint").count(), 1, "{err}");
     let meta: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&run_json).unwrap()).unwrap();
     assert_eq!(meta["fingerprint"]["train.steps"], 20, "{meta}");
-    let (ok, err) = run_kept(bench(&changed, &out));
+    let (ok, err) = run_kept(resume_run(&changed, &out));
     assert!(
         !ok && err.contains("train.steps is 20 there, 40 now"),
         "{err}"

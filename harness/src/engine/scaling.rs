@@ -612,34 +612,7 @@ mod tests {
 
     #[test]
     fn the_report_reads_back_as_the_scaling_format() {
-        let r = ScalingReport {
-            scaling: results::Scaling {
-                points: vec![ScalingPoint { n: 3, loss: 1.5 }],
-                a: 2.0,
-                beta: 0.3,
-                l_inf: 0.1,
-            },
-            a_ci: [1.0, 3.0],
-            beta_ci: [0.2, 0.4],
-            l_inf_ci: [0.0, 0.2],
-            ci_level: 0.95,
-            sse: 0.0,
-            bootstrap: 10,
-            preset: "smoke".into(),
-            corpus: "smoke".into(),
-            method: "uniform".into(),
-            policy: serde_json::Value::Null,
-            steps: 1,
-            seed: 0,
-            seeds: 1,
-            datasets: vec![],
-            heldout: vec![],
-            sizes: vec![],
-            corpus_fingerprint: "f".into(),
-            warnings: vec![],
-            usable: true,
-            written: None,
-        };
+        let r = report(0.3, "f", &crate::presets::load("smoke").unwrap());
         let back: results::Scaling =
             serde_json::from_slice(&serde_json::to_vec(&r).unwrap()).unwrap();
         assert_eq!(back, r.scaling);
