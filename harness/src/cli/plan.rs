@@ -13,6 +13,9 @@ pub struct Args {
     /// Strategies of the run (comma list or `all`, as `bench run --method`).
     #[arg(long, default_value = "all")]
     pub method: String,
+    /// Baselines run beside them, as `bench run --baselines` (default: the preset's).
+    #[arg(long)]
+    pub baselines: Option<String>,
     /// Cluster shapes to time, NODESxCORES, comma separated.
     #[arg(long, value_delimiter = ',', default_value = "1x2,4x16,16x32,64x32")]
     pub cluster: Vec<String>,
@@ -34,7 +37,7 @@ fn hours(s: f64) -> String {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let methods = super::run::parse_methods(&args.method)?;
+    let requested = super::run::parse_methods(&args.method)?;
     let shapes = args
         .cluster
         .iter()
@@ -44,6 +47,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         })
         .collect::<Result<Vec<_>, _>>()?;
     let preset = crate::presets::load(&args.preset)?;
+    // What `bench run` would train and evaluate: the baselines, then the requested methods.
+    let baselines = super::run::parse_baselines(args.baselines.as_deref(), &preset.baselines)?;
+    let methods = super::run::with_baselines(&requested, &baselines);
     let root = common::root_with_python()?;
     let eval = super::run::eval_plan(&preset, None, None)?;
     let mut work = crate::plan::CorpusWork::default();
