@@ -382,14 +382,7 @@ fn report_flags_a_collapse_and_compares_the_alignment_targets() {
             .unwrap();
         }
     }
-    let (ok, text) = bench(&[
-        "report",
-        run.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(ok, "{text}");
-    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let md = report_md(&run, &out);
     assert!(md.contains("**Collapse**"), "{md}");
     assert!(md.contains("- pyramidmix seed 0: Tier 3 at 0.968"), "{md}");
     assert!(
@@ -491,14 +484,7 @@ fn a_tier_that_starts_at_one_is_no_collapse() {
     );
     let rows = tier_rows(&[(0, [1.0, 0.0, 0.0]), (1000, [1.0, 0.0, 0.0])]);
     write_weights(&weights_path(&run, "quality-filter", 0), &rows).unwrap();
-    let (ok, text) = bench(&[
-        "report",
-        run.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(ok, "{text}");
-    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let md = report_md(&run, &out);
     assert!(md.contains("No collapse"), "{md}");
     assert!(!md.contains("quality-filter seed 0: Tier 1"), "{md}");
 }
@@ -518,4 +504,16 @@ fn tier_rows(at: &[(u64, [f64; 3])]) -> Vec<WeightRow> {
         }
     }
     rows
+}
+
+/// `bench report RUN --out OUT`, which must succeed, and the Markdown it wrote.
+fn report_md(run: &Path, out: &Path) -> String {
+    let (ok, text) = bench(&[
+        "report",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{text}");
+    std::fs::read_to_string(out.join("report.md")).unwrap()
 }
