@@ -56,8 +56,10 @@ def exported(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
 
 
 def _files(d: Path) -> dict[str, bytes]:
+    """Every exported file and its bytes; the folder lock (it holds the pid of whichever `bench`
+    last took it) is bookkeeping, not output."""
     return {p.relative_to(d).as_posix(): p.read_bytes() for p in sorted(d.rglob("*"))
-            if p.is_file()}
+            if p.is_file() and p.name != ".export.lock"}
 
 
 def _frames(root: Path) -> pa.Table:
