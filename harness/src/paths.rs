@@ -103,17 +103,23 @@ pub fn cache_dir(root: &Path) -> PathBuf {
     }
 }
 
-/// Writes `bytes` to `path` atomically: a temporary sibling, fsync, then rename. A write that
-/// fails (a full disk) removes its temporary file and names `path`; `path` keeps its old bytes.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    use std::io::Write;
+/// The temporary sibling `.NAME.tmp-PID` a write-then-rename of `path` writes first (`fallback`
+/// names a path without a file name); its parent folder is created.
+pub fn temp_sibling(path: &Path, fallback: &str) -> Result<PathBuf> {
     let parent = path.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(parent).map_err(|e| BenchError::io(parent, e))?;
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+        .unwrap_or_else(|| fallback.into());
+    Ok(parent.join(format!(".{name}.tmp-{}", std::process::id())))
+}
+
+/// Writes `bytes` to `path` atomically: a temporary sibling, fsync, then rename. A write that
+/// fails (a full disk) removes its temporary file and names `path`; `path` keeps its old bytes.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    use std::io::Write;
+    let tmp = temp_sibling(path, "out")?;
     let written = std::fs::File::create(&tmp).and_then(|mut f| {
         f.write_all(bytes)?;
         f.sync_all()

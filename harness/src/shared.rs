@@ -325,13 +325,7 @@ fn copy_file(src: &Path, meta: &std::fs::Metadata, dst: &Path) -> Result<bool> {
         Ok(d) if d.is_dir() => remove_all(dst)?,
         _ => {}
     }
-    let parent = dst.parent().unwrap_or(Path::new("/"));
-    std::fs::create_dir_all(parent).map_err(|e| BenchError::io(parent, e))?;
-    let name = dst
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "file".into());
-    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+    let tmp = crate::paths::temp_sibling(dst, "file")?;
     let done = (|| -> std::io::Result<()> {
         std::fs::copy(src, &tmp)?;
         let f = std::fs::OpenOptions::new().write(true).open(&tmp)?;
