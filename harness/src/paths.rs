@@ -215,6 +215,9 @@ pub fn clean_dead_temps(dir: &Path, depth: usize) -> Vec<PathBuf> {
 /// The lock file of a run folder.
 pub const LOCK_FILE: &str = ".lock";
 
+/// How long a contended [`DirLock`] is retried before it is refused (see [`DirLock::acquire`]).
+pub const LOCK_GRACE: std::time::Duration = std::time::Duration::from_secs(3);
+
 /// An exclusive `flock` on `DIR/.lock`, held while the value lives. The kernel drops it when the
 /// holder exits however it dies (kill -9 included), so a lock left by a dead process is simply
 /// taken over; the file only carries the holder's pid for the message.
@@ -225,9 +228,9 @@ pub struct DirLock {
 }
 
 impl DirLock {
-    /// Takes the lock of `dir` (created if missing) or refuses at once with a one-line error
-    /// naming the folder and the pid holding it; once taken, removes the temporary files of
-    /// dead processes under `dir` ([`clean_dead_temps`]).
+    /// Takes the lock of `dir` (created if missing) or, still held after [`LOCK_GRACE`],
+    /// refuses with a one-line error naming the folder and the pid holding it; once taken,
+    /// removes the temporary files of dead processes under `dir` ([`clean_dead_temps`]).
     pub fn acquire(dir: &Path) -> Result<DirLock> {
         use std::io::{Read, Seek, Write};
         use std::os::unix::io::AsRawFd;
@@ -241,8 +244,23 @@ impl DirLock {
             .write(true)
             .open(&path)
             .map_err(io)?;
-        // SAFETY: flock on a descriptor this function owns.
-        let rc = unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+        // A lock just released can still look held for an instant: a child forked by this
+        // process (a worker, a test's subprocess) holds a copy of the descriptor until its exec
+        // closes it (O_CLOEXEC). Contention is therefore retried for LOCK_GRACE before refusing.
+        let t0 = std::time::Instant::now();
+        let mut rc;
+        loop {
+            // SAFETY: flock on a descriptor this function owns.
+            rc = unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+            if rc == 0 || t0.elapsed() >= LOCK_GRACE {
+                break;
+            }
+            let err = std::io::Error::last_os_error();
+            if err.kind() != std::io::ErrorKind::WouldBlock {
+                return Err(io(err));
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
         if rc != 0 {
             let err = std::io::Error::last_os_error();
             if err.kind() != std::io::ErrorKind::WouldBlock {
@@ -357,13 +375,9 @@ mod tests {
         assert!(e.contains(&format!("pid {}", std::process::id())), "{e}");
         assert!(!e.contains('\n'));
         drop(held);
-        // Freed at once, except for the instant another test's fork holds a copy of the
-        // descriptor before its exec closes it (O_CLOEXEC).
-        let t0 = std::time::Instant::now();
-        while let Err(e) = DirLock::acquire(d.path()) {
-            assert!(t0.elapsed().as_secs() < 5, "lock not freed: {e}");
-            std::thread::sleep(std::time::Duration::from_millis(10));
-        }
+        // Freed at once; the grace period covers the instant another test's fork holds a copy
+        // of the descriptor before its exec closes it (O_CLOEXEC).
+        DirLock::acquire(d.path()).unwrap();
     }
 
     #[test]
