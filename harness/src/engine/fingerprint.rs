@@ -9,13 +9,17 @@
 //! - the effective evaluation: eval seed, tasks, seen and unseen robots, control path (the
 //!   preset's values after `--eval-seed`, `--tasks`, `--embodiments`, `--controller`);
 //! - once the corpus stage has run, its corpus fingerprint ([`super::reuse::corpus_fingerprint`]:
-//!   every dataset's content metadata, imports included) and the β̂ the strategies use.
+//!   every dataset's content metadata, imports included) and the β̂ the strategies use;
+//! - the code ([`code_field`], `code.sha256`): the `bench` binary and every Python, TOML and
+//!   Rust source under `envs/`, `policies/` and `embodiments/`, the same hash the baseline cache
+//!   keys on ([`super::reuse::code_fingerprint`]). A rebuilt binary or an edited task, expert or
+//!   model makes the folder refuse to resume (its trials came from other code).
 //!
 //! Left out on purpose: the preset's name (`run.json`'s `preset`, checked apart), `seeds`,
 //! `trials`, `baselines` (run.json's methods, seeds and trials say what ran and are checked
 //! apart), `record`, and how the run executes (`--workers`, `--executor`): none changes a
-//! trial's outcome. The code revision is recorded (`git_rev`) but not compared, so a folder
-//! stays resumable across commits.
+//! trial's outcome. The git revision is recorded (`git_rev`) but not compared: a commit that
+//! changes only documentation or tests leaves the code hash, and the folder resumable.
 use super::{EvalPlan, RunRequest};
 use crate::errors::{BenchError, Result};
 use crate::results::fingerprint::{first_difference, Difference, Fingerprint};
@@ -92,6 +96,14 @@ pub fn of_run(root: &Path, req: &RunRequest, plan: &EvalPlan) -> Fields {
         flatten(name, section.unwrap_or(Value::Null), &mut out);
     }
     out
+}
+
+/// The code a run's results depend on: `code.sha256` ([`super::reuse::code_fingerprint`]).
+pub fn code_field(root: &Path) -> Result<Fields> {
+    Ok(vec![(
+        "code.sha256".into(),
+        json!(super::reuse::code_fingerprint(root)?),
+    )])
 }
 
 /// The fields known once the corpus is built: its fingerprint.

@@ -144,10 +144,11 @@ pub fn evaluate_outside(
         corpus_fingerprint: None,
         fingerprint: None,
     };
-    // What else an outside policy's trials depend on: the step cap (the policy itself is
-    // checked against outside.json below).
-    let fields: super::fingerprint::Fields =
+    // What else an outside policy's trials depend on: the step cap and the code (the policy
+    // itself is checked against outside.json below).
+    let mut fields: super::fingerprint::Fields =
         vec![("max_steps".into(), serde_json::json!(req.max_steps))];
+    fields.extend(super::fingerprint::code_field(cx.root)?);
     if write_meta(&req.out, &meta, &fields)? == super::MetaCheck::Legacy {
         cx.reporter
             .report(crate::progress::Event::Warning(super::legacy_warning(

@@ -66,7 +66,8 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         fingerprint: None,
     };
     // A folder of another preset content is refused here, before anything is built or run.
-    let fields = fingerprint::of_run(cx.root, req, plan);
+    let mut fields = fingerprint::of_run(cx.root, req, plan);
+    fields.extend(fingerprint::code_field(cx.root)?);
     if write_meta(&req.out, &meta, &fields)? == MetaCheck::Legacy {
         cx.reporter
             .report(Event::Warning(super::legacy_warning(&req.out)));

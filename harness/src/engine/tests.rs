@@ -612,6 +612,7 @@ fn a_folder_of_other_inputs_is_refused_naming_the_field_and_execution_settings_r
         serde_json::json!(f.req.preset.train.steps)
     );
     assert_eq!(rec["eval_seed"], serde_json::json!(0));
+    assert!(rec["code.sha256"].is_string(), "{rec:?}");
     assert!(rec["corpus.sha256"].is_string(), "{rec:?}");
     assert_eq!(rec["beta"], serde_json::json!(0.5));
     assert_eq!(
@@ -671,6 +672,12 @@ fn a_folder_of_other_inputs_is_refused_naming_the_field_and_execution_settings_r
     std::fs::write(&manifest, "[corpus]\n# two\n").unwrap();
     refused(&|_| {}, "corpus.sha256 is");
     std::fs::write(&manifest, "[corpus]\n# one\n").unwrap();
+    // Other code: an edited task module changes what a trial does.
+    let task_src = f.root.join("envs/tasks/edited.py");
+    std::fs::create_dir_all(task_src.parent().unwrap()).unwrap();
+    std::fs::write(&task_src, "# a changed task\n").unwrap();
+    refused(&|_| {}, "code.sha256 is");
+    std::fs::remove_file(&task_src).unwrap();
 
     // Data that changed under the same preset: refused once the corpus is known, before the
     // quality stage rewrites quality.json.
