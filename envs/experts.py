@@ -29,6 +29,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from envs.api import Obs
+from envs.rotations import mat_to_rotvec, quat_xyzw_to_mat
 
 DEFAULTS: dict[str, Any] = {
     "speed": 1.0, "noise": 0.0, "grasp_offset": (0.0, 0.0, 0.0), "pause_prob": 0.0,
@@ -143,7 +144,7 @@ class WaypointExpert:
         if wp.rot is not None:
             self.rot = wp.rot() if callable(wp.rot) else wp.rot
         eef = np.asarray(obs["eef_pos"], dtype=np.float64)
-        R = Rotation.from_quat(np.asarray(obs["eef_quat"], dtype=np.float64)).as_matrix()
+        R = quat_xyzw_to_mat(obs["eef_quat"])
         err = target - eef
         self.integral = np.clip(self.integral + err, -0.3, 0.3)
         move = self.kp * err + self.ki * self.integral
@@ -152,7 +153,7 @@ class WaypointExpert:
         if n > cap:
             move *= cap / n
         a[:3] = move / 0.05
-        rerr = Rotation.from_matrix(self.rot @ R.T).as_rotvec()
+        rerr = mat_to_rotvec(self.rot @ R.T)
         a[3:6] = np.clip(self.krot * rerr / 0.5, -0.6, 0.6)
         if self.p["noise"] > 0:
             a[:6] += self.rng.normal(0.0, self.p["noise"], 6)

@@ -36,11 +36,11 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.arenas import TableArena
 from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.mjcf_utils import new_element
-from scipy.spatial.transform import Rotation
 
 import embodiments
 from envs.api import OBJECT_DIM, Obs
 from envs.native_control import CONTROLLERS, NativeController
+from envs.rotations import mat_to_quat_xyzw
 
 TABLE_Z = 0.8
 PHYSICS_KEYS = ("mass_scale", "friction_scale", "size_scale", "action_latency", "control_noise")
@@ -354,9 +354,7 @@ class RobosuiteTask:
 
     def _obs(self, raw: dict[str, Any]) -> Obs:
         pos = self.eef_pos()
-        quat = Rotation.from_matrix(self.eef_rot()).as_quat()  # x, y, z, w
-        if quat[3] < 0:
-            quat = -quat
+        quat = mat_to_quat_xyzw(self.eef_rot())  # x, y, z, w with w >= 0
         grip = np.array([self.gripper_opening()])
         feat = np.asarray(self.features(), dtype=np.float64)
         if feat.shape[0] > OBJECT_DIM:
