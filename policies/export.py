@@ -58,6 +58,7 @@ class Policy:
         self._task: int | None = 0 if len(self.tasks) == 1 else None
         self._row = normalizer.row("")  # pooled until an embodiment is set
         self._history: deque[np.ndarray] = deque(maxlen=spec.history)
+        self._task_t: torch.Tensor | None = None  # the task index as a batch tensor, reused
         self.set_context(task, embodiment)
 
     def set_context(self, task: str | None = None, embodiment: str | None = None) -> None:
@@ -82,6 +83,8 @@ class Policy:
             raise PolicyError(f"Policy.act: state has {state.shape[1]} dims, "
                               f"expected {self.spec.obs_dim}")
         rows = np.array([self._row])
+        if self._task_t is None or int(self._task_t[0]) != self._task:
+            self._task_t = torch.tensor([self._task])
         x = self.normalizer.normalize_obs(state, rows)[0]
         if not self._history:
             self._history.extend([x] * self.spec.history)
@@ -90,7 +93,7 @@ class Policy:
         hist = np.stack(self._history) if self.spec.history > 1 else x
         batch = {
             "obs": torch.from_numpy(np.ascontiguousarray(hist, np.float32))[None],
-            "task": torch.tensor([self._task]),
+            "task": self._task_t,
             "embodiment": torch.from_numpy(rows),
         }
         # Switch to eval mode only when needed: Module.eval() walks every submodule, which cost

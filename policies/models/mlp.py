@@ -39,4 +39,33 @@ class MLPPolicy(nn.Module):
 
     @torch.no_grad()
     def act(self, batch: dict[str, torch.Tensor]) -> np.ndarray:
-        return mean_action(self(batch), self.spec)
+        if self.training:
+            return mean_action(self(batch), self.spec)
+        # Evaluation (one observation per call): the same layers in numpy. torch's per-call
+        # overhead made the forward ~0.6 ms against ~0.2 ms here (one thread, 512x3 MLP).
+        obs = batch["obs"].numpy().reshape(batch["obs"].shape[0], -1)
+        layers, eye = self._numpy_layers()
+        x = np.concatenate([obs, eye[batch["task"].numpy()]], axis=1)
+        for i, (w, b) in enumerate(layers):
+            x = x @ w + b
+            if i < len(layers) - 1:
+                np.maximum(x, 0.0, out=x)
+        s = self.spec
+        mu = x[:, : s.chunk * s.action_dim]
+        return (mu.reshape(-1, s.chunk, s.action_dim) if s.chunk > 1 else mu).astype(np.float32)
+
+    def _numpy_layers(self) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray]:
+        """float32 copies (weight transposed, bias) of the linear layers and the task one-hot
+        rows, remade whenever a parameter changed since (load_state_dict and optimiser steps
+        bump the tensors' versions)."""
+        params = [p for m in self.net if isinstance(m, nn.Linear) for p in (m.weight, m.bias)]
+        key = [(id(p), p._version) for p in params]
+        if getattr(self, "_np_key", None) != key:
+            self._np_layers = [
+                (m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
+                for m in self.net
+                if isinstance(m, nn.Linear)
+            ]
+            self._np_eye = np.eye(self.spec.n_tasks, dtype=np.float32)
+            self._np_key = key
+        return self._np_layers, self._np_eye

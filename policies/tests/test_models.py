@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from policies.models.base import ModelSpec, bc_loss
+from policies.models.base import ModelSpec, bc_loss, mean_action
 from policies.registry import build
 
 
@@ -38,3 +38,40 @@ def test_shapes(name: str, history: int, chunk: int, loss: str) -> None:
     assert isinstance(a, np.ndarray) and a.shape == ((6, 7) if chunk == 1 else (6, chunk, 7))
     if name == "transformer":
         assert len(model.encoder.layers) == 4
+
+
+@pytest.mark.parametrize(
+    "history,chunk,loss", [(1, 1, "mse"), (8, 8, "mse"), (3, 4, "gaussian_nll")]
+)
+def test_mlp_evaluation_forward_equals_torch_and_follows_weight_changes(
+    history: int, chunk: int, loss: str
+) -> None:
+    spec = ModelSpec(obs_dim=40, action_dim=7, n_tasks=3, n_embodiments=2, history=history,
+                     chunk=chunk, loss=loss)
+    torch.manual_seed(0)
+    model = build("mlp", spec, {"hidden": [64, 64, 64]})
+    g = torch.Generator().manual_seed(1)
+    shape = (5, history, 40) if history > 1 else (5, 40)
+    obs = torch.randn(*shape, generator=g)
+    batch = {"obs": obs, "task": torch.tensor([0, 1, 2, 1, 0]),
+             "embodiment": torch.zeros(5, dtype=torch.int64)}
+    def reference() -> np.ndarray:
+        with torch.no_grad():
+            return mean_action(model(batch), spec)
+
+    model.eval()
+    got = model.act(batch)
+    assert got.dtype == np.float32 and got.shape == reference().shape
+    np.testing.assert_allclose(got, reference(), rtol=1e-5, atol=1e-5)
+    # An optimiser step (in training mode) and a loaded state dict both reach the eval path.
+    model.train()
+    opt = torch.optim.SGD(model.parameters(), lr=0.5)
+    target = torch.randn(5, *((chunk, 7) if chunk > 1 else (7,)), generator=g)
+    model.loss({**batch, "action": target}).backward()
+    opt.step()
+    model.eval()
+    np.testing.assert_allclose(model.act(batch), reference(), rtol=1e-5, atol=1e-5)
+    other = build("mlp", spec, {"hidden": [64, 64, 64]})
+    model.load_state_dict(other.state_dict())
+    np.testing.assert_allclose(model.act(batch), reference(), rtol=1e-5, atol=1e-5)
+    assert not np.allclose(model.act(batch), got, atol=1e-3)

@@ -42,6 +42,13 @@ fn exit_with_parent(index: usize) {
 
 /// Runs the worker loop until stdin closes or a shutdown request arrives.
 pub fn worker_main(root: PathBuf, index: usize) -> Result<()> {
+    // One BLAS thread per worker, as torch gets one thread: the workers are the parallelism,
+    // and numpy's OpenBLAS (the MLP policy's evaluation forward) would otherwise start a thread
+    // per core that contends with the other workers. Set before Python (and numpy) start, while
+    // this process has one thread.
+    if std::env::var_os("OPENBLAS_NUM_THREADS").is_none() {
+        std::env::set_var("OPENBLAS_NUM_THREADS", "1");
+    }
     // The protocol keeps the original stdout; everything else printing to fd 1 (Python, C
     // libraries) goes to stderr from now on.
     // SAFETY: plain descriptor duplication before any other thread or Python exists.
