@@ -48,7 +48,7 @@ SUITES = ("robosuite",)
 CORPUS_DIR = Path(__file__).resolve().parent / "corpus"
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_SPLIT_PATH = REPO_ROOT / "embodiments" / "split.toml"
-PRESETS = {"default": CORPUS_DIR / "corpus-default.toml", "smoke": CORPUS_DIR / "corpus-smoke.toml"}
+PRESETS = {name: CORPUS_DIR / f"corpus-{name}.toml" for name in ("default", "paper", "smoke")}
 
 # Planning estimates for sizing corpora (control steps of one clean, successful Panda episode;
 # robot multipliers), from the scripted-expert prototype in shared/notes/platform-facts.md.

@@ -36,12 +36,17 @@ pub struct Preset {
     pub baselines: Vec<String>,
     /// With no fixed `strategy.beta` and no fit cached for the corpus's fingerprint, `bench
     /// run` measures β̂ with its own scaling stage (`engine::scaling`, the preset's policy and
-    /// steps at 5 corpus sizes x `scaling_seeds`) instead of falling back to the paper's value.
+    /// steps at `scaling_sizes` corpus sizes x `scaling_seeds`) instead of falling back to the
+    /// paper's value.
     #[serde(default)]
     pub measure_beta: bool,
     /// Training seeds per corpus size of that stage (absent = 1).
     #[serde(default = "one")]
     pub scaling_seeds: u64,
+    /// Corpus sizes of that stage, geometric from one episode per dataset to the whole corpus
+    /// (absent = [`crate::engine::scaling::DEFAULT_POINTS`]; at least 3, the fit's parameters).
+    #[serde(default = "default_scaling_sizes")]
+    pub scaling_sizes: usize,
     pub trials: u64,
     /// Tasks to evaluate; empty = every task of the suite.
     pub tasks: Vec<String>,
@@ -106,6 +111,10 @@ pub struct StrategyPreset {
 
 fn one() -> u64 {
     1
+}
+
+fn default_scaling_sizes() -> usize {
+    crate::engine::scaling::DEFAULT_POINTS
 }
 
 pub fn names() -> Vec<&'static str> {
@@ -180,6 +189,15 @@ impl Preset {
         }
         if self.quality.steps == 0 || self.quality.seeds == 0 {
             return Err(bad("quality.steps and quality.seeds"));
+        }
+        if self.scaling_sizes < 3 {
+            return Err(BenchError::Config {
+                path: origin.into(),
+                reason: format!(
+                    "scaling_sizes = {}; fitting A, beta and L_inf needs at least 3",
+                    self.scaling_sizes
+                ),
+            });
         }
         let known = crate::mixture::registry::names();
         if let Some(b) = self.baselines.iter().find(|b| !known.contains(&b.as_str())) {
@@ -376,6 +394,26 @@ mod tests {
         let e = load(p.to_str().unwrap()).unwrap_err().to_string();
         assert!(
             e.contains("quality.model 'nosuchproxy'") && e.contains("transformer, mlp"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn scaling_sizes_default_to_five_and_fewer_than_three_are_refused() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("p.toml");
+        let text = include_str!("../presets/smoke.toml");
+        assert!(!text.contains("scaling_sizes"));
+        std::fs::write(&p, text).unwrap();
+        assert_eq!(load(p.to_str().unwrap()).unwrap().scaling_sizes, 5);
+        let with =
+            |n: usize| text.replacen("[quality]", &format!("scaling_sizes = {n}\n\n[quality]"), 1);
+        std::fs::write(&p, with(4)).unwrap();
+        assert_eq!(load(p.to_str().unwrap()).unwrap().scaling_sizes, 4);
+        std::fs::write(&p, with(2)).unwrap();
+        let e = load(p.to_str().unwrap()).unwrap_err().to_string();
+        assert!(
+            e.contains("scaling_sizes = 2") && e.contains("at least 3"),
             "{e}"
         );
     }

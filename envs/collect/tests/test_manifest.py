@@ -79,13 +79,15 @@ def test_missing_split_file_is_an_error(tmp_path: Path) -> None:
         load_manifest(_write(tmp_path, ""), split_path=tmp_path / "nope.toml")
 
 
-def test_default_corpus_is_a_pyramid_within_budget(split: Path) -> None:
-    m = load_manifest("default", split_path=split)
-    assert len(m.entries) == 25
+@pytest.mark.parametrize("name,tiers", [("default", {1: 6, 2: 8, 3: 4}),
+                                        ("paper", {1: 8, 2: 11, 3: 6})])
+def test_corpus_is_a_pyramid_within_budget(split: Path, name: str, tiers: dict[int, int]) -> None:
+    m = load_manifest(name, split_path=split)
+    assert len(m.entries) == sum(tiers.values())
     by_tier: dict[int, list] = {}
     for e in m.entries:
         by_tier.setdefault(m.profile_of(e).intended_tier, []).append(e)
-    assert {t: len(v) for t, v in by_tier.items()} == {1: 8, 2: 11, 3: 6}
+    assert {t: len(v) for t, v in by_tier.items()} == tiers
     robots = {t: {r for e in v for r in e.embodiments} for t, v in by_tier.items()}
     assert len(robots[1]) < len(robots[2]) < len(robots[3])  # diversity grows down the pyramid
     eps = {t: sum(e.episodes for e in v) for t, v in by_tier.items()}
@@ -93,7 +95,19 @@ def test_default_corpus_is_a_pyramid_within_budget(split: Path) -> None:
     assert not {r for v in robots.values() for r in v} & set(m.unseen)
     # 20 min on 2 cores at ~100 control steps/s/core = 240k steps; keep headroom
     assert sum(estimate_steps(e, m.profile_of(e)) for e in m.entries) <= 200_000
-    assert len({e.seed for e in m.entries}) == 25
+    assert len({e.seed for e in m.entries}) == len(m.entries)
+
+
+def test_default_corpus_is_the_paper_corpus_on_the_default_preset_tasks(split: Path) -> None:
+    corpus_dir = Path(__file__).resolve().parents[1] / "corpus"
+    default = load_manifest("default", split_path=split)
+    paper = load_manifest("paper", split_path=split)
+    evaluated = {"pick_place", "drawer", "stack"}
+    kept = [e for e in paper.entries if set(e.tasks) <= evaluated]
+    assert [(e.name, e.seed, e.tasks, e.embodiments, e.episodes) for e in default.entries] == [
+        (e.name, e.seed, e.tasks, e.embodiments, e.episodes) for e in kept]
+    held = load_manifest(corpus_dir / "heldout-default.toml", split_path=split)
+    assert {t for e in held.entries for t in e.tasks} == evaluated
 
 
 def test_smoke_corpus_is_tiny(split: Path) -> None:
@@ -103,7 +117,7 @@ def test_smoke_corpus_is_tiny(split: Path) -> None:
     assert len({m.profile_of(e).intended_tier for e in m.entries}) == 3
 
 
-@pytest.mark.parametrize("name", ["default", "smoke"])
+@pytest.mark.parametrize("name", ["default", "paper", "smoke"])
 def test_oracle_manifest_mirrors_its_corpus_with_the_clean_expert(split: Path, name: str) -> None:
     corpus_dir = Path(__file__).resolve().parents[1] / "corpus"
     base = load_manifest(name, split_path=split)

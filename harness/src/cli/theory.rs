@@ -320,6 +320,7 @@ fn run_scaling(a: ScalingArgs) -> Result<()> {
     let preset = crate::presets::load(&a.preset)?;
     let spec = ScalingSpec {
         sizes,
+        points: preset.scaling_sizes,
         steps: a.steps.unwrap_or(preset.train.steps),
         seed: a.seed,
         seeds: a.seeds,

@@ -3,7 +3,7 @@
 //!
 //! It holds what changes a run's results and `run.json`'s own fields do not say already:
 //! - the resolved preset contents: suite, corpus / held-out / oracle manifests with the SHA-256
-//!   of each manifest file, `max_steps`, `measure_beta`, `scaling_seeds`, every key of the
+//!   of each manifest file, `max_steps`, `measure_beta`, `scaling_seeds`, `scaling_sizes`, every key of the
 //!   `[quality]`, `[train]` (the policy design included) and `[strategy]` sections, flattened to
 //!   dotted names (`train.policy.lr`);
 //! - the effective evaluation: eval seed, tasks, seen and unseen robots, control path (the
@@ -87,6 +87,7 @@ pub fn of_run(root: &Path, req: &RunRequest, plan: &EvalPlan) -> Fields {
         ("max_steps".into(), json!(p.max_steps)),
         ("measure_beta".into(), json!(p.measure_beta)),
         ("scaling_seeds".into(), json!(p.scaling_seeds)),
+        ("scaling_sizes".into(), json!(p.scaling_sizes)),
     ];
     for (name, section) in [
         ("quality", serde_json::to_value(&p.quality)),

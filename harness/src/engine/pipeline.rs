@@ -338,6 +338,7 @@ fn resolve_beta(
     let t = Instant::now();
     let spec = super::scaling::ScalingSpec {
         sizes: None,
+        points: preset.scaling_sizes,
         steps: preset.train.steps,
         seed: 0,
         seeds: preset.scaling_seeds.max(1),

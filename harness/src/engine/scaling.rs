@@ -32,8 +32,9 @@ pub const DEFAULT_POINTS: usize = 5;
 /// What to measure.
 #[derive(Debug, Clone)]
 pub struct ScalingSpec {
-    /// Corpus sizes N (episodes); None = [`default_sizes`].
+    /// Corpus sizes N (episodes); None = `points` sizes of [`default_sizes`].
     pub sizes: Option<Vec<u64>>,
+    pub points: usize,
     pub steps: u64,
     /// First training seed; also the bootstrap seed.
     pub seed: u64,
@@ -332,18 +333,16 @@ pub fn run_scaling_locked(
     let total: u64 = episodes.iter().sum();
     let sizes = match &spec.sizes {
         Some(s) => check_sizes(s)?,
-        None => {
-            check_sizes(&default_sizes(episodes.len(), total, DEFAULT_POINTS)).map_err(|_| {
-                BenchError::invalid(
-                    "corpus",
-                    format!(
-                        "{} datasets with {total} episodes in all leave fewer than 3 sizes \
+        None => check_sizes(&default_sizes(episodes.len(), total, spec.points)).map_err(|_| {
+            BenchError::invalid(
+                "corpus",
+                format!(
+                    "{} datasets with {total} episodes in all leave fewer than 3 sizes \
                          between one episode per dataset and all of them",
-                        episodes.len()
-                    ),
-                )
-            })?
-        }
+                    episodes.len()
+                ),
+            )
+        })?,
     };
     let allocations: Vec<Vec<u64>> = sizes
         .iter()
