@@ -311,3 +311,69 @@ fn recordings_carry_the_viewers_version_and_open_without_a_version_warning() {
     assert!(stdout.contains("pyramidbench"), "application id: {stdout}");
     assert!(!stderr.contains("newer than the local"), "{stderr}");
 }
+
+/// With the folder's `episode.rbl` (written by `envs.recording_blueprint`, as `bench run` does
+/// before recording), the episode recording carries that layout inside: a blueprint store with
+/// the promised views, so `rerun TRIAL.rrd` alone opens with it; without one, none.
+#[test]
+fn an_episode_recording_carries_its_folders_blueprint_inside() {
+    let Some(cli) = rerun_cli() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let folder = dir.path().join("recordings");
+    let root = pyramidbench::paths::project_root().unwrap();
+    let python = pyramidbench::paths::venv_dir(&root).join("bin/python");
+    let made = Command::new(&python)
+        .current_dir(&root)
+        .args([
+            "-c",
+            "import sys; from envs import recording_blueprint as b; b.save(sys.argv[1])",
+        ])
+        .arg(folder.join(pyramidbench::recording::BLUEPRINT_FILE))
+        .output()
+        .expect("the venv's python runs");
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let with = folder.join("with.rrd");
+    synthetic_episode(20).write(&with, None).unwrap();
+    let bare_dir = dir.path().join("bare");
+    let bare = bare_dir.join("bare.rrd");
+    synthetic_episode(20).write(&bare, None).unwrap();
+    let print = |p: &Path| {
+        let o = rerun(
+            &cli,
+            dir.path(),
+            &["rrd", "print", "-vvv", &p.to_string_lossy()],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr)
+    };
+    let text = print(&with);
+    assert!(
+        text.contains("Blueprint"),
+        "no blueprint store in the recording"
+    );
+    for view in [
+        "robot + table",
+        "actions",
+        "gripper",
+        "reward / progress",
+        "/world/scene/world/**",
+    ] {
+        assert!(
+            text.contains(view),
+            "{view} missing from the embedded blueprint"
+        );
+    }
+    assert!(
+        text.contains("/world/eef/path"),
+        "the recording itself is still there"
+    );
+    assert!(verify(&cli, dir.path(), &with).status.success());
+    assert!(
+        !print(&bare).contains("Blueprint"),
+        "no blueprint file, no blueprint"
+    );
+}

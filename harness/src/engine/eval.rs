@@ -166,11 +166,12 @@ impl TrialCells<'_> {
     }
 }
 
-/// The episode recordings' viewer layout, `recordings/episode.rbl` (`envs.recording_blueprint`;
-/// open a trial with `rerun TRIAL.rrd episode.rbl`).
+/// The episode recordings' viewer layout, `recordings/episode.rbl` (`envs.recording_blueprint`),
+/// written before any trial is recorded: every recording of the folder carries it inside
+/// ([`crate::recording::BLUEPRINT_FILE`]).
 pub fn write_episode_blueprint(record_dir: &std::path::Path) -> Result<()> {
     use pyo3::prelude::*;
-    let path = record_dir.join("episode.rbl");
+    let path = record_dir.join(crate::recording::BLUEPRINT_FILE);
     Python::attach(|py| {
         crate::python::import(py, "envs.recording_blueprint")?
             .call_method1("save", (path.to_string_lossy().as_ref(),))

@@ -170,6 +170,9 @@ impl EpisodeRecorder {
             ));
         }
         let (rec, storage) = new_stream(&self.meta.recording_id(), path)?;
+        if let Some(blueprint) = super::blueprint_next_to(path)? {
+            super::send_default_blueprint(&rec, blueprint);
+        }
         self.log_all(&rec, failure).map_err(|e| rrd_err(path, e))?;
         storage.drain_as_bytes().map_err(|e| rrd_err(path, e))
     }

@@ -25,6 +25,34 @@ use std::path::Path;
 /// Application id of every recording (the viewer groups recordings by it).
 pub const APPLICATION_ID: &str = "pyramidbench";
 
+/// The episode recordings' viewer layout, next to them in their folder (`envs.recording_blueprint`
+/// writes it): [`EpisodeRecorder::write`] sends it inside every recording of that folder as the
+/// application's default blueprint, so `rerun TRIAL.rrd` alone opens with it.
+pub const BLUEPRINT_FILE: &str = "episode.rbl";
+
+/// The blueprint messages of `BLUEPRINT_FILE` next to `path`, if there is one.
+fn blueprint_next_to(path: &Path) -> Result<Option<Vec<rerun::log::LogMsg>>> {
+    let Some(file) = path.parent().map(|d| d.join(BLUEPRINT_FILE)) else {
+        return Ok(None);
+    };
+    let bytes = match std::fs::read(&file) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(BenchError::io(&file, e)),
+    };
+    let msgs = re_log_encoding::decoder::decode_bytes(&bytes).map_err(|e| rrd_err(&file, e))?;
+    Ok((!msgs.is_empty()).then_some(msgs))
+}
+
+/// Sends `blueprint` into `rec` as its application's default layout (the viewer uses it unless
+/// the user has an active layout of their own for the application).
+fn send_default_blueprint(rec: &rerun::RecordingStream, blueprint: Vec<rerun::log::LogMsg>) {
+    if let Some(id) = blueprint.first().map(|m| m.store_id().clone()) {
+        let cmd = rerun::external::re_log_types::BlueprintActivationCommand::make_default(id);
+        rec.send_blueprint(blueprint, cmd);
+    }
+}
+
 /// A recording stream into memory, enabled whatever `RERUN` says in the environment; the
 /// recording is named by its identity (the viewer's recording list shows it, not `<unknown>`).
 fn new_stream(
