@@ -1,9 +1,10 @@
 """The viewer layout of the episode recordings: a rerun blueprint (``.rbl``) next to them.
 
-``bench run`` / ``bench eval`` write ``RUN_DIR/recordings/episode.rbl`` (when they record); open
-a trial with it:
+``bench run`` / ``bench eval`` write ``RUN_DIR/recordings/episode.rbl`` (when they record) before
+the first trial; every episode recording of the folder then carries it inside as the application's
+default blueprint (``harness/src/recording/mod.rs``), so a trial opens with it on its own:
 
-    .venv/bin/rerun RUN_DIR/recordings/<trial>.rrd RUN_DIR/recordings/episode.rbl
+    .venv/bin/rerun RUN_DIR/recordings/<trial>.rrd
 
 Layout: left, a 3D view of ``/world`` (Z up, from the recording's ``ViewCoordinates``) without
 the arena's walls and floor (``/world/scene/world/**``: MuJoCo's world body), so the viewer frames
@@ -11,8 +12,8 @@ the robot, the table and the task's objects; right, separate time series for the
 (``/plots/action``), the gripper, reward / return / progress / success, and the text log.
 The Rust crate (rerun 0.23.1, the SDK's and viewer's version in uv.lock) has the blueprint
 archetypes but no builder, so the layout is made with the Python SDK's ``rerun.blueprint`` (one
-file per run folder; every episode recording shares the application id ``pyramidbench`` the
-blueprint is for).
+file per run folder, read back and sent into each recording by the Rust writer; every episode
+recording shares the application id ``pyramidbench`` the blueprint is for).
 """
 
 from __future__ import annotations
