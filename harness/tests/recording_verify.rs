@@ -377,3 +377,27 @@ fn an_episode_recording_carries_its_folders_blueprint_inside() {
         "no blueprint file, no blueprint"
     );
 }
+
+fn threads_of_this_process() -> usize {
+    std::fs::read_dir("/proc/self/task").unwrap().count()
+}
+
+/// Writing a recording leaves no thread behind: rerun's memory sink holds its own stream (a
+/// reference cycle), which used to keep 2 threads per recorded trial alive for the life of the
+/// worker. 20 recordings would leave 40; other tests of this binary running meanwhile start at
+/// most a few threads of their own.
+#[test]
+fn writing_recordings_leaves_no_thread_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    let before = threads_of_this_process();
+    for i in 0..20 {
+        synthetic_episode(10)
+            .write(&dir.path().join(format!("e{i}.rrd")), None)
+            .unwrap();
+    }
+    let after = threads_of_this_process();
+    assert!(
+        after < before + 8,
+        "{before} threads before 20 recordings, {after} after"
+    );
+}

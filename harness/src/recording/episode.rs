@@ -174,7 +174,7 @@ impl EpisodeRecorder {
             super::send_default_blueprint(&rec, blueprint);
         }
         self.log_all(&rec, failure).map_err(|e| rrd_err(path, e))?;
-        storage.drain_as_bytes().map_err(|e| rrd_err(path, e))
+        super::finish(rec, storage, path)
     }
 
     fn times(&self) -> [TimeColumn; 2] {

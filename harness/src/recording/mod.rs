@@ -68,6 +68,22 @@ fn new_stream(
         .map_err(|e| rrd_err(path, e))
 }
 
+/// The encoded bytes of a finished recording. Also ends the stream: rerun's memory sink holds a
+/// strong handle to its own stream (a reference cycle), so without the `disconnect` the stream
+/// and its two threads (batcher, batcher-to-sink, ticking every few ms) outlived every recording
+/// for the life of the worker: 2 threads per recorded trial, measured with `bench eval --record`.
+fn finish(
+    rec: rerun::RecordingStream,
+    storage: rerun::sink::MemorySinkStorage,
+    path: &Path,
+) -> Result<Vec<u8>> {
+    let bytes = storage.drain_as_bytes().map_err(|e| rrd_err(path, e));
+    rec.disconnect(); // drops the memory sink and its handle: the cycle is gone
+    drop(storage);
+    drop(rec); // the last handle: the stream's threads are joined here
+    bytes
+}
+
 /// A rerun failure while building the recording for `path`.
 fn rrd_err(path: &Path, e: impl std::fmt::Display) -> BenchError {
     BenchError::io(path, std::io::Error::other(format!("rerun recording: {e}")))

@@ -161,7 +161,7 @@ impl TrainingRecorder {
         let id = format!("train-{}-seed{}-{}", m.method, m.seed, m.label);
         let (rec, storage) = new_stream(&id, path)?;
         self.log_all(&rec).map_err(|e| rrd_err(path, e))?;
-        storage.drain_as_bytes().map_err(|e| rrd_err(path, e))
+        super::finish(rec, storage, path)
     }
 
     fn log_all(&self, rec: &RecordingStream) -> rerun::RecordingStreamResult<()> {
