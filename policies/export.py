@@ -58,7 +58,7 @@ class Policy:
         self._task: int | None = 0 if len(self.tasks) == 1 else None
         self._row = normalizer.row("")  # pooled until an embodiment is set
         self._history: deque[np.ndarray] = deque(maxlen=spec.history)
-        self._task_t: torch.Tensor | None = None  # the task index as a batch tensor, reused
+        self._task_t: torch.Tensor | None = None  # the task index as a batch tensor
         self.set_context(task, embodiment)
 
     def set_context(self, task: str | None = None, embodiment: str | None = None) -> None:
@@ -68,6 +68,7 @@ class Policy:
             self._task = self.tasks.index(task)
         if embodiment is not None:
             self._row = self.normalizer.row(embodiment)
+        self._task_t = None if self._task is None else torch.tensor([self._task])
 
     def reset(self, task: str | None = None, embodiment: str | None = None) -> None:
         self._history.clear()
@@ -83,8 +84,6 @@ class Policy:
             raise PolicyError(f"Policy.act: state has {state.shape[1]} dims, "
                               f"expected {self.spec.obs_dim}")
         rows = np.array([self._row])
-        if self._task_t is None or int(self._task_t[0]) != self._task:
-            self._task_t = torch.tensor([self._task])
         x = self.normalizer.normalize_obs(state, rows)[0]
         if not self._history:
             self._history.extend([x] * self.spec.history)

@@ -88,6 +88,26 @@ pub struct DatasetStatus {
     pub problem: Option<String>,
 }
 
+#[cfg(test)]
+impl DatasetStatus {
+    /// A one-robot teleop dataset of `task` for tests, nothing else known about it.
+    pub(crate) fn for_test(name: &str, task: &str, episodes: u64, status: BuildStatus) -> Self {
+        DatasetStatus {
+            name: name.into(),
+            profile: "teleop".into(),
+            embodiments: vec!["Panda".into()],
+            tasks: vec![task.into()],
+            episodes,
+            seed: 0,
+            suite: "robosuite".into(),
+            intended_tier: None,
+            status,
+            estimated_steps: None,
+            problem: None,
+        }
+    }
+}
+
 /// What collecting one dataset did.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CollectResult {

@@ -263,19 +263,7 @@ mod tests {
     use super::*;
 
     fn st(name: &str, status: BuildStatus) -> DatasetStatus {
-        DatasetStatus {
-            name: name.into(),
-            profile: "teleop".into(),
-            embodiments: vec!["Panda".into()],
-            tasks: vec!["drawer".into()],
-            episodes: 2,
-            seed: 0,
-            suite: "robosuite".into(),
-            intended_tier: None,
-            status,
-            estimated_steps: None,
-            problem: None,
-        }
+        DatasetStatus::for_test(name, "drawer", 2, status)
     }
 
     #[test]

@@ -493,18 +493,8 @@ mod tests {
     #[test]
     fn the_corpus_work_counts_what_is_not_built_and_its_episodes() {
         use crate::corpus::{BuildStatus, DatasetStatus};
-        let ds = |episodes: u64, status: BuildStatus| DatasetStatus {
-            name: format!("d{episodes}"),
-            profile: "teleop".into(),
-            embodiments: vec!["Panda".into()],
-            tasks: vec!["stack".into()],
-            episodes,
-            seed: 0,
-            suite: "robosuite".into(),
-            intended_tier: None,
-            status,
-            estimated_steps: None,
-            problem: None,
+        let ds = |episodes: u64, status: BuildStatus| {
+            DatasetStatus::for_test(&format!("d{episodes}"), "stack", episodes, status)
         };
         let mut w = CorpusWork::default();
         w.add(
