@@ -175,14 +175,7 @@ pub fn export(root: &Path, req: &ExportRequest) -> Result<Vec<Exported>> {
 /// LeRobot v3.0 and renames it into place (an old `dst` is replaced); (episodes, frames, content
 /// hash).
 fn copy_validated(src: &Path, dst: &Path) -> Result<(u64, u64, String)> {
-    let parent = dst.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(parent).map_err(|e| BenchError::io(parent, e))?;
-    let name = dst
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "dataset".into());
-    let pid = std::process::id();
-    let tmp = parent.join(format!(".{name}.tmp-{pid}"));
+    let tmp = crate::paths::temp_sibling(dst, "dataset")?;
     let _ = std::fs::remove_dir_all(&tmp);
     let done = copy_tree(src, &tmp).and_then(|()| {
         let info = corpus::inspect(&tmp, false)?;
@@ -202,7 +195,7 @@ fn copy_validated(src: &Path, dst: &Path) -> Result<(u64, u64, String)> {
         }
     };
     if dst.exists() {
-        let old = parent.join(format!(".{name}.old.tmp-{pid}"));
+        let old = crate::paths::temp_sibling(Path::new(&format!("{}.old", dst.display())), "old")?;
         std::fs::rename(dst, &old).map_err(|e| BenchError::io(dst, e))?;
         std::fs::rename(&tmp, dst).map_err(|e| BenchError::io(dst, e))?;
         let _ = std::fs::remove_dir_all(&old);
