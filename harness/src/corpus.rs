@@ -280,6 +280,45 @@ pub fn lock(dest: &Path, on_busy: impl FnOnce(String)) -> Result<crate::paths::F
     crate::paths::FileLock::wait_noting(&dest.join(".lock"), on_busy)
 }
 
+/// `<dest>/.<name>.lock`: the lock of one built dataset of a manifest's cache folder, beside it
+/// (a rebuild replaces the folder). Every process that trains or scores on the dataset holds it
+/// shared ([`read_locks`]); a rebuild needs it exclusive ([`rebuild_locks`]).
+pub fn dataset_lock_path(dest: &Path, name: &str) -> PathBuf {
+    dest.join(format!(".{name}.lock"))
+}
+
+/// Shared locks on datasets `names` of `dest`, held while they are read (a run's quality,
+/// scaling and training stages). Taken under the folder's [`lock`], so no rebuild is under way.
+pub fn read_locks(dest: &Path, names: &[String]) -> Result<Vec<crate::paths::FileLock>> {
+    names
+        .iter()
+        .map(|n| crate::paths::FileLock::shared(&dataset_lock_path(dest, n)))
+        .collect()
+}
+
+/// Exclusive locks on datasets `names` of `dest` before they are (re)built, or a one-line
+/// refusal naming the first one another bench process is reading. It refuses rather than waits:
+/// the builder holds the folder's [`lock`], which a reading run may want again (its oracle or
+/// held-out corpus), and a wait would then never end.
+pub fn rebuild_locks(dest: &Path, names: &[String]) -> Result<Vec<crate::paths::FileLock>> {
+    let mut held = Vec::new();
+    for n in names {
+        match crate::paths::FileLock::try_exclusive(&dataset_lock_path(dest, n))? {
+            Some(l) => held.push(l),
+            None => {
+                return Err(BenchError::invalid(
+                    n.clone(),
+                    format!(
+                        "dataset '{n}' in {} is being read by another bench process (a run or training on it); rebuild it when that process has finished",
+                        dest.display()
+                    ),
+                ))
+            }
+        }
+    }
+    Ok(held)
+}
+
 /// Builds every dataset not yet built (all with `force`) through the `control` path, in
 /// parallel over the pool. `on_done` sees each result as it lands (progress bars, logs).
 #[allow(clippy::too_many_arguments)]
@@ -293,6 +332,7 @@ pub fn build(
     control: ControlPath,
     mut on_done: impl FnMut(&str, &std::result::Result<CollectResult, String>),
 ) -> Result<Vec<CollectResult>> {
+    let _rebuilding = rebuild_locks(dest, names)?;
     let units: Vec<PyCallJob> = names
         .iter()
         .map(|n| {
@@ -521,6 +561,51 @@ pub fn check_import(path: &Path, name: &str) -> Result<serde_json::Value> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_dataset_another_process_reads_is_not_rebuilt_and_the_refusal_names_it() {
+        let dest = tempfile::tempdir().unwrap();
+        let names = vec!["teleop-a".to_string(), "play-b".to_string()];
+        // A real second process reads `play-b` (util-linux flock holding it shared, as a
+        // training run holds it); the other dataset is free.
+        let lock = dataset_lock_path(dest.path(), "play-b");
+        std::fs::write(&lock, "").unwrap();
+        let mut reader = std::process::Command::new("flock")
+            .args(["-s", "-o"])
+            .arg(&lock)
+            .args(["sleep", "30"])
+            .spawn()
+            .expect("flock(1) available");
+        let t0 = std::time::Instant::now();
+        let e = loop {
+            match rebuild_locks(dest.path(), &names) {
+                Err(e) => break e.to_string(),
+                Ok(held) => {
+                    drop(held);
+                    assert!(
+                        t0.elapsed().as_secs() < 10,
+                        "the reader never took its lock"
+                    );
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                }
+            }
+        };
+        assert!(
+            e.contains("dataset 'play-b'") && e.contains("being read"),
+            "{e}"
+        );
+        assert!(!e.contains('\n'), "{e}");
+        // Readers do not exclude each other: this process reads it too, beside the other.
+        let mine = read_locks(dest.path(), &names).unwrap();
+        reader.kill().unwrap();
+        reader.wait().unwrap();
+        // This process's own read lock still refuses a rebuild (another open file description).
+        let e = rebuild_locks(dest.path(), &names).unwrap_err().to_string();
+        assert!(e.contains("dataset 'teleop-a'"), "{e}");
+        drop(mine);
+        // Nobody reads any more: the rebuild may go ahead, holding both.
+        assert_eq!(rebuild_locks(dest.path(), &names).unwrap().len(), 2);
+    }
 
     fn built(name: &str) -> DatasetStatus {
         DatasetStatus {

@@ -361,6 +361,71 @@ impl FileLock {
     }
 }
 
+impl FileLock {
+    /// A shared `flock` on `path`, waited for: held by every process that reads what the lock
+    /// guards (a cache entry a run trains on), so that a writer can tell it is in use
+    /// ([`FileLock::try_exclusive`]). Readers write nothing into the file.
+    pub fn shared(path: &Path) -> Result<FileLock> {
+        let f = open_lock_file(path)?;
+        loop {
+            match flock_fd(&f, libc::LOCK_SH) {
+                Ok(()) => return Ok(FileLock { _file: f }),
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(BenchError::io(path, e)),
+            }
+        }
+    }
+
+    /// The exclusive `flock` on `path` if nobody holds it (shared or exclusive) within
+    /// [`LOCK_GRACE`] (the grace covers a just-released lock whose descriptor a forked child
+    /// still holds until its exec); `None` when it stays held.
+    pub fn try_exclusive(path: &Path) -> Result<Option<FileLock>> {
+        use std::io::{Seek, Write};
+        let mut f = open_lock_file(path)?;
+        let t0 = std::time::Instant::now();
+        loop {
+            match flock_fd(&f, libc::LOCK_EX | libc::LOCK_NB) {
+                Ok(()) => break,
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                    if t0.elapsed() >= LOCK_GRACE {
+                        return Ok(None);
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                }
+                Err(e) => return Err(BenchError::io(path, e)),
+            }
+        }
+        let io = |e| BenchError::io(path, e);
+        f.set_len(0).map_err(io)?;
+        f.rewind().map_err(io)?;
+        writeln!(f, "{}", std::process::id()).map_err(io)?;
+        Ok(Some(FileLock { _file: f }))
+    }
+}
+
+fn open_lock_file(path: &Path) -> Result<std::fs::File> {
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent).map_err(|e| BenchError::io(parent, e))?;
+    }
+    std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .read(true)
+        .write(true)
+        .open(path)
+        .map_err(|e| BenchError::io(path, e))
+}
+
+fn flock_fd(f: &std::fs::File, op: libc::c_int) -> std::io::Result<()> {
+    use std::os::unix::io::AsRawFd;
+    // SAFETY: flock on a descriptor the caller owns.
+    if unsafe { libc::flock(f.as_raw_fd(), op) } == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

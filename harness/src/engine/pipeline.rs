@@ -136,7 +136,7 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
                 .join(format!("{m}-seed{s}"))
         },
     );
-    let jobs = on_oracle_corpus(cx, preset, jobs)?;
+    let (jobs, _oracle_readers) = on_oracle_corpus(cx, preset, jobs)?;
     // Baselines already trained and evaluated on the same inputs come from the cache.
     let max_steps = (preset.max_steps > 0).then_some(preset.max_steps);
     let expected = plan.pairs.len() * req.trials as usize;
@@ -421,18 +421,23 @@ fn write_reused(out: &std::path::Path, now: &[results::Reused]) -> anyhow::Resul
 
 /// Jobs of strategies that train on the oracle corpus (the `oracle` row) get its datasets, all
 /// in one tier (it is one clean profile); the corpus is built first if missing. Other jobs are
-/// returned as they are, and nothing is built when no job needs it.
+/// returned as they are, and nothing is built when no job needs it. The oracle datasets' read
+/// locks come back with the jobs, to be held while they train.
+#[allow(clippy::type_complexity)]
 fn on_oracle_corpus(
     cx: &Context,
     preset: &crate::presets::Preset,
     mut jobs: Vec<crate::training::TrainJob>,
-) -> anyhow::Result<Vec<crate::training::TrainJob>> {
+) -> anyhow::Result<(
+    Vec<crate::training::TrainJob>,
+    Option<std::sync::Arc<Vec<crate::paths::FileLock>>>,
+)> {
     use crate::mixture::{registry, Corpus};
     let Some(first) = jobs
         .iter()
         .find(|j| registry::corpus_of(&j.method) == Corpus::Oracle)
     else {
-        return Ok(jobs);
+        return Ok((jobs, None));
     };
     let Some(manifest) = preset.oracle.clone() else {
         return Err(BenchError::invalid(
@@ -462,7 +467,7 @@ fn on_oracle_corpus(
     {
         j.datasets = datasets.clone();
     }
-    Ok(jobs)
+    Ok((jobs, Some(prepared.readers)))
 }
 
 /// `--stop-early`: rounds of paired trial indices until the sequential test decides (or the

@@ -7,21 +7,26 @@ use crate::progress::{self, Stage};
 use crate::quality::{self, QualityTable};
 use std::path::Path;
 
-/// The built corpus: datasets to train on (not yet scored) and the held-out split.
+/// The built corpus: datasets to train on (not yet scored) and the held-out split. While any
+/// clone of it lives, this process holds a shared lock on each built dataset of the cache
+/// ([`corpus::read_locks`]), so no other bench process rebuilds one under it.
 #[derive(Debug, Clone)]
 pub struct Prepared {
     pub datasets: Vec<Dataset>,
     pub heldout: Vec<String>,
+    pub readers: std::sync::Arc<Vec<crate::paths::FileLock>>,
 }
 
 /// Builds whatever of the preset's corpus and held-out split is missing or stale.
 /// Imports are checked first: one whose files changed since `bench data import` fails the
 /// stage in one line before anything is built. Each manifest's folder is locked while its
-/// status is read and its missing datasets built ([`corpus::lock`]).
+/// status is read and its missing datasets built ([`corpus::lock`]); before it is released the
+/// datasets are locked shared for as long as the returned [`Prepared`] lives.
 pub fn prepare_corpus(cx: &Context, preset: &Preset) -> Result<Prepared> {
     let imported = checked_imports(cx)?;
     let mut datasets = Vec::new();
     let mut heldout = Vec::new();
+    let mut readers = Vec::new();
     for (manifest, is_heldout) in [(&preset.corpus, false), (&preset.heldout, true)] {
         let dest = corpus::dest_for(cx.root, manifest);
         let _lock = corpus::lock(&dest, |holder| {
@@ -60,6 +65,8 @@ pub fn prepare_corpus(cx: &Context, preset: &Preset) -> Result<Prepared> {
             )?;
             progress::finished(cx.reporter, stage, "");
         }
+        let names: Vec<String> = status.iter().map(|s| s.name.clone()).collect();
+        readers.extend(corpus::read_locks(&dest, &names)?);
         for s in status {
             let path = dest.join(&s.name).to_string_lossy().into_owned();
             if is_heldout {
@@ -83,7 +90,11 @@ pub fn prepare_corpus(cx: &Context, preset: &Preset) -> Result<Prepared> {
             "the manifest has no datasets",
         ));
     }
-    Ok(Prepared { datasets, heldout })
+    Ok(Prepared {
+        datasets,
+        heldout,
+        readers: std::sync::Arc::new(readers),
+    })
 }
 
 /// The imported datasets, each checked against what `bench data import` recorded (file sizes,
