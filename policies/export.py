@@ -13,6 +13,10 @@ normaliser and the task vocabulary. ``load_policy(path)`` gives a ``Policy``:
   (receding horizon), or ``"temporal_ensemble"``, the weighted mean of the predictions that every
   chunk still overlapping this step made for it, weight ``exp(-decay * i)`` with ``i = 0`` the
   oldest (ACT's temporal ensembling).
+
+``make(checkpoint=PATH)`` is the same policy as an outside policy (``policies/outside.py``), so a
+``policy.pt`` that ``bench train`` or ``bench run`` wrote can be evaluated by ``bench eval
+--policy policies.export:make --checkpoint PATH`` on any preset's trials or evaluation seed.
 """
 
 from __future__ import annotations
@@ -180,3 +184,24 @@ def load_policy(
     return Policy(model, spec, Normalizer.from_dict(d["normalizer"]), d["tasks"], task, embodiment,
                   execution=str(d.get("execution", "first")),
                   ensemble_decay=float(d.get("ensemble_decay", 0.01)))
+
+
+class _BenchPolicy:
+    """A ``Policy`` behind the outside-policy protocol: ``reset`` takes the trial's task and
+    robot (the robot selects the normaliser row, as in a ``bench run`` trial)."""
+
+    def __init__(self, policy: Policy) -> None:
+        self.policy = policy
+
+    def reset(self, task: str, robot: str) -> None:
+        self.policy.reset(task=task, embodiment=robot)
+
+    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        return self.policy.act(obs)
+
+
+def make(checkpoint: str | None = None) -> _BenchPolicy:
+    """``bench eval --policy policies.export:make --checkpoint POLICY.pt``."""
+    if checkpoint is None:
+        raise PolicyError("policies.export:make needs --checkpoint (a policy.pt)")
+    return _BenchPolicy(load_policy(checkpoint))

@@ -157,10 +157,12 @@ def build_normalizer(
     datasets: list[RawDataset],
     action_norm: str = "meanstd",
     fallback: list[RawDataset] | None = None,
+    pooled_only: bool = False,
 ) -> Normalizer:
     """Normaliser pooled over ``datasets``; embodiments found only in ``fallback`` datasets take
     their statistics from those (used by the quality proxy, whose normaliser is the held-out
-    split's)."""
+    split's). ``pooled_only``: the ``"*"`` row alone, so every embodiment, seen or unseen, is
+    normalised alike."""
     if action_norm not in ("meanstd", "none"):
         raise PolicyError(f"action_norm {action_norm!r}: expected 'meanstd' or 'none'")
     obs: dict[str, list[FeatureStats]] = {}
@@ -184,6 +186,8 @@ def build_normalizer(
     a = [combine(act[e]) for e in embodiments]
     o.append(combine(o))
     a.append(combine(a))
+    if pooled_only:
+        embodiments, o, a = [], o[-1:], a[-1:]
     obs_mean = np.stack([s.mean for s in o])
     obs_std = np.stack([effective_std(s.var) for s in o])
     if action_norm == "none":

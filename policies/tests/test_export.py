@@ -119,3 +119,26 @@ def test_unknown_execution_mode_is_refused() -> None:
 
     with pytest.raises(PolicyError, match="execution"):
         TrainConfig.from_dict({"execution": "all-at-once"})
+
+
+def test_the_outside_factory_acts_as_the_policy_on_the_trial_robot(
+        corpus: dict[str, str], tmp_path: Path) -> None:
+    """``policies.export:make`` (``bench eval --policy``) is the loaded policy behind the outside
+    protocol: reset(task, robot) selects the robot's normaliser row, as a bench run trial does."""
+    from policies.export import make
+    from policies.outside import OutsideAdapter
+
+    tr = _trained({"total_steps": 30}, [corpus["clean"]])
+    tr.export_policy(tmp_path / "p.pt")
+    raw = read_dataset(corpus["clean"])
+    task, emb = raw.tasks[raw.task_index[0]], raw.embodiment[0]
+    direct = load_policy(tmp_path / "p.pt")
+    direct.reset(task=task, embodiment=emb)
+    ep = OutsideAdapter("policies.export:make", str(tmp_path / "p.pt")).episode(
+        "robosuite", task, emb, None)
+    ep.reset({}, seed=3)
+    for r in range(5):
+        obs = {"state": raw.state[r].astype(np.float64)}
+        np.testing.assert_array_equal(ep.act(obs), direct.act(obs))
+    with pytest.raises(PolicyError, match="--checkpoint"):
+        make()

@@ -67,3 +67,19 @@ def test_normalisation_round_trip(tmp_path: Path) -> None:
     assert np.all(x[:, 8:] == 0.0)
     none = build_normalizer([ds], action_norm="none")
     np.testing.assert_array_equal(none.normalize_action(ds.action, rows), ds.action)
+
+
+def test_pooled_only_normalises_every_robot_with_the_statistics_of_every_frame(
+        tmp_path: Path) -> None:
+    a = read_dataset(write_dataset(tmp_path / "a", make_episodes(6, 10, 0, ("Panda", "UR5e"))))
+    b = read_dataset(write_dataset(tmp_path / "b", make_episodes(3, 12, 1, ("Panda",))))
+    norm = build_normalizer([a, b], pooled_only=True)
+    assert norm.embodiments == [] and norm.obs_mean.shape[0] == 1
+    frames = np.concatenate([a.state, b.state])
+    np.testing.assert_allclose(norm.obs_mean[0], frames.mean(0), atol=1e-5)
+    std = frames.std(0)
+    np.testing.assert_allclose(norm.obs_std[0], np.where(std < 1e-6, 1.0, np.maximum(std, 1e-3)),
+                               rtol=1e-4)
+    # Seen, unseen and unknown robots all get that one row.
+    assert norm.row("Panda") == norm.row("UR5e") == norm.row("Jaco") == 0
+    np.testing.assert_array_equal(norm.rows(["Panda", "UR5e"]), [0, 0])
