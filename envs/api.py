@@ -8,7 +8,9 @@ Observation keys every task exposes (embodiment-agnostic):
   ``state``     float64[STATE_DIM]: eef_pos(3) | eef_quat(4, xyzw) | gripper(1, 0=closed..1=open)
                 | object features (task specific, zero padded to OBJECT_DIM)
   ``eef_pos``   float64[3]   end-effector position in the world frame (m)
-  ``eef_quat``  float64[4]   end-effector orientation (x, y, z, w)
+  ``eef_quat``  float64[4]   end-effector orientation (x, y, z, w), its sign fixed by the hemisphere
+                             of the top-down grasp (``envs.rotations.Q_REF``): continuous over
+                             the orientations the tasks reach
   ``gripper``   float64[1]   normalised gripper opening
   ``object``    float64[OBJECT_DIM] task-specific object state (documented per task)
   ``proprio``   optional joint positions/velocities (not padded; differs per robot)

@@ -10,13 +10,23 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+Q_REF = np.array([np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0])
+"""The reference orientation (x, y, z, w) whose hemisphere fixes a quaternion's sign: the gripper
+pointing straight down, yaw 45 deg (the home orientation of Panda, IIWA, Jaco, Kinova3 and, within
+3 deg, UR5e). ``w >= 0`` was the convention before: top-down grasps have w ~ 0, so the sign of
+(x, y, z, w) flipped between robots and inside episodes (45% of the corpus frames in the other
+hemisphere, 9,000 flips inside episodes)."""
+
 
 def mat_to_quat_xyzw(rot: np.ndarray) -> np.ndarray:
-    """The unit quaternion (x, y, z, w) of a 3x3 rotation matrix, with w >= 0."""
+    """The unit quaternion (x, y, z, w) of a 3x3 rotation matrix, in the hemisphere of ``Q_REF``
+    (``q . Q_REF >= 0``): continuous over every orientation less than 180 deg from the top-down
+    reference, so over the grasps these tasks make (the sign flips only for a gripper turned to
+    point up or yawed 90 deg past the reference)."""
     wxyz = np.empty(4)
     mujoco.mju_mat2Quat(wxyz, np.ascontiguousarray(rot, dtype=np.float64).reshape(9))
     q = np.array([wxyz[1], wxyz[2], wxyz[3], wxyz[0]])
-    return -q if q[3] < 0 else q
+    return -q if q @ Q_REF < 0 else q
 
 
 def quat_xyzw_to_mat(quat: np.ndarray) -> np.ndarray:

@@ -354,7 +354,7 @@ class RobosuiteTask:
 
     def _obs(self, raw: dict[str, Any]) -> Obs:
         pos = self.eef_pos()
-        quat = mat_to_quat_xyzw(self.eef_rot())  # x, y, z, w with w >= 0
+        quat = mat_to_quat_xyzw(self.eef_rot())  # x, y, z, w in the top-down hemisphere
         grip = np.array([self.gripper_opening()])
         feat = np.asarray(self.features(), dtype=np.float64)
         if feat.shape[0] > OBJECT_DIM:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from envs.rotations import mat_to_quat_xyzw, mat_to_rotvec, quat_xyzw_to_mat
+from envs.rotations import Q_REF, mat_to_quat_xyzw, mat_to_rotvec, quat_xyzw_to_mat
 
 
 def _rotations() -> list[Rotation]:
@@ -18,14 +18,33 @@ def _rotations() -> list[Rotation]:
     return rs
 
 
-def test_matrix_to_quaternion_matches_scipy_with_w_non_negative() -> None:
+def test_matrix_to_quaternion_matches_scipy_in_the_top_down_hemisphere() -> None:
     for r in _rotations():
         want = r.as_quat()
-        if want[3] < 0:
+        if want @ Q_REF < 0:
             want = -want
         got = mat_to_quat_xyzw(r.as_matrix())
         np.testing.assert_allclose(got, want, atol=1e-12)
-        assert got[3] >= 0
+        assert got @ Q_REF >= 0
+
+
+def _top_down(yaw: float, tilt: float = 0.0) -> np.ndarray:
+    """The gripper pointing down (a half turn about x), yawed about the world z, tilted about y."""
+    return (Rotation.from_euler("z", yaw) * Rotation.from_euler("y", tilt)
+            * Rotation.from_euler("x", np.pi)).as_matrix()
+
+
+def test_quaternions_of_top_down_grasps_are_continuous_within_90_degrees_of_the_reference() -> None:
+    # Yaw swept across +-89 deg around the reference's 45 deg, with small tilts: neighbouring
+    # orientations (0.5 deg apart) get neighbouring quaternions, no sign flip. Under the old
+    # w >= 0 convention the same sweep flips sign (w crosses 0 at every top-down grasp).
+    for tilt in (-0.1, 0.0, 0.1):
+        yaws = np.deg2rad(45.0 + np.arange(-89.0, 89.5, 0.5))
+        qs = np.stack([mat_to_quat_xyzw(_top_down(y, tilt)) for y in yaws])
+        steps = np.linalg.norm(np.diff(qs, axis=0), axis=1)
+        assert steps.max() < 0.01, steps.max()
+        old = np.where(qs[:, 3:4] < 0, -qs, qs)
+        assert tilt == 0.0 or np.linalg.norm(np.diff(old, axis=0), axis=1).max() > 1.0
 
 
 def test_quaternion_to_matrix_matches_scipy_and_normalises() -> None:
