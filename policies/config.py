@@ -8,7 +8,7 @@ from typing import Any
 from policies.errors import PolicyError
 
 EXECUTIONS = ("first", "temporal_ensemble")
-OBS_NORMS = ("per_embodiment", "pooled")
+NORMALIZERS = ("per_embodiment", "pooled")
 
 
 @dataclass
@@ -28,9 +28,10 @@ class TrainConfig:
     grad_clip: float = 0.0  # max gradient norm; 0 = off
     seed: int = 0  # model initialisation and the trainer's own sampler
     action_norm: str = "meanstd"  # "meanstd" | "none"
-    # Observation statistics: "per_embodiment" (one row per robot of the data, an unseen robot
-    # gets the pooled row) or "pooled" (every robot, seen or unseen, the pooled row).
-    obs_norm: str = "per_embodiment"
+    # Normalisation statistics of observations and actions: "per_embodiment" (one row per robot of
+    # the data, an unseen robot gets the pooled row) or "pooled" (every robot, seen or unseen, the
+    # pooled row).
+    normalizer: str = "per_embodiment"
     tasks: list[str] | None = None  # task vocabulary; default: sorted union of the datasets' tasks
     stats_paths: list[str] | None = None  # normalise with these datasets' stats (default: own)
     heldout_fraction: float = 0.0  # > 0: hold out this fraction of each dataset's episodes
@@ -80,8 +81,8 @@ class TrainConfig:
             raise bad("min_lr_ratio", "expected 0..1")
         if not 0.0 <= self.heldout_fraction < 1.0:
             raise bad("heldout_fraction", "expected 0 <= f < 1")
-        if self.obs_norm not in OBS_NORMS:
-            raise bad("obs_norm", f"expected one of {', '.join(OBS_NORMS)}")
+        if self.normalizer not in NORMALIZERS:
+            raise bad("normalizer", f"expected one of {', '.join(NORMALIZERS)}")
         if self.execution not in EXECUTIONS:
             raise bad("execution", f"expected one of {', '.join(EXECUTIONS)}")
         if not self.ensemble_decay >= 0:

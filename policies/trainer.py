@@ -79,7 +79,7 @@ class Trainer:
         stats_raws = [read_dataset(p) for p in self.cfg.stats_paths or []]
         self.normalizer = build_normalizer(
             stats_raws or raws, self.cfg.action_norm, fallback=raws if stats_raws else None,
-            pooled_only=self.cfg.obs_norm == "pooled",
+            pooled_only=self.cfg.normalizer == "pooled",
         )
         self.tasks = list(self.cfg.tasks) if self.cfg.tasks else task_vocab(raws + stats_raws)
         train_keep: list[np.ndarray] | None = None
