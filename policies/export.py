@@ -187,14 +187,15 @@ def load_policy(
 
 
 class _BenchPolicy:
-    """A ``Policy`` behind the outside-policy protocol: ``reset`` takes the trial's task and
-    robot (the robot selects the normaliser row, as in a ``bench run`` trial)."""
+    """A ``Policy`` behind the outside-policy protocol: ``reset`` takes the trial's task string
+    (the policy's vocabulary is the datasets' task strings) and robot (it selects the normaliser
+    row), as a ``bench run`` trial sets them."""
 
     def __init__(self, policy: Policy) -> None:
         self.policy = policy
 
-    def reset(self, task: str, robot: str) -> None:
-        self.policy.reset(task=task, embodiment=robot)
+    def reset(self, task_text: str, robot: str) -> None:
+        self.policy.reset(task=task_text, embodiment=robot)
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         return self.policy.act(obs)

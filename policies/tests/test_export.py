@@ -124,7 +124,8 @@ def test_unknown_execution_mode_is_refused() -> None:
 def test_the_outside_factory_acts_as_the_policy_on_the_trial_robot(
         corpus: dict[str, str], tmp_path: Path) -> None:
     """``policies.export:make`` (``bench eval --policy``) is the loaded policy behind the outside
-    protocol: reset(task, robot) selects the robot's normaliser row, as a bench run trial does."""
+    protocol: reset(task_text, robot) sets the task string and the robot's normaliser row, as a
+    bench run trial does."""
     from policies.export import make
     from policies.outside import OutsideAdapter
 
@@ -134,8 +135,9 @@ def test_the_outside_factory_acts_as_the_policy_on_the_trial_robot(
     task, emb = raw.tasks[raw.task_index[0]], raw.embodiment[0]
     direct = load_policy(tmp_path / "p.pt")
     direct.reset(task=task, embodiment=emb)
+    # As bench eval calls it: the task's id and its language string (the policy's vocabulary).
     ep = OutsideAdapter("policies.export:make", str(tmp_path / "p.pt")).episode(
-        "robosuite", task, emb, None)
+        "robosuite", "some_task_id", emb, task)
     ep.reset({}, seed=3)
     for r in range(5):
         obs = {"state": raw.state[r].astype(np.float64)}
