@@ -30,7 +30,14 @@ from typing import Any
 import numpy as np
 
 from envs.api import STATE_DIM, TaskEnv
-from envs.collect.lerobot_v3 import EpisodeData, content_hash, validate_dataset, write_dataset
+from envs.collect.lerobot_v3 import (
+    INFO_PATH,
+    PROVENANCE_PATH,
+    EpisodeData,
+    content_hash,
+    validate_dataset,
+    write_dataset,
+)
 from envs.collect.manifest import DatasetEntry, estimate_steps, load_manifest
 from envs.collect.profiles import Profile, corrupt_labels
 
@@ -126,8 +133,8 @@ def dataset_status(
     The fingerprint covers the control path: a dataset collected through the robosuite
     controller is stale for a native-controller corpus and the other way round."""
     final = Path(dest_root) / entry.name
-    prov = final / "meta" / "pyramidbench.json"
-    if not (final / "meta" / "info.json").is_file() or not prov.is_file():
+    prov = final / PROVENANCE_PATH
+    if not (final / INFO_PATH).is_file() or not prov.is_file():
         return "missing"
     try:
         recorded = json.loads(prov.read_text()).get("fingerprint")
@@ -162,8 +169,8 @@ def collect_dataset(
     control = control_of(entry, controller)
     status = dataset_status(dest_root, entry, profile, controller)
     if status == "built" and not force:
-        info = json.loads((final / "meta" / "info.json").read_text())
-        prov = json.loads((final / "meta" / "pyramidbench.json").read_text())
+        info = json.loads((final / INFO_PATH).read_text())
+        prov = json.loads((final / PROVENANCE_PATH).read_text())
         return CollectResult(
             entry.name, str(final), True, int(info["total_episodes"]), int(info["total_frames"]),
             int(prov.get("successes", 0)), int(prov.get("attempts", 0)),

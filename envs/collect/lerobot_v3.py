@@ -1,9 +1,13 @@
-"""LeRobotDataset v3.0 files: writer, reader, validator and content hash (pyarrow only).
+"""LeRobotDataset v3.0, the project's one module for the format (pyarrow only): writer, readers,
+statistics, validator and content hash. Collection, imports, the training side (``policies``) and
+the test fixtures all go through it.
 
 Layout (one folder per dataset), as lerobot 0.6.1 writes and reads it::
 
     meta/info.json                          codebase_version "v3.0", fps, features, totals, paths
     meta/stats.json                         per numeric feature: min max mean std count q01..q99
+    meta/stats_by_embodiment.json           ours: {embodiment: {observation.state, action: stats}}
+    meta/pyramidbench.json                  ours, optional: the collection's provenance
     meta/tasks.parquet                      task_index (int64), task string as the pandas index
     meta/episodes/chunk-000/file-000.parquet  one row per episode (indices, tasks, stats/...)
     data/chunk-000/file-000.parquet         one row per frame, one row group per episode
@@ -11,12 +15,19 @@ Layout (one folder per dataset), as lerobot 0.6.1 writes and reads it::
 Frame columns written by PyramidBench: observation.state float32[S] and action float32[A]
 (fixed_size_list), embodiment (string), success (bool: task solved after this frame's action),
 profile (string), timestamp (float32), frame_index, episode_index, index, task_index (int64).
+
+Two readers: ``read_dataset`` (every column and the episode table, validated first: tools and
+tests) and ``read_frames`` (the training view, ``RawDataset``: the columns a policy learns from,
+rows in (episode, frame) order, the per-embodiment statistics from
+``meta/stats_by_embodiment.json`` or, for a dataset without that file, computed from the frames
+by the function that writes it, so both give the same numbers).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +49,8 @@ EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.par
 INFO_PATH = "meta/info.json"
 STATS_PATH = "meta/stats.json"
 TASKS_PATH = "meta/tasks.parquet"
+STATS_BY_EMBODIMENT_PATH = "meta/stats_by_embodiment.json"
+PROVENANCE_PATH = "meta/pyramidbench.json"
 QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
 
 STATE_NAMES = (
@@ -56,6 +69,8 @@ EPISODE_COLUMNS = (
     "dataset_from_index",
     "dataset_to_index",
 )
+# The columns ``read_frames`` needs (every dataset PyramidBench trains on has them).
+FRAME_COLUMNS = (*DEFAULT_COLUMNS, STATE, ACTION, "embodiment", "success")
 
 
 class DatasetError(ValueError):
@@ -99,6 +114,34 @@ class LeRobotData:
         return int(self.info["total_episodes"])
 
 
+@dataclass
+class RawDataset:
+    """The training view of one dataset (``read_frames``): rows in (episode_index, frame_index)
+    order."""
+
+    root: Path
+    name: str
+    state: np.ndarray  # float32 [N, S]
+    action: np.ndarray  # float32 [N, A]
+    episode: np.ndarray  # int64 [N]
+    frame_index: np.ndarray  # int64 [N]
+    task_index: np.ndarray  # int64 [N], local to this dataset
+    tasks: list[str]  # local task index -> task string
+    embodiment: list[str]  # per frame
+    success: np.ndarray  # bool [N]
+    info: dict[str, Any]
+    # {embodiment: {STATE: stats, ACTION: stats}}, one entry per embodiment of the frames
+    stats_by_embodiment: dict[str, dict[str, dict[str, list[float]]]]
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.state.shape[0])
+
+    @property
+    def n_episodes(self) -> int:
+        return int(np.unique(self.episode).size)
+
+
 @dataclass(frozen=True)
 class DatasetSummary:
     name: str
@@ -130,8 +173,10 @@ def write_dataset(
     profile: str,
     robot_type: str | None = None,
     provenance: dict[str, Any] | None = None,
-) -> None:
-    """Write ``episodes`` as a LeRobot v3.0 dataset into the (new or empty) folder ``root``.
+) -> Path:
+    """Write ``episodes`` as a LeRobot v3.0 dataset into the (new or empty) folder ``root``;
+    returns the folder. Not atomic by itself: the collector writes into a temporary sibling and
+    renames it.
 
     ``provenance`` (JSON-able) goes to ``meta/pyramidbench.json``. Output bytes depend only on
     the inputs (no clock, no host), so the content hash is reproducible.
@@ -200,7 +245,7 @@ def write_dataset(
         "dataset_to_index": pa.array(ends.astype(np.int64)),
     }
     per_ep = [
-        {k: _stats(cols[k][int(s) : int(e)]) for k in numeric}
+        {k: feature_stats(cols[k][int(s) : int(e)]) for k in numeric}
         for s, e in zip(starts, ends, strict=True)
     ]
     for k in numeric:
@@ -216,8 +261,10 @@ def write_dataset(
     pq.write_table(pa.table(ep_cols), str(root / EPISODES_PATH.format(chunk_index=0, file_index=0)))
 
     _write_tasks(root / TASKS_PATH, tasks)
-    stats = {k: _stats(cols[k]) for k in numeric}
+    stats = {k: feature_stats(cols[k]) for k in numeric}
     _write_json(root / STATS_PATH, stats)
+    by_emb = embodiment_stats(cols[STATE], cols[ACTION], cols["embodiment"])
+    _write_json(root / STATS_BY_EMBODIMENT_PATH, by_emb)
     info = {
         "codebase_version": CODEBASE_VERSION,
         "robot_type": robot_type,
@@ -235,7 +282,8 @@ def write_dataset(
     }
     _write_json(root / INFO_PATH, info)
     if provenance is not None:
-        _write_json(root / "meta" / "pyramidbench.json", provenance)
+        _write_json(root / PROVENANCE_PATH, provenance)
+    return root
 
 
 def _features(sdim: int, adim: int) -> dict[str, dict[str, Any]]:
@@ -267,7 +315,9 @@ def _arrow(values: np.ndarray, feature: dict[str, Any]) -> pa.Array:
     return pa.FixedSizeListArray.from_arrays(flat, int(feature["shape"][0]))
 
 
-def _stats(values: np.ndarray) -> dict[str, list[float]]:
+def feature_stats(values: np.ndarray) -> dict[str, list[float]]:
+    """LeRobot's statistics of one feature's frames ([N] or [N, D]), in float64: min, max, mean,
+    std (population), count and the ``QUANTILES`` (q01, q10, q50, q90, q99), each a list."""
     x = np.asarray(values, dtype=np.float64)
     x = x.reshape(len(x), -1)
     out: dict[str, Any] = {
@@ -281,6 +331,18 @@ def _stats(values: np.ndarray) -> dict[str, list[float]]:
     for q, row in zip(QUANTILES, qs, strict=True):
         out[f"q{round(q * 100):02d}"] = row.tolist()
     return out
+
+
+def embodiment_stats(
+    state: np.ndarray, action: np.ndarray, embodiment: Sequence[str] | np.ndarray
+) -> dict[str, dict[str, dict[str, list[float]]]]:
+    """``meta/stats_by_embodiment.json``: {embodiment: {STATE: stats, ACTION: stats}} over each
+    embodiment's frames (``feature_stats``), embodiments sorted."""
+    emb = np.asarray(embodiment)
+    return {
+        e: {STATE: feature_stats(state[emb == e]), ACTION: feature_stats(action[emb == e])}
+        for e in sorted(set(emb.tolist()))
+    }
 
 
 def _write_tasks(path: Path, tasks: list[str]) -> None:
@@ -335,7 +397,7 @@ def _write_json(path: Path, obj: Any) -> None:
 
 
 def read_dataset(root: Path | str, *, validate: bool = True) -> LeRobotData:
-    """Read a v3.0 dataset (ours or external; video features are not loaded)."""
+    """Read a v3.0 dataset, every column (ours or external; video features are not loaded)."""
     root = Path(root)
     if validate:
         validate_dataset(root)
@@ -348,18 +410,123 @@ def read_dataset(root: Path | str, *, validate: bool = True) -> LeRobotData:
         for k in ep_table.column_names
         if not k.startswith("stats/")
     }
-    data = _read_data(root, info)
+    data = read_data_table(root)
     frames = {
         k: _column_numpy(data.column(k))
         for k, f in info["features"].items()
         if f["dtype"] not in ("video", "image") and k in data.column_names
     }
-    prov = root / "meta" / "pyramidbench.json"
+    prov = root / PROVENANCE_PATH
     extra = {"provenance": json.loads(prov.read_text())} if prov.exists() else {}
     return LeRobotData(root, info, stats, tasks, episodes, frames, extra)
 
 
+def read_frames(root: str | os.PathLike[str]) -> RawDataset:
+    """Read the frames a policy learns from (``FRAME_COLUMNS``); a ``DatasetError`` names the
+    culprit on bad input. Lighter than the validator (run on import and collection): it checks
+    the version, the columns, the list widths and that every value is finite, and sorts rows by
+    (episode_index, frame_index)."""
+    root = Path(root)
+    if not root.is_dir():
+        raise DatasetError(f"{root}: dataset folder does not exist")
+    info = _read_json(root / INFO_PATH)
+    version = info.get("codebase_version")
+    if version != CODEBASE_VERSION:
+        raise DatasetError(
+            f"{root}: codebase_version is {version!r}, expected {CODEBASE_VERSION!r}"
+        )
+    files = sorted((root / "data").glob("chunk-*/file-*.parquet"))
+    if not files:
+        raise DatasetError(f"{root}: no data/chunk-*/file-*.parquet files")
+    tables = []
+    for f in files:
+        t = pq.read_table(f)
+        missing = [c for c in FRAME_COLUMNS if c not in t.column_names]
+        if missing:
+            raise DatasetError(f"{f}: missing column(s) {', '.join(missing)}")
+        tables.append(t.select(list(FRAME_COLUMNS)))
+    table = pa.concat_tables(tables, promote_options="permissive")
+    if table.num_rows == 0:
+        raise DatasetError(f"{root}: dataset has no frames")
+    state = _float_rows(table, STATE, root)
+    action = _float_rows(table, ACTION, root)
+    episode = table.column("episode_index").to_numpy().astype(np.int64)
+    frame = table.column("frame_index").to_numpy().astype(np.int64)
+    order = np.lexsort((frame, episode))
+    if not np.array_equal(order, np.arange(order.size)):
+        state, action, episode, frame = state[order], action[order], episode[order], frame[order]
+    task_index = table.column("task_index").to_numpy().astype(np.int64)[order]
+    embodiment = [str(e) for e in np.asarray(table.column("embodiment").to_pylist())[order]]
+    success = np.asarray(table.column("success").to_numpy(zero_copy_only=False), bool)[order]
+    if not np.isfinite(state).all() or not np.isfinite(action).all():
+        raise DatasetError(f"{root}: observation.state or action has non-finite values")
+    tasks = _read_tasks(root)
+    if task_index.min() < 0 or task_index.max() >= len(tasks):
+        raise DatasetError(f"{root}: task_index out of range of the {len(tasks)} tasks")
+    state = np.ascontiguousarray(state)
+    action = np.ascontiguousarray(action)
+    return RawDataset(
+        root=root,
+        name=root.name,
+        state=state,
+        action=action,
+        episode=episode,
+        frame_index=frame,
+        task_index=task_index,
+        tasks=tasks,
+        embodiment=embodiment,
+        success=success,
+        info=info,
+        stats_by_embodiment=_read_embodiment_stats(root, state, action, embodiment),
+    )
+
+
+def _read_embodiment_stats(
+    root: Path, state: np.ndarray, action: np.ndarray, embodiment: list[str]
+) -> dict[str, dict[str, dict[str, list[float]]]]:
+    """``meta/stats_by_embodiment.json``, which must cover every embodiment of the frames; for a
+    dataset without the file (one written before the collector wrote it, or an import) the same
+    statistics computed from the frames (the float32 frames round-trip exactly, so the numbers
+    are the ones the writer would have stored)."""
+    path = root / STATS_BY_EMBODIMENT_PATH
+    if not path.exists():
+        return embodiment_stats(state, action, embodiment)
+    stats = _read_json(path)
+    for e in sorted(set(embodiment)):
+        have = stats.get(e)
+        if not isinstance(have, dict) or STATE not in have or ACTION not in have:
+            raise DatasetError(f"{path}: no {STATE}/{ACTION} statistics for embodiment {e!r}")
+    return stats
+
+
+def _float_rows(table: pa.Table, name: str, root: Path) -> np.ndarray:
+    """A list-of-floats column as a float32 [N, D] array (every row of one width)."""
+    col = table.column(name).combine_chunks()
+    if not (pa.types.is_fixed_size_list(col.type) or pa.types.is_list(col.type)):
+        raise DatasetError(f"{root}: column {name!r} is {col.type}, expected a list of floats")
+    lengths = pc.list_value_length(col).to_numpy(zero_copy_only=False)
+    if lengths.size and (lengths.min() != lengths.max()):
+        raise DatasetError(f"{root}: column {name!r} has rows of different lengths")
+    width = int(lengths[0]) if lengths.size else 0
+    flat = pc.list_flatten(col).to_numpy(zero_copy_only=False).astype(np.float32, copy=False)
+    return flat.reshape(len(col), width)
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: missing") from None
+    except json.JSONDecodeError as e:
+        raise DatasetError(f"{path}: not valid JSON ({e})") from None
+    if not isinstance(data, dict):
+        raise DatasetError(f"{path}: expected a JSON object")
+    return data
+
+
 def _read_tasks(root: Path) -> list[str]:
+    if not (root / TASKS_PATH).is_file():
+        raise DatasetError(f"{root}: missing {TASKS_PATH}")
     t = pq.read_table(str(root / TASKS_PATH))
     names = set(t.column_names)
     task_col = "task" if "task" in names else "__index_level_0__"
@@ -382,8 +549,9 @@ def _read_parquet_dir(folder: Path) -> pa.Table:
     return pa.concat_tables([pq.read_table(str(p)) for p in paths], promote_options="default")
 
 
-def _read_data(root: Path, info: dict[str, Any]) -> pa.Table:
-    return _read_parquet_dir(root / "data")
+def read_data_table(root: Path | str) -> pa.Table:
+    """Every frame of the dataset at ``root`` as one arrow table (the data files in path order)."""
+    return _read_parquet_dir(Path(root) / "data")
 
 
 def _column_numpy(col: pa.ChunkedArray) -> np.ndarray:
@@ -467,7 +635,7 @@ def validate_dataset(root: Path | str, *, bench_schema: bool = False) -> Dataset
         if not (root / rel).is_file():
             raise fail(f"missing data file {rel}")
     try:
-        data = _read_data(root, info)
+        data = read_data_table(root)
     except (pa.ArrowException, OSError) as e:
         raise fail(f"unreadable data parquet: {e}") from None
 

@@ -14,7 +14,6 @@ could have been a manifest entry.
 
 from __future__ import annotations
 
-import json
 import re
 import tomllib
 from pathlib import Path
@@ -24,7 +23,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from envs.collect.lerobot_v3 import INFO_PATH, _read_data, validate_dataset
+from envs.collect.lerobot_v3 import INFO_PATH, read_data_table, validate_dataset
 from envs.collect.manifest import CORPUS_DIR, DEFAULT_SPLIT_PATH, ManifestError, load_manifest
 
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -119,8 +118,7 @@ def check_import(
             raise ImportCheckError(
                 f"{where}: embodiment '{r}' is not a seen robot (seen: {', '.join(seen)})"
             )
-    info = json.loads((root / INFO_PATH).read_text())
-    data = _read_data(root, info)
+    data = read_data_table(root)
     for col in data.column_names:
         row = _non_finite(data.column(col))
         if row is not None:

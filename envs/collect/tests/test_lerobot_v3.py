@@ -12,10 +12,14 @@ import pyarrow.parquet as pq
 import pytest
 
 from envs.collect.lerobot_v3 import (
+    ACTION,
+    STATE,
+    STATS_BY_EMBODIMENT_PATH,
     DatasetError,
     EpisodeData,
     content_hash,
     read_dataset,
+    read_frames,
     validate_dataset,
     write_dataset,
 )
@@ -206,12 +210,105 @@ def test_content_hash_is_the_documented_digest_of_the_parquet_files(tmp_path: Pa
     assert content_hash(tmp_path) == want.hexdigest()
 
 
-def test_collection_and_training_share_one_hash_and_one_set_of_constants() -> None:
-    import envs.collect.lerobot_v3 as fmt
-    import policies.lerobot
-    import policies.quality
+# ---------------------------------------------------------------- the training view
 
-    assert policies.lerobot.content_hash is fmt.content_hash
-    assert policies.quality.content_hash is fmt.content_hash
-    assert policies.lerobot.CODEBASE_VERSION == fmt.CODEBASE_VERSION
-    assert policies.lerobot.VIDEO_FILES_SIZE_IN_MB == fmt.VIDEO_FILES_SIZE_IN_MB
+
+def test_read_frames_round_trip(ds: Path) -> None:
+    eps = _episodes()
+    raw = read_frames(ds)
+    assert raw.n_frames == 15 and raw.n_episodes == 3 and raw.name == "toy"
+    np.testing.assert_array_equal(raw.state, np.concatenate([e.states for e in eps]))
+    np.testing.assert_array_equal(raw.action, np.concatenate([e.actions for e in eps]))
+    np.testing.assert_array_equal(raw.success, np.concatenate([e.success for e in eps]))
+    assert raw.embodiment == [e.embodiment for e in eps for _ in range(e.length)]
+    assert [raw.tasks[i] for i in raw.task_index] == [e.task for e in eps for _ in range(e.length)]
+    assert raw.episode.tolist() == [0] * 5 + [1] * 3 + [2] * 7
+    assert raw.state.dtype == np.float32 and raw.info["fps"] == 20
+
+
+def test_read_frames_sorts_rows_by_episode_and_frame(ds: Path) -> None:
+    t = pq.read_table(ds / DATA)
+    pq.write_table(t.take(np.random.default_rng(0).permutation(t.num_rows)), ds / DATA)
+    raw = read_frames(ds)
+    assert raw.episode.tolist() == [0] * 5 + [1] * 3 + [2] * 7
+    assert raw.frame_index.tolist() == [*range(5), *range(3), *range(7)]
+    np.testing.assert_array_equal(raw.state, np.concatenate([e.states for e in _episodes()]))
+
+
+def test_read_frames_names_the_culprit(tmp_path: Path, ds: Path) -> None:
+    with pytest.raises(DatasetError, match="does not exist"):
+        read_frames(tmp_path / "nope")
+    _rewrite_data(ds, _drop("action"))
+    with pytest.raises(DatasetError, match="missing column.*action"):
+        read_frames(ds)
+    _info(ds, lambda i: i.update(codebase_version="v2.1"))
+    with pytest.raises(DatasetError, match="codebase_version is 'v2.1'"):
+        read_frames(ds)
+    _info(ds, lambda i: i.update(codebase_version="v3.0"))
+    shutil.rmtree(ds / "data")
+    with pytest.raises(DatasetError, match="no data"):
+        read_frames(ds)
+
+
+def test_stats_by_embodiment_are_each_robots_frames_and_read_alike_without_the_file(
+    ds: Path,
+) -> None:
+    eps = _episodes()
+    stored = json.loads((ds / STATS_BY_EMBODIMENT_PATH).read_text())
+    assert sorted(stored) == ["IIWA", "Panda", "Sawyer"]
+    for e in eps:  # one episode per robot in the toy dataset
+        for key, x in ((STATE, e.states), (ACTION, e.actions)):
+            got = stored[e.embodiment][key]
+            x64 = x.astype(np.float64)
+            np.testing.assert_allclose(got["mean"], x64.mean(0), rtol=1e-12)
+            np.testing.assert_allclose(got["std"], x64.std(0), rtol=1e-12)
+            np.testing.assert_allclose(got["q10"], np.quantile(x64, 0.1, axis=0), rtol=1e-12)
+            assert got["count"] == [e.length]
+    assert read_frames(ds).stats_by_embodiment == stored
+    (ds / STATS_BY_EMBODIMENT_PATH).unlink()  # a dataset written before the file existed
+    assert read_frames(ds).stats_by_embodiment == stored  # exactly the same numbers
+
+
+# The sha256 of every file of a small mixed dataset, as the writer wrote it before the format
+# module was merged (issue 30; stats_by_embodiment.json is new): caches built before then stay
+# valid. Parquet bytes name the pyarrow version, so the check runs with the version that made it.
+GOLDEN_PYARROW = "19.0.1"
+GOLDEN = {
+    "data/chunk-000/file-000.parquet":
+        "52d58f7d87ef85e64f167fd549b26a35ccf67ac1bc4311d28bcd077e64e6b1ba",
+    "meta/episodes/chunk-000/file-000.parquet":
+        "a6c5c4e341450e3e18e36aa1af1db4046a28accc561d713cbce8f09a294fe350",
+    "meta/info.json":
+        "e2a623171860f859217319c3b43eff17ab232dce9b9ddbd0d76ef91efce7e003",
+    "meta/pyramidbench.json":
+        "549b29d5ab0ac668791fec3faf37d7e22f2749c2e191d5aaf801b284ed6f70e5",
+    "meta/stats.json":
+        "989644ab42df23611fac5092dfb559163732b8641ed1b3ed0981b86c978d1cd6",
+    "meta/stats_by_embodiment.json":
+        "efb7b50afa70cd90288e64691672846b9f98da582da8e9ca897fac312422df84",
+    "meta/tasks.parquet":
+        "08ebf462ba98863387d1f6aa50a24cef83e2b672d28b4ed52b2090a862d98bd7",
+}
+
+
+@pytest.mark.skipif(pa.__version__ != GOLDEN_PYARROW, reason="hashes recorded with pyarrow 19.0.1")
+def test_writer_output_is_byte_for_byte_what_it_was(tmp_path: Path) -> None:
+    import hashlib
+
+    rng = np.random.default_rng(7)
+
+    def ep(task: str, emb: str, t: int, seed: int) -> EpisodeData:
+        s = rng.normal(size=(t, 40)).astype(np.float32)
+        a = rng.uniform(-1, 1, size=(t, 7)).astype(np.float32)
+        succ = np.zeros(t, bool)
+        succ[-1] = seed % 2 == 0
+        return EpisodeData(task, emb, s, a, succ, seed)
+
+    episodes = [ep("stack", "Panda", 9, 1), ep("open the drawer", "Sawyer", 5, 2),
+                ep("stack", "IIWA", 12, 3), ep("stack", "Panda", 7, 4)]  # fmt: skip
+    root = write_dataset(tmp_path / "mixed", episodes, fps=20, profile="teleop",
+                         robot_type="Panda,Sawyer,IIWA",
+                         provenance={"fingerprint": "abc", "attempts": 5})  # fmt: skip
+    got = {p.relative_to(root).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+           for p in sorted(root.rglob("*")) if p.is_file()}  # fmt: skip
+    assert got == GOLDEN
