@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from envs.collect.lerobot_v3 import RawDataset
 from policies.errors import PolicyError
-from policies.lerobot import RawDataset
 from policies.normalize import Normalizer
 
 Batch = dict[str, torch.Tensor]

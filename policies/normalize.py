@@ -1,11 +1,11 @@
-"""Per-embodiment observation/action normalisation from ``meta/stats.json``.
+"""Per-embodiment observation/action normalisation from the datasets' per-embodiment statistics.
 
 How statistics combine:
 
-* Per dataset and embodiment, the source is ``meta/stats_by_embodiment.json[emb]`` when the dataset
-  has that file (exact); otherwise the dataset's ``meta/stats.json`` is attributed to each of the
-  embodiments it contains, with that embodiment's frame count as weight (exact for the usual
-  single-embodiment dataset, an approximation for a mixed one).
+* Per dataset and embodiment, the source is ``RawDataset.stats_by_embodiment[emb]`` (exact: from
+  ``meta/stats_by_embodiment.json``, or computed from the frames the same way for a dataset
+  without that file; see ``envs.collect.lerobot_v3.read_frames``), with that embodiment's frame
+  count as weight.
 * Across datasets of one embodiment the statistics pool exactly as if the frames were
   concatenated: count-weighted mean, variance by the law of total variance
   (``sum n_i (s_i^2 + (m_i - m)^2) / sum n_i``), min of the mins, max of the maxes (q01/q99 are not
@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from envs.collect.lerobot_v3 import ACTION, STATE, STATS_BY_EMBODIMENT_PATH, RawDataset
 from policies.errors import PolicyError
-from policies.lerobot import ACTION, STATE, RawDataset
 
 POOLED = "*"
 
@@ -84,15 +84,8 @@ def dataset_stats(ds: RawDataset, feature: str) -> dict[str, FeatureStats]:
     out: dict[str, FeatureStats] = {}
     for e in sorted(set(ds.embodiment)):
         count = float((emb == e).sum())
-        where = f"{ds.root}/meta"
-        if ds.stats_by_embodiment is not None and e in ds.stats_by_embodiment:
-            d = ds.stats_by_embodiment[e].get(feature)
-            where += f"/stats_by_embodiment.json[{e}]"
-        else:
-            if ds.stats is None:
-                raise PolicyError(f"{ds.root}/meta/stats.json: missing (needed to normalise)")
-            d = ds.stats.get(feature)
-            where += "/stats.json"
+        where = f"{ds.root / STATS_BY_EMBODIMENT_PATH}[{e}]"
+        d = ds.stats_by_embodiment[e].get(feature)
         if d is None:
             raise PolicyError(f"{where}: no statistics for feature {feature!r}")
         out[e] = FeatureStats.from_json(d, count, where)

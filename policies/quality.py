@@ -36,10 +36,10 @@ from typing import Any
 
 import numpy as np
 
+from envs.collect.lerobot_v3 import DatasetError, content_hash, read_frames
 from policies.config import TrainConfig
 from policies.data import task_vocab
 from policies.errors import PolicyError
-from policies.lerobot import content_hash, read_dataset
 from policies.trainer import Trainer
 
 QUALITY_VERSION = 1
@@ -128,8 +128,8 @@ def quality_score(
         return {**cached, "dataset": dataset, "cached": True}
 
     t0 = time.perf_counter()
-    held_raws = [read_dataset(p) for p in spec["paths"]]
-    own = read_dataset(dataset)
+    held_raws = [read_frames(p) for p in spec["paths"]]
+    own = read_frames(dataset)
     train_cfg = cfg.to_dict() | {
         "seed": int(seed),
         "tasks": task_vocab([*held_raws, own]),
@@ -184,7 +184,7 @@ def main() -> None:
         spec |= {"fraction": a.fraction, "seed": a.split_seed}
     try:
         out = quality_score(a.dataset, spec, json.loads(a.config), a.seed, a.cache_dir)
-    except PolicyError as e:
+    except (PolicyError, DatasetError) as e:
         raise SystemExit(f"error: {e}") from None
     print(json.dumps(out, sort_keys=True))
 

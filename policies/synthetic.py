@@ -4,7 +4,8 @@ The "expert" is a fixed random map: ``action = tanh(state[:, :8] @ W + b_task)``
 ``expert_seed``); states follow a smooth random walk (AR(1)), object features past the first 8
 dimensions are zero (like the envs' zero padding). ``label_noise`` adds Gaussian noise to the
 labels and ``corrupt_fraction`` replaces that fraction of labels by uniform random actions: the
-noisy-label datasets of the quality tests.
+noisy-label datasets of the quality tests. Every episode is a success (every frame's ``success``
+is True); the datasets are written by the format's one writer, ``envs.collect.lerobot_v3``.
 """
 
 from __future__ import annotations
@@ -14,9 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from policies.lerobot import Episode, write_dataset
+from envs.collect.lerobot_v3 import EpisodeData, write_dataset
 
 STATE_DIM, ACTION_DIM, ACTIVE = 40, 7, 8
+FPS = 20
+PROFILE = "synthetic"
 
 
 def expert_params(n_tasks: int, expert_seed: int = 1234) -> tuple[np.ndarray, np.ndarray]:
@@ -36,7 +39,7 @@ def make_episodes(
     corrupt_fraction: float = 0.0,
     expert_seed: int = 1234,
     all_tasks: tuple[str, ...] | None = None,
-) -> list[Episode]:
+) -> list[EpisodeData]:
     rng = np.random.default_rng(seed)
     vocab = tuple(all_tasks or tasks)
     w, b = expert_params(len(vocab), expert_seed)
@@ -57,11 +60,14 @@ def make_episodes(
             bad = rng.random(length) < corrupt_fraction
             a[bad] = rng.uniform(-1.0, 1.0, (int(bad.sum()), ACTION_DIM))
         a = np.clip(a, -1.0, 1.0)
-        episodes.append(Episode(s.astype(np.float32), a.astype(np.float32), task, emb, True))
+        episodes.append(EpisodeData(task, emb, s.astype(np.float32), a.astype(np.float32),
+                                    np.ones(length, bool), seed=i))
     return episodes
 
 
 def write_synthetic(root: str | os.PathLike[str], n_episodes: int = 8, length: int = 30,
                     seed: int = 0, **kwargs: object) -> Path:
-    """``make_episodes`` written as a dataset folder at ``root``."""
-    return write_dataset(root, make_episodes(n_episodes, length, seed, **kwargs))  # type: ignore[arg-type]
+    """``make_episodes`` written as a dataset folder at ``root`` (a new or empty folder)."""
+    episodes = make_episodes(n_episodes, length, seed, **kwargs)  # type: ignore[arg-type]
+    robots = ",".join(sorted({e.embodiment for e in episodes}))
+    return write_dataset(root, episodes, fps=FPS, profile=PROFILE, robot_type=robots)

@@ -26,11 +26,11 @@ from typing import Any
 import numpy as np
 import torch
 
+from envs.collect.lerobot_v3 import read_frames
 from policies import registry
 from policies.config import TrainConfig
 from policies.data import Batch, FrameData, load_frames, split_mask, subset_mask, task_vocab
 from policies.errors import PolicyError
-from policies.lerobot import read_dataset
 from policies.models.base import ModelSpec
 from policies.normalize import build_normalizer
 
@@ -75,8 +75,8 @@ class Trainer:
         if not dataset_paths:
             raise PolicyError("Trainer: no dataset paths")
         self.paths = [str(p) for p in dataset_paths]
-        raws = [read_dataset(p) for p in self.paths]
-        stats_raws = [read_dataset(p) for p in self.cfg.stats_paths or []]
+        raws = [read_frames(p) for p in self.paths]
+        stats_raws = [read_frames(p) for p in self.cfg.stats_paths or []]
         self.normalizer = build_normalizer(
             stats_raws or raws, self.cfg.action_norm, fallback=raws if stats_raws else None,
             pooled_only=self.cfg.normalizer == "pooled",
@@ -317,7 +317,7 @@ class Trainer:
         ``split = (fraction, seed)`` only their held-out episodes (``policies.data.split_mask``)."""
         key = (*(str(p) for p in paths), repr(split))
         if key not in self._eval_cache:
-            raws = [read_dataset(p) for p in paths]
+            raws = [read_frames(p) for p in paths]
             keep = None if split is None else [split_mask(r, split[0], split[1]) for r in raws]
             self._eval_cache[key] = load_frames(raws, self.normalizer, self.tasks, keep=keep)
         return self._eval_cache[key]

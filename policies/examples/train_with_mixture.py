@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, TensorDataset, WeightedRandomSampler
 
-from policies.lerobot import read_dataset
+from envs.collect.lerobot_v3 import read_frames
 from policies.mixture import Mixture
 
 
@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> None:
                                  label_noise=noise)
                  for i, noise in enumerate([0.0, 0.3, 1.0])]
     quality = [float(q) for q in a.quality.split(",")] if a.quality else [3.0, 1.5, 0.5]
-    data = [read_dataset(p) for p in paths]
+    data = [read_frames(p) for p in paths]
 
     # 1. the mixture, from the Rust strategies (per dataset: q and size in episodes)
     mix = Mixture("pyramidmix", quality, sizes=[d.n_episodes for d in data])

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from envs.collect.lerobot_v3 import read_frames
 from policies.data import (
     episode_subset,
     heldout_episodes,
@@ -15,14 +16,13 @@ from policies.data import (
     task_vocab,
 )
 from policies.errors import PolicyError
-from policies.lerobot import read_dataset, write_dataset
 from policies.normalize import build_normalizer
-from policies.synthetic import make_episodes
+from policies.synthetic import write_synthetic
 
 
 def _frames(tmp_path: Path) -> tuple[object, list]:
-    a = read_dataset(write_dataset(tmp_path / "a", make_episodes(3, 5, 0, tasks=("lift",))))
-    b = read_dataset(write_dataset(tmp_path / "b", make_episodes(2, 4, 1, tasks=("stack",))))
+    a = read_frames(write_synthetic(tmp_path / "a", 3, 5, 0, tasks=("lift",)))
+    b = read_frames(write_synthetic(tmp_path / "b", 2, 4, 1, tasks=("stack",)))
     norm = build_normalizer([a, b])
     return load_frames([a, b], norm, task_vocab([a, b])), [a, b]
 
@@ -57,7 +57,7 @@ def test_heldout_split_is_deterministic_and_episode_level(tmp_path: Path) -> Non
     np.testing.assert_array_equal(h1, h2)
     assert h1.size == 5 and np.unique(h1).size == 5
     assert not np.array_equal(h1, heldout_episodes(eps, 0.25, 8))
-    ds = read_dataset(write_dataset(tmp_path / "a", make_episodes(6, 4, 0)))
+    ds = read_frames(write_synthetic(tmp_path / "a", 6, 4, 0))
     m = split_mask(ds, 0.3, 0)
     held = set(ds.episode[m].tolist())
     assert held and held.isdisjoint(set(ds.episode[~m].tolist()))
@@ -86,7 +86,7 @@ def test_episode_subset_is_seeded_nested_and_capped() -> None:
 
 
 def test_subset_mask_respects_among(tmp_path: Path) -> None:
-    ds = read_dataset(write_dataset(tmp_path / "a", make_episodes(6, 3, 0, tasks=("lift",))))
+    ds = read_frames(write_synthetic(tmp_path / "a", 6, 3, 0, tasks=("lift",)))
     held = split_mask(ds, 0.34, 1)  # 3 episodes held out
     m = subset_mask(ds, 2, seed=4, among=~held)
     kept = np.unique(ds.episode[m])

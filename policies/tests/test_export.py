@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
+from envs.collect.lerobot_v3 import read_frames
 from policies.errors import PolicyError
 from policies.export import load_policy
-from policies.lerobot import read_dataset
 from policies.trainer import Trainer
 
 TRANSFORMER = {
@@ -31,7 +31,7 @@ def test_exported_policy_reproduces_training_frames(corpus: dict[str, str], tmp_
     tr = _trained(TRANSFORMER, [corpus["clean"]])
     tr.export_policy(tmp_path / "p.pt")
     pol = load_policy(tmp_path / "p.pt")
-    raw = read_dataset(corpus["clean"])
+    raw = read_frames(corpus["clean"])
     ep = 1
     rows = np.flatnonzero(raw.episode == ep)
     task, emb = raw.tasks[raw.task_index[rows[0]]], raw.embodiment[rows[0]]
@@ -92,7 +92,7 @@ def test_temporal_ensemble_averages_overlapping_chunks(
     tr.export_policy(tmp_path / "p.pt")
     pol = load_policy(tmp_path / "p.pt")
     assert pol.execution == "temporal_ensemble" and pol.ensemble_decay == decay
-    raw = read_dataset(corpus["clean"])
+    raw = read_frames(corpus["clean"])
     rows = np.flatnonzero(raw.episode == 1)[:8]
     task, emb = raw.tasks[raw.task_index[rows[0]]], raw.embodiment[rows[0]]
     pol.reset(task=task, embodiment=emb)
@@ -131,7 +131,7 @@ def test_the_outside_factory_acts_as_the_policy_on_the_trial_robot(
 
     tr = _trained({"total_steps": 30}, [corpus["clean"]])
     tr.export_policy(tmp_path / "p.pt")
-    raw = read_dataset(corpus["clean"])
+    raw = read_frames(corpus["clean"])
     task, emb = raw.tasks[raw.task_index[0]], raw.embodiment[0]
     direct = load_policy(tmp_path / "p.pt")
     direct.reset(task=task, embodiment=emb)

@@ -4,10 +4,11 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
-from policies.lerobot import read_dataset, write_dataset
+from envs.collect.lerobot_v3 import STATE, STATS_BY_EMBODIMENT_PATH, DatasetError, read_frames
 from policies.normalize import POOLED, FeatureStats, build_normalizer, combine
-from policies.synthetic import make_episodes
+from policies.synthetic import write_synthetic
 
 
 def test_combine_equals_stats_of_concatenation() -> None:
@@ -24,8 +25,8 @@ def test_combine_equals_stats_of_concatenation() -> None:
 
 
 def test_per_embodiment_stats_across_datasets(tmp_path: Path) -> None:
-    a = read_dataset(write_dataset(tmp_path / "a", make_episodes(6, 10, 0, ("Panda", "UR5e"))))
-    b = read_dataset(write_dataset(tmp_path / "b", make_episodes(3, 12, 1, ("Panda",))))
+    a = read_frames(write_synthetic(tmp_path / "a", 6, 10, 0, embodiments=("Panda", "UR5e")))
+    b = read_frames(write_synthetic(tmp_path / "b", 3, 12, 1, embodiments=("Panda",)))
     norm = build_normalizer([a, b])
     assert norm.embodiments == ["Panda", "UR5e"]
     for emb in ("Panda", "UR5e"):
@@ -41,18 +42,35 @@ def test_per_embodiment_stats_across_datasets(tmp_path: Path) -> None:
     assert norm.row("Jaco") == norm.row(POOLED) == 2
 
 
-def test_stats_json_used_without_per_embodiment_file(tmp_path: Path) -> None:
-    root = write_dataset(tmp_path / "a", make_episodes(4, 10, 0, ("Panda",)))
-    (root / "meta" / "stats_by_embodiment.json").unlink()
-    stats = json.loads((root / "meta" / "stats.json").read_text())
-    stats["observation.state"]["mean"] = [5.0] * 40
-    (root / "meta" / "stats.json").write_text(json.dumps(stats))
-    norm = build_normalizer([read_dataset(root)])
-    np.testing.assert_array_equal(norm.obs_mean[0], 5.0)
+def test_per_embodiment_file_is_read_and_a_dataset_without_it_normalises_alike(
+        tmp_path: Path) -> None:
+    root = write_synthetic(tmp_path / "a", 6, 10, 0, embodiments=("Panda", "UR5e"))
+    path = root / STATS_BY_EMBODIMENT_PATH
+    with_file = build_normalizer([read_frames(root)])
+    pooled = build_normalizer([read_frames(root)], pooled_only=True)
+    # A dataset written before the collector wrote the file (or an import): the same numbers.
+    by_emb = json.loads(path.read_text())
+    path.unlink()
+    without = build_normalizer([read_frames(root)])
+    for k, v in with_file.to_dict().items():
+        assert without.to_dict()[k] == v, k
+    assert build_normalizer([read_frames(root)], pooled_only=True).to_dict() == pooled.to_dict()
+    # With the file, its numbers are the ones used.
+    by_emb["UR5e"][STATE]["mean"] = [5.0] * 40
+    path.write_text(json.dumps(by_emb))
+    norm = build_normalizer([read_frames(root)])
+    np.testing.assert_array_equal(norm.obs_mean[norm.row("UR5e")], 5.0)
+    np.testing.assert_array_equal(norm.obs_mean[norm.row("Panda")],
+                                  with_file.obs_mean[with_file.row("Panda")])
+    # A file that misses an embodiment of the frames is refused, naming it.
+    del by_emb["UR5e"]
+    path.write_text(json.dumps(by_emb))
+    with pytest.raises(DatasetError, match="stats_by_embodiment.json.*'UR5e'"):
+        read_frames(root)
 
 
 def test_normalisation_round_trip(tmp_path: Path) -> None:
-    ds = read_dataset(write_dataset(tmp_path / "a", make_episodes(6, 10, 0, ("Panda", "UR5e"))))
+    ds = read_frames(write_synthetic(tmp_path / "a", 6, 10, 0, embodiments=("Panda", "UR5e")))
     norm = build_normalizer([ds])
     rows = norm.rows(ds.embodiment)
     x = norm.normalize_obs(ds.state, rows)
@@ -71,8 +89,8 @@ def test_normalisation_round_trip(tmp_path: Path) -> None:
 
 def test_pooled_only_normalises_every_robot_with_the_statistics_of_every_frame(
         tmp_path: Path) -> None:
-    a = read_dataset(write_dataset(tmp_path / "a", make_episodes(6, 10, 0, ("Panda", "UR5e"))))
-    b = read_dataset(write_dataset(tmp_path / "b", make_episodes(3, 12, 1, ("Panda",))))
+    a = read_frames(write_synthetic(tmp_path / "a", 6, 10, 0, embodiments=("Panda", "UR5e")))
+    b = read_frames(write_synthetic(tmp_path / "b", 3, 12, 1, embodiments=("Panda",)))
     norm = build_normalizer([a, b], pooled_only=True)
     assert norm.embodiments == [] and norm.obs_mean.shape[0] == 1
     frames = np.concatenate([a.state, b.state])
