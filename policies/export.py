@@ -32,6 +32,7 @@ import torch
 from policies import registry
 from policies.config import EXECUTIONS
 from policies.errors import PolicyError
+from policies.files import atomic_torch_save
 from policies.models.base import ModelSpec
 from policies.normalize import Normalizer
 
@@ -134,8 +135,6 @@ def _class_path(model: Any) -> str:
 
 def save_policy(path: str | os.PathLike[str], trainer: Any) -> None:
     """Write ``trainer``'s current policy as a self-contained file (atomic)."""
-    from policies.trainer import atomic_torch_save
-
     atomic_torch_save(
         {
             "format": POLICY_FORMAT,

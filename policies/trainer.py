@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 import os
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -31,6 +30,8 @@ from policies import registry
 from policies.config import TrainConfig
 from policies.data import Batch, FrameData, load_frames, split_mask, subset_mask, task_vocab
 from policies.errors import PolicyError
+from policies.export import Policy, save_policy
+from policies.files import atomic_torch_save
 from policies.models.base import ModelSpec
 from policies.normalize import build_normalizer
 
@@ -46,24 +47,6 @@ def cosine_factor(step: int, cfg: TrainConfig) -> float:
     span = max(1, cfg.total_steps - cfg.warmup_steps)
     progress = min(1.0, (step - cfg.warmup_steps) / span)
     return cfg.min_lr_ratio + (1.0 - cfg.min_lr_ratio) * 0.5 * (1.0 + math.cos(math.pi * progress))
-
-
-def atomic_torch_save(obj: Any, path: str | os.PathLike[str]) -> None:
-    """``torch.save`` to a temporary sibling, fsync, then rename over ``path``. A failed write
-    (disk full...) removes the temporary file and raises one ``OSError`` line naming ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with tmp.open("wb") as f:
-            torch.save(obj, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except (OSError, RuntimeError) as e:  # torch's writer reports disk-full as RuntimeError
-        tmp.unlink(missing_ok=True)
-        reason = " ".join(str(e).split()) or type(e).__name__
-        raise OSError(f"cannot write checkpoint {path}: {reason}") from None
 
 
 class Trainer:
@@ -123,7 +106,7 @@ class Trainer:
         self._noise_gen = torch.Generator().manual_seed(self.cfg.seed + 1)
         self.step_count = 0
         self._set_groups(tiers)
-        self._policy: Any = None
+        self._policy: Policy | None = None
 
     # -- index spaces -----------------------------------------------------------------------
 
@@ -386,10 +369,8 @@ class Trainer:
 
     # -- evaluation policy ------------------------------------------------------------------
 
-    def policy(self) -> Any:
+    def policy(self) -> Policy:
         """An evaluation ``policies.export.Policy`` sharing this trainer's model."""
-        from policies.export import Policy
-
         return Policy(self.model, self.spec, self.normalizer, self.tasks,
                       execution=self.cfg.execution, ensemble_decay=self.cfg.ensemble_decay)
 
@@ -409,6 +390,4 @@ class Trainer:
         self._policy.reset(task, embodiment)
 
     def export_policy(self, path: str | os.PathLike[str]) -> None:
-        from policies.export import save_policy
-
         save_policy(path, self)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 SCRIPT = """
 import resource, signal, sys, torch
-from policies.trainer import atomic_torch_save
+from policies.files import atomic_torch_save
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
 try:
