@@ -20,17 +20,18 @@ from __future__ import annotations
 
 import math
 import os
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from envs.collect.lerobot_v3 import read_frames
 from policies import registry
 from policies.config import TrainConfig
 from policies.data import Batch, FrameData, load_frames, split_mask, subset_mask, task_vocab
 from policies.errors import PolicyError
-from policies.lerobot import read_dataset
+from policies.export import Policy, save_policy
+from policies.files import atomic_torch_save
 from policies.models.base import ModelSpec
 from policies.normalize import build_normalizer
 
@@ -48,24 +49,6 @@ def cosine_factor(step: int, cfg: TrainConfig) -> float:
     return cfg.min_lr_ratio + (1.0 - cfg.min_lr_ratio) * 0.5 * (1.0 + math.cos(math.pi * progress))
 
 
-def atomic_torch_save(obj: Any, path: str | os.PathLike[str]) -> None:
-    """``torch.save`` to a temporary sibling, fsync, then rename over ``path``. A failed write
-    (disk full...) removes the temporary file and raises one ``OSError`` line naming ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with tmp.open("wb") as f:
-            torch.save(obj, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except (OSError, RuntimeError) as e:  # torch's writer reports disk-full as RuntimeError
-        tmp.unlink(missing_ok=True)
-        reason = " ".join(str(e).split()) or type(e).__name__
-        raise OSError(f"cannot write checkpoint {path}: {reason}") from None
-
-
 class Trainer:
     def __init__(
         self, config: dict[str, Any], dataset_paths: list[str], tiers: list[int] | None = None
@@ -75,8 +58,8 @@ class Trainer:
         if not dataset_paths:
             raise PolicyError("Trainer: no dataset paths")
         self.paths = [str(p) for p in dataset_paths]
-        raws = [read_dataset(p) for p in self.paths]
-        stats_raws = [read_dataset(p) for p in self.cfg.stats_paths or []]
+        raws = [read_frames(p) for p in self.paths]
+        stats_raws = [read_frames(p) for p in self.cfg.stats_paths or []]
         self.normalizer = build_normalizer(
             stats_raws or raws, self.cfg.action_norm, fallback=raws if stats_raws else None,
             pooled_only=self.cfg.normalizer == "pooled",
@@ -123,7 +106,7 @@ class Trainer:
         self._noise_gen = torch.Generator().manual_seed(self.cfg.seed + 1)
         self.step_count = 0
         self._set_groups(tiers)
-        self._policy: Any = None
+        self._policy: Policy | None = None
 
     # -- index spaces -----------------------------------------------------------------------
 
@@ -317,7 +300,7 @@ class Trainer:
         ``split = (fraction, seed)`` only their held-out episodes (``policies.data.split_mask``)."""
         key = (*(str(p) for p in paths), repr(split))
         if key not in self._eval_cache:
-            raws = [read_dataset(p) for p in paths]
+            raws = [read_frames(p) for p in paths]
             keep = None if split is None else [split_mask(r, split[0], split[1]) for r in raws]
             self._eval_cache[key] = load_frames(raws, self.normalizer, self.tasks, keep=keep)
         return self._eval_cache[key]
@@ -386,10 +369,8 @@ class Trainer:
 
     # -- evaluation policy ------------------------------------------------------------------
 
-    def policy(self) -> Any:
+    def policy(self) -> Policy:
         """An evaluation ``policies.export.Policy`` sharing this trainer's model."""
-        from policies.export import Policy
-
         return Policy(self.model, self.spec, self.normalizer, self.tasks,
                       execution=self.cfg.execution, ensemble_decay=self.cfg.ensemble_decay)
 
@@ -409,6 +390,4 @@ class Trainer:
         self._policy.reset(task, embodiment)
 
     def export_policy(self, path: str | os.PathLike[str]) -> None:
-        from policies.export import save_policy
-
         save_policy(path, self)
