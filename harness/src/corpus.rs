@@ -6,6 +6,7 @@ use crate::jobs::{pycall, PyCallJob};
 use crate::sim::ControlPath;
 use pyo3::prelude::*;
 use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
 /// Whether a manifest's dataset is on disk as the manifest and the collection code describe it.
@@ -558,6 +559,37 @@ pub fn check_import(path: &Path, name: &str) -> Result<serde_json::Value> {
     })
 }
 
+/// The corpus fingerprint: SHA-256 over each dataset folder's name and
+/// `meta/pyramidbench.json` (a folder without one, e.g. an imported dataset, enters with its
+/// `meta/info.json`), training datasets then held-out ones.
+pub fn corpus_fingerprint(datasets: &[String], heldout: &[String]) -> Result<String> {
+    let mut h = Sha256::new();
+    for (kind, paths) in [("train", datasets), ("heldout", heldout)] {
+        h.update(kind.as_bytes());
+        for p in paths {
+            let dir = Path::new(p);
+            let meta = [
+                dir.join("meta/pyramidbench.json"),
+                dir.join("meta/info.json"),
+            ]
+            .into_iter()
+            .find(|m| m.is_file());
+            h.update(
+                dir.file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default()
+                    .as_bytes(),
+            );
+            h.update([0u8]);
+            if let Some(m) = meta {
+                h.update(std::fs::read(&m).map_err(|e| BenchError::io(&m, e))?);
+            }
+            h.update([0u8]);
+        }
+    }
+    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -732,5 +764,31 @@ mod tests {
         assert_eq!(manifest_arg(root, "smoke"), "smoke");
         assert_eq!(manifest_arg(root, "a/b.toml"), "/r/a/b.toml");
         assert_eq!(manifest_arg(root, "/abs/b.toml"), "/abs/b.toml");
+    }
+
+    #[test]
+    fn the_corpus_fingerprint_follows_the_datasets_metadata() {
+        let d = tempfile::tempdir().unwrap();
+        let a = d.path().join("a");
+        std::fs::create_dir_all(a.join("meta")).unwrap();
+        std::fs::write(
+            a.join("meta/pyramidbench.json"),
+            b"{\"fingerprint\": \"1\"}",
+        )
+        .unwrap();
+        let ds = vec![a.to_string_lossy().into_owned()];
+        let f1 = corpus_fingerprint(&ds, &[]).unwrap();
+        assert_eq!(f1, corpus_fingerprint(&ds, &[]).unwrap());
+        assert_ne!(
+            f1,
+            corpus_fingerprint(&[], &ds).unwrap(),
+            "train vs held-out"
+        );
+        std::fs::write(
+            a.join("meta/pyramidbench.json"),
+            b"{\"fingerprint\": \"2\"}",
+        )
+        .unwrap();
+        assert_ne!(f1, corpus_fingerprint(&ds, &[]).unwrap());
     }
 }

@@ -44,7 +44,7 @@ pub struct Preset {
     #[serde(default = "one")]
     pub scaling_seeds: u64,
     /// Corpus sizes of that stage, geometric from one episode per dataset to the whole corpus
-    /// (absent = [`crate::engine::scaling::DEFAULT_POINTS`]; at least 3, the fit's parameters).
+    /// (absent = [`DEFAULT_POINTS`]; at least 3, the fit's parameters).
     #[serde(default = "default_scaling_sizes")]
     pub scaling_sizes: usize,
     pub trials: u64,
@@ -113,8 +113,11 @@ fn one() -> u64 {
     1
 }
 
+/// Sizes the default scaling ladder has (geometric from K to the whole corpus).
+pub const DEFAULT_POINTS: usize = 5;
+
 fn default_scaling_sizes() -> usize {
-    crate::engine::scaling::DEFAULT_POINTS
+    DEFAULT_POINTS
 }
 
 pub fn names() -> Vec<&'static str> {

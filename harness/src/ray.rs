@@ -10,12 +10,12 @@
 //!
 //! Nodes must have the project installed at the same path as the driver (`scripts/setup`). The
 //! files units read and write (the cache, run folders) must either be on a file system every
-//! node sees at that path, or travel through a shared dir ([`crate::shared`], `--shared-dir`):
+//! node sees at that path, or travel through a shared dir ([`crate::cluster_share`], `--shared-dir`):
 //! then each unit's paths are rewritten to the shared dir's mirror before it is sent, staged in
 //! before the batch and copied back before its outcome is handed on.
+use crate::cluster_share::{Named, SharedDir, Staged};
 use crate::errors::{BenchError, Result};
 use crate::executor::{Executor, Unit, UnitResult};
-use crate::shared::{Named, SharedDir, Staged};
 use crate::workers::log_tail;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
@@ -138,7 +138,7 @@ impl RayExecutor {
         check_address(&opts.address)?;
         let shared = match opts.shared.take() {
             Some(s) => {
-                let lock = crate::shared::lock(&s)?;
+                let lock = crate::cluster_share::lock(&s)?;
                 opts.log_dir = s.log_dir();
                 Some((s, lock))
             }
@@ -314,8 +314,12 @@ impl Executor for RayExecutor {
         };
         let shared = self.shared();
         let (payloads, mut named) = to_nodes(shared, &units);
-        let sync_err =
-            |e: BenchError| ray_err(&self.address, format!("{}: {e}", crate::shared::FLAG));
+        let sync_err = |e: BenchError| {
+            ray_err(
+                &self.address,
+                format!("{}: {e}", crate::cluster_share::FLAG),
+            )
+        };
         let mut staged = match shared {
             Some(s) => s.stage_in(named.iter().flatten()).map_err(sync_err)?,
             None => Staged::default(),

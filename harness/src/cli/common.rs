@@ -1,8 +1,5 @@
 //! Pieces several subcommands share: the project root, the interpreter, value parsers, tables.
 use crate::errors::{BenchError, Result};
-use crate::python::{import, py_err};
-use crate::sim::PairInfo;
-use pyo3::prelude::*;
 use std::path::PathBuf;
 
 /// The project root, with the embedded interpreter started.
@@ -100,17 +97,17 @@ impl ExecArgs {
         &self,
         root: &std::path::Path,
         travel: &[&std::path::Path],
-    ) -> Result<Option<crate::shared::SharedDir>> {
+    ) -> Result<Option<crate::cluster_share::SharedDir>> {
         let Some(dir) = &self.shared_dir else {
             return Ok(None);
         };
         if self.executor == ExecutorKind::Local {
             return Err(BenchError::invalid(
-                crate::shared::FLAG,
+                crate::cluster_share::FLAG,
                 "only with --executor ray (local workers share this machine's files already)",
             ));
         }
-        let mut shared = crate::shared::SharedDir::open(dir)?;
+        let mut shared = crate::cluster_share::SharedDir::open(dir)?;
         shared.travel(&crate::paths::cache_dir(root))?;
         for (_, path) in crate::corpus::read_imports(root)? {
             shared.travel(std::path::Path::new(&path))?;
@@ -158,75 +155,6 @@ pub fn open_unit_interval(s: &str) -> std::result::Result<f64, String> {
     Ok(v)
 }
 
-/// All (suite, task, robot) pairs the Python registry knows, optionally one split.
-pub fn registry_pairs(split: Option<&str>) -> Result<Vec<PairInfo>> {
-    Python::attach(|py| {
-        let reg = import(py, "envs.registry")?;
-        let json = import(py, "json")?;
-        let pairs = reg
-            .call_method1("pairs", (split,))
-            .map_err(|e| py_err(py, "envs.registry.pairs", e))?;
-        let text: String = json
-            .call_method1("dumps", (pairs,))
-            .and_then(|s| s.extract())
-            .map_err(|e| py_err(py, "envs.registry.pairs", e))?;
-        serde_json::from_str(&text).map_err(|e| BenchError::Python {
-            context: "envs.registry.pairs".into(),
-            message: e.to_string(),
-        })
-    })
-}
-
-/// Keeps the pairs matching comma lists of suites/tasks/robots; unknown names are errors.
-pub fn filter_pairs(
-    pairs: Vec<PairInfo>,
-    suite: Option<&str>,
-    tasks: Option<&str>,
-    robots: Option<&str>,
-) -> Result<Vec<PairInfo>> {
-    let pick =
-        |list: Option<&str>, kind: &'static str, known: Vec<&str>| -> Result<Option<Vec<String>>> {
-            let Some(list) = list else { return Ok(None) };
-            let mut out = Vec::new();
-            for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
-                if !known.contains(&name) {
-                    let mut k = known.clone();
-                    k.sort();
-                    k.dedup();
-                    return Err(BenchError::unknown(kind, name, &k));
-                }
-                out.push(name.to_string());
-            }
-            Ok(Some(out))
-        };
-    let suites = pick(
-        suite,
-        "suite",
-        pairs.iter().map(|p| p.suite.as_str()).collect(),
-    )?;
-    let in_suite: Vec<&PairInfo> = pairs
-        .iter()
-        .filter(|p| suites.as_ref().is_none_or(|s| s.contains(&p.suite)))
-        .collect();
-    let tasks = pick(
-        tasks,
-        "task",
-        in_suite.iter().map(|p| p.task.as_str()).collect(),
-    )?;
-    let robots = pick(
-        robots,
-        "robot",
-        in_suite.iter().map(|p| p.robot.as_str()).collect(),
-    )?;
-    Ok(pairs
-        .iter()
-        .filter(|p| suites.as_ref().is_none_or(|s| s.contains(&p.suite)))
-        .filter(|p| tasks.as_ref().is_none_or(|s| s.contains(&p.task)))
-        .filter(|p| robots.as_ref().is_none_or(|s| s.contains(&p.robot)))
-        .cloned()
-        .collect())
-}
-
 pub use crate::report::table::markdown_table;
 
 /// Median of a non-empty slice.
@@ -244,76 +172,17 @@ pub fn median(xs: &[f64]) -> f64 {
     }
 }
 
-/// Plans of more trials than this need `--yes`.
-pub const CONFIRM_TRIALS: u64 = 1_000_000;
-/// Plans of more trials than this, or more trainings than [`MAX_TRAININGS`], are refused.
-pub const MAX_TRIALS: u64 = 20_000_000;
-/// Trainings (methods x seeds) above this need `--yes`; above ten times it they are refused.
-pub const CONFIRM_TRAININGS: u64 = 1_000;
-pub const MAX_TRAININGS: u64 = 10 * CONFIRM_TRAININGS;
-
-/// The trial plan `methods x seeds x trials x pairs` (`pairs` None: not known yet, counted as
-/// 1), refused with its size when it is too large (or large and not confirmed with `--yes`).
-pub fn check_plan_size(
-    methods: u64,
-    seeds: u64,
-    trials: u64,
-    pairs: Option<u64>,
-    yes: bool,
-) -> Result<u64> {
-    let trainings = methods.saturating_mul(seeds);
-    let total = trainings
-        .saturating_mul(trials)
-        .saturating_mul(pairs.unwrap_or(1));
-    let shape = match pairs {
-        Some(p) => format!(
-            "{total} trials ({methods} methods x {seeds} seeds x {trials} trials x {p} task-robot pairs)"
-        ),
-        None => format!(
-            "at least {total} trials ({methods} methods x {seeds} seeds x {trials} trials)"
-        ),
-    };
-    let refuse = |why: String| Err(BenchError::invalid("--seeds/--trials", why));
-    if total > MAX_TRIALS || trainings > MAX_TRAININGS {
-        return refuse(format!(
-            "the plan is {shape}, {trainings} trainings; the limit is {MAX_TRIALS} trials and {MAX_TRAININGS} trainings"
-        ));
-    }
-    if !yes && (total > CONFIRM_TRIALS || trainings > CONFIRM_TRAININGS) {
-        return refuse(format!(
-            "the plan is {shape}, {trainings} trainings; pass --yes to run more than {CONFIRM_TRIALS} trials or {CONFIRM_TRAININGS} trainings"
-        ));
-    }
-    Ok(total)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn plan_size_is_the_product_and_large_plans_need_yes() {
-        // 7 methods x 5 seeds x 100 trials x 35 pairs: the paper preset's plan, accepted.
-        assert_eq!(
-            check_plan_size(7, 5, 100, Some(35), false).unwrap(),
-            122_500
-        );
-        let e = check_plan_size(1, 100, 100, Some(200), false)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("2000000 trials") && e.contains("--yes"), "{e}");
-        assert_eq!(
-            check_plan_size(1, 100, 100, Some(200), true).unwrap(),
-            2_000_000
-        );
-        let e = check_plan_size(1, 100_000_000, 2, None, true)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("at least 200000000 trials"), "{e}");
-        assert!(check_plan_size(2, u64::MAX, u64::MAX, Some(3), true).is_err());
-        let e = check_plan_size(2, 600, 1, Some(1), false)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("1200 trainings"), "{e}");
-    }
+/// Table 1 (seen / unseen) for what ran; `reused` rows were taken from the baseline cache.
+pub fn print_table(
+    trials: &[crate::results::TrialRecord],
+    methods: &[String],
+    tasks: &[String],
+    reused: &std::collections::BTreeSet<String>,
+    beta_fallback: Option<String>,
+) {
+    let mut a = crate::stats::aggregate::Analysis::new(trials, methods, tasks, "uniform");
+    a.reused = reused.clone();
+    a.beta_fallback = beta_fallback;
+    let (seen, unseen, note) = crate::report::sections::table1(&a);
+    println!("{}\n{}\n{}", seen.md, unseen.md, note.md);
 }

@@ -3,7 +3,7 @@ use super::common::{self, markdown_table};
 use crate::corpus;
 use crate::corpus::BuildStatus;
 use crate::errors::BenchError;
-use crate::progress::{Bars, Event, Reporter, Stage};
+use crate::progress::Bars;
 use crate::sim::ControlPath;
 use anyhow::Context;
 use std::path::{Path, PathBuf};
@@ -145,67 +145,30 @@ fn build(
     let only: Option<Vec<String>> =
         only.map(|s| s.split(',').map(|x| x.trim().to_string()).collect());
     let bars = Bars::new();
+    let cx = crate::engine::Context::new(&root, exec.as_ref(), &bars);
     let mut rows = Vec::new();
     let mut matched = 0usize;
     let (lists, control) = manifests(preset, controller)?;
     for (manifest, heldout) in lists {
-        let dest = corpus::dest_for(&root, &manifest);
-        // Another bench process building this manifest finishes first; its datasets are
-        // then built and skipped here.
-        let _lock = corpus::lock(&dest, |holder| {
-            eprintln!(
-                "waiting for another bench process building {} ({holder})",
-                dest.display()
-            )
-        })?;
-        let status = corpus::status(&root, &manifest, &dest, control)?;
-        let names: Vec<String> = status
-            .iter()
-            .filter(|s| only.as_ref().is_none_or(|o| o.contains(&s.name)))
-            .filter(|s| force || s.status != BuildStatus::Built)
-            .map(|s| s.name.clone())
-            .collect();
-        matched += status
-            .iter()
-            .filter(|s| only.as_ref().is_none_or(|o| o.contains(&s.name)))
-            .count();
-        let stage = if heldout {
-            Stage::Heldout
-        } else {
-            Stage::Corpus
-        };
-        bars.report(Event::StageStarted {
-            stage,
-            units: names.len() as u64,
-        });
-        let built = corpus::build(
-            exec.as_ref(),
-            &root,
-            &manifest,
-            &dest,
-            &names,
-            force,
+        let req = crate::engine::BuildRequest {
+            manifest: &manifest,
+            heldout,
             control,
-            |n, r| {
-                let note = match r {
-                    Ok(c) => format!(
-                        "built {n}: {} episodes, {} frames, {} control steps, {:.0} s",
-                        c.episodes, c.frames, c.control_steps, c.seconds
-                    ),
-                    Err(e) => format!("FAILED {n}: {e}"),
-                };
-                bars.report(Event::UnitFinished {
-                    stage,
-                    note: Some(note),
-                });
-            },
-        )
+            only: only.as_deref(),
+            force,
+        };
+        let m = crate::engine::build_corpus(&cx, &req, |n, r| {
+            Some(match r {
+                Ok(c) => format!(
+                    "built {n}: {} episodes, {} frames, {} control steps, {:.0} s",
+                    c.episodes, c.frames, c.control_steps, c.seconds
+                ),
+                Err(e) => format!("FAILED {n}: {e}"),
+            })
+        })
         .with_context(|| format!("building {manifest}"))?;
-        bars.report(Event::StageFinished {
-            stage,
-            summary: String::new(),
-        });
-        for c in built {
+        matched += m.matched;
+        for c in m.built {
             rows.push(vec![
                 c.name,
                 c.episodes.to_string(),

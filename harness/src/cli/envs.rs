@@ -63,8 +63,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } => {
             let workers = common::workers(workers);
             let root = common::root_with_python()?;
-            let pairs = common::filter_pairs(
-                common::registry_pairs(None)?,
+            let pairs = crate::sim::filter_pairs(
+                crate::sim::registry_pairs(None)?,
                 suite.as_deref(),
                 tasks.as_deref(),
                 robots.as_deref(),
@@ -82,7 +82,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 fn list(json: bool, split: Option<&str>) -> anyhow::Result<()> {
     common::root_with_python()?;
-    let pairs = common::registry_pairs(split)?;
+    let pairs = crate::sim::registry_pairs(split)?;
     if json {
         println!("{}", serde_json::to_string_pretty(&pairs)?);
         return Ok(());

@@ -1,6 +1,6 @@
 //! `bench eval --policy module:factory`: an outside policy on a `bench run`'s trials
 //! (`engine::outside`).
-use super::{common, run as run_cmd};
+use super::common;
 use crate::engine::outside::{self, OutsideRequest};
 use crate::engine::Context;
 use crate::errors::BenchError;
@@ -67,7 +67,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         preset.controller = c;
     }
     let trials = args.trials.unwrap_or(preset.trials);
-    common::check_plan_size(1, 1, trials, None, args.yes)?;
+    crate::engine::request::check_run_size(1, 1, trials, None, args.yes)?;
     let record = match args.record.as_deref() {
         None => preset.record,
         Some("all") => u64::MAX,
@@ -108,8 +108,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let root = common::root_with_python()?;
     outside::check_policy(&policy)?;
-    let plan = run_cmd::eval_plan(&preset, args.tasks.as_deref(), args.embodiments.as_deref())?;
-    common::check_plan_size(1, 1, trials, Some(plan.pairs.len() as u64), args.yes)?;
+    let plan = crate::engine::request::eval_plan(
+        &preset,
+        args.tasks.as_deref(),
+        args.embodiments.as_deref(),
+    )?;
+    crate::engine::request::check_run_size(1, 1, trials, Some(plan.pairs.len() as u64), args.yes)?;
     let out = args.exec.place(
         args.out
             .clone()
@@ -149,7 +153,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             rep.errors
         );
     }
-    run_cmd::print_table(
+    common::print_table(
         &rep.trials,
         std::slice::from_ref(&name),
         &plan.tasks,

@@ -1,5 +1,5 @@
 //! `bench plan`: what a run of a preset costs, stage by stage, and its wall time on clusters of
-//! N nodes x C cores, from per-core rates measured on this machine (`crate::plan`).
+//! N nodes x C cores, from per-core rates measured on this machine (`crate::estimate`).
 use super::common::{self, markdown_table};
 use crate::corpus;
 use crate::engine::Context;
@@ -37,22 +37,23 @@ fn hours(s: f64) -> String {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let requested = super::run::parse_methods(&args.method)?;
+    let requested = crate::engine::request::parse_methods(&args.method)?;
     let shapes = args
         .cluster
         .iter()
         .map(|s| {
-            crate::plan::parse_shape(s)
+            crate::estimate::parse_shape(s)
                 .map_err(|e| crate::errors::BenchError::invalid("--cluster", e))
         })
         .collect::<Result<Vec<_>, _>>()?;
     let preset = crate::presets::load(&args.preset)?;
     // What `bench run` would train and evaluate: the baselines, then the requested methods.
-    let baselines = super::run::parse_baselines(args.baselines.as_deref(), &preset.baselines)?;
-    let methods = super::run::with_baselines(&requested, &baselines);
+    let baselines =
+        crate::engine::request::parse_baselines(args.baselines.as_deref(), &preset.baselines)?;
+    let methods = crate::engine::request::with_baselines(&requested, &baselines);
     let root = common::root_with_python()?;
-    let eval = super::run::eval_plan(&preset, None, None)?;
-    let mut work = crate::plan::CorpusWork::default();
+    let eval = crate::engine::request::eval_plan(&preset, None, None)?;
+    let mut work = crate::estimate::CorpusWork::default();
     for (manifest, heldout) in [(&preset.corpus, false), (&preset.heldout, true)] {
         let dest = corpus::dest_for(&root, manifest);
         work.add(
@@ -61,28 +62,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     let cached = (!args.recalibrate)
-        .then(|| crate::plan::cached_rates(&root, &preset))
+        .then(|| crate::estimate::cached_rates(&root, &preset))
         .flatten();
     let rates = match cached {
         Some(r) => r,
         None => {
             eprintln!(
                 "plan: measuring per-core rates on one worker (a {}-step training, two proxies, one trial per task on one seen and one unseen robot, the collection of one dataset)",
-                crate::plan::CAL_TRAIN_STEPS
+                crate::estimate::CAL_TRAIN_STEPS
             );
             let pool = Pool::new(PoolOptions::new(root.clone(), 1)?)?;
             let bars = Bars::new();
-            let mut cal = super::run::eval_plan(&preset, None, None)?;
+            let mut cal = crate::engine::request::eval_plan(&preset, None, None)?;
             // One seen and one unseen robot per task is enough for the rates.
             let (seen, unseen) = (cal.seen.first().cloned(), cal.unseen.first().cloned());
             cal.pairs
                 .retain(|p| Some(&p.robot) == seen.as_ref() || Some(&p.robot) == unseen.as_ref());
-            let r = crate::plan::calibrate(&Context::new(&root, &pool, &bars), &preset, &cal)?;
+            let r = crate::estimate::calibrate(&Context::new(&root, &pool, &bars), &preset, &cal)?;
             drop(bars);
             r
         }
     };
-    let stages = crate::plan::stages(&preset, methods.len() as u64, work, &eval, &rates);
+    let stages = crate::estimate::stages(&preset, methods.len() as u64, work, &eval, &rates);
     let trials = methods.len() as u64 * preset.seeds * preset.trials * eval.pairs.len() as u64;
     if args.json {
         let walls: Vec<_> = shapes
@@ -98,7 +99,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let v = serde_json::json!({
             "preset": preset.name, "methods": methods, "seeds": preset.seeds,
             "trials_per_cell": preset.trials, "cells": eval.pairs.len(), "trials": trials,
-            "stages": stages, "rates": rates, "rates_file": crate::plan::rates_path(&root, &preset),
+            "stages": stages, "rates": rates, "rates_file": crate::estimate::rates_path(&root, &preset),
             "clusters": walls,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
@@ -187,7 +188,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rates.proxy_fixed_s,
         if rates.proxy_step_s > 0.0 { 1.0 / rates.proxy_step_s } else { f64::INFINITY },
         1.0 / rates.control_step_s,
-        crate::plan::rates_path(&root, &preset).display()
+        crate::estimate::rates_path(&root, &preset).display()
     );
     println!(
         "control steps of evaluation: the calibration trials' own (a barely trained policy runs to the step limit), an upper bound; wall = whole rounds of units per stage, stages one after another, no start-up or transfer time"

@@ -2,7 +2,7 @@
 //! fails (exit ≠ 0) when a method's success rate on a split dropped significantly against the
 //! committed baseline; `--update` writes the baseline from RUN_DIR instead.
 use crate::errors::BenchError;
-use crate::results::baseline::{group_counts, Baseline, BaselineSource, BASELINE_FORMAT};
+use crate::results::reference::{group_counts, Reference, ReferenceSource, REFERENCE_FORMAT};
 use crate::results::RunFolder;
 use crate::stats::regression::check;
 use anyhow::{bail, Context};
@@ -62,8 +62,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .into());
     }
     if args.update {
-        let b = Baseline {
-            format: BASELINE_FORMAT,
+        let b = Reference {
+            format: REFERENCE_FORMAT,
             command: std::env::args().collect::<Vec<_>>().join(" "),
             git_rev: crate::paths::project_root()
                 .map_or_else(|_| "unknown".into(), |r| crate::paths::git_rev(&r)),
@@ -71,7 +71,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .duration_since(std::time::UNIX_EPOCH)
                 .map(|d| d.as_secs())
                 .unwrap_or(0),
-            source: BaselineSource {
+            source: ReferenceSource {
                 run_dir: args.run_dir.display().to_string(),
                 preset: run.meta.preset.clone(),
                 run_command: run.meta.command.clone(),
@@ -99,7 +99,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.baseline.display()
         );
     }
-    let base = Baseline::load(&args.baseline)?;
+    let base = Reference::load(&args.baseline)?;
     let report = check(&base, &run.trials, args.alpha);
     println!(
         "baseline {} (from {} at {}), alpha {}\n",

@@ -1,10 +1,8 @@
 //! `bench run`: the main job — corpus, quality, mixtures, training, evaluation, results.
 use super::common;
-use crate::engine::{self, Context, EvalPlan, RunRequest, StopEarly};
+use crate::engine::{self, request, Context, RunRequest, StopEarly};
 use crate::errors::BenchError;
-use crate::mixture::registry;
 use crate::progress::Bars;
-use crate::results::TrialRecord;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -65,63 +63,16 @@ pub struct Args {
     pub yes: bool,
 }
 
-pub fn parse_methods(arg: &str) -> anyhow::Result<Vec<String>> {
-    let known = registry::names();
-    if arg.trim() == "all" {
-        return Ok(known.iter().map(|s| s.to_string()).collect());
-    }
-    let mut out = Vec::new();
-    for m in arg.split(',').map(str::trim).filter(|s| !s.is_empty()) {
-        if !known.contains(&m) {
-            anyhow::bail!(BenchError::unknown("method", m, &known));
-        }
-        if !out.iter().any(|o: &String| o == m) {
-            out.push(m.to_string());
-        }
-    }
-    if out.is_empty() {
-        anyhow::bail!(BenchError::invalid("--method", "no method given"));
-    }
-    Ok(out)
-}
-
-/// The baselines of a run: `--baselines none|a,b`, else the preset's.
-pub fn parse_baselines(arg: Option<&str>, preset: &[String]) -> anyhow::Result<Vec<String>> {
-    match arg.map(str::trim) {
-        None => Ok(preset.to_vec()),
-        Some("none") => Ok(Vec::new()),
-        Some("all") => anyhow::bail!(BenchError::invalid(
-            "--baselines",
-            "'all' is not a baseline list; name them, or pass --method all"
-        )),
-        Some(list) => parse_methods(list).map_err(|e| {
-            anyhow::anyhow!(crate::errors::one_line(&e).replace("--method", "--baselines"))
-        }),
-    }
-}
-
-/// Every method a run trains and evaluates: the baselines first (Table 1's order), then the
-/// requested methods not among them.
-pub fn with_baselines(requested: &[String], baselines: &[String]) -> Vec<String> {
-    let mut out: Vec<String> = baselines.to_vec();
-    for m in requested {
-        if !out.contains(m) {
-            out.push(m.clone());
-        }
-    }
-    out
-}
-
 pub fn run(args: Args) -> anyhow::Result<()> {
     let t_all = Instant::now();
-    let requested = parse_methods(&args.method)?;
+    let requested = request::parse_methods(&args.method)?;
     let mut preset = crate::presets::load(&args.preset)?;
     let baselines = if args.stop_early {
         Vec::new()
     } else {
-        parse_baselines(args.baselines.as_deref(), &preset.baselines)?
+        request::parse_baselines(args.baselines.as_deref(), &preset.baselines)?
     };
-    let methods = with_baselines(&requested, &baselines);
+    let methods = request::with_baselines(&requested, &baselines);
     if let Some(c) = args.controller {
         preset.controller = c;
     }
@@ -150,7 +101,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let n_methods = methods.len() as u64;
     // Refused before anything starts or is written; again once the cells are known.
-    common::check_plan_size(n_methods, seeds, trials, None, args.yes)?;
+    request::check_run_size(n_methods, seeds, trials, None, args.yes)?;
     let root = common::root_with_python()?;
     let out = args.exec.place(
         args.out
@@ -159,8 +110,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     )?;
     // Before anything is printed or written: a cluster that does not answer is refused here.
     let exec = args.exec.executor(&root, args.workers, &[out.as_path()])?;
-    let plan = eval_plan(&preset, args.tasks.as_deref(), args.embodiments.as_deref())?;
-    let planned = common::check_plan_size(
+    let plan = request::eval_plan(&preset, args.tasks.as_deref(), args.embodiments.as_deref())?;
+    let planned = request::check_run_size(
         n_methods,
         seeds,
         trials,
@@ -184,7 +135,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let bars = Bars::new();
     let outcome = engine::run(&Context::new(&root, exec.as_ref(), &bars), &req, &plan)?;
     drop(bars);
-    print_table(
+    common::print_table(
         &outcome.trials,
         &req.methods,
         &plan.tasks,
@@ -198,111 +149,4 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         exec.describe()
     );
     Ok(())
-}
-
-/// The (task, robot) cells a run of `preset` evaluates (`--tasks`, `--embodiments` override the
-/// preset's), with the task strings and control path; the interpreter must be started.
-pub fn eval_plan(
-    preset: &crate::presets::Preset,
-    tasks: Option<&str>,
-    embodiments: Option<&str>,
-) -> anyhow::Result<EvalPlan> {
-    let tasks_arg = task_filter(&preset.tasks, tasks);
-    let (robots_arg, per_split) = preset.robot_selection(embodiments);
-    let pairs = common::filter_pairs(
-        common::registry_pairs(None)?,
-        Some(&preset.suite),
-        tasks_arg.as_deref(),
-        robots_arg.as_deref(),
-    )?;
-    let mut plan = EvalPlan::new(pairs, per_split);
-    plan.task_text = engine::task_texts()?;
-    plan.control = preset.controller;
-    if plan.pairs.is_empty() {
-        anyhow::bail!(BenchError::invalid(
-            "--tasks/--embodiments",
-            "no (task, robot) pair left to evaluate"
-        ));
-    }
-    Ok(plan)
-}
-
-/// The task filter of a run: `--tasks` (`all`: every task of the suite, whatever the preset
-/// lists), else the preset's list, else none (all tasks).
-fn task_filter(preset_tasks: &[String], arg: Option<&str>) -> Option<String> {
-    match arg.map(str::trim) {
-        Some("all") => None,
-        Some(t) => Some(t.to_string()),
-        None => (!preset_tasks.is_empty()).then(|| preset_tasks.join(",")),
-    }
-}
-
-/// Table 1 (seen / unseen) for what ran; `reused` rows were taken from the baseline cache.
-pub fn print_table(
-    trials: &[TrialRecord],
-    methods: &[String],
-    tasks: &[String],
-    reused: &std::collections::BTreeSet<String>,
-    beta_fallback: Option<String>,
-) {
-    let mut a = crate::stats::aggregate::Analysis::new(trials, methods, tasks, "uniform");
-    a.reused = reused.clone();
-    a.beta_fallback = beta_fallback;
-    let (seen, unseen, note) = crate::report::sections::table1(&a);
-    println!("{}\n{}\n{}", seen.md, unseen.md, note.md);
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn v(xs: &[&str]) -> Vec<String> {
-        xs.iter().map(|s| s.to_string()).collect()
-    }
-
-    #[test]
-    fn baselines_come_first_and_the_flag_overrides_the_preset() {
-        let preset = v(&[
-            "uniform",
-            "quality-filter",
-            "temperature",
-            "pyramidmix-static",
-        ]);
-        let b = parse_baselines(None, &preset).unwrap();
-        assert_eq!(b, preset);
-        assert_eq!(
-            with_baselines(&v(&["pyramidmix"]), &b),
-            v(&[
-                "uniform",
-                "quality-filter",
-                "temperature",
-                "pyramidmix-static",
-                "pyramidmix"
-            ])
-        );
-        // A requested baseline is not run twice.
-        assert_eq!(
-            with_baselines(&v(&["temperature", "uniform"]), &v(&["uniform"])),
-            v(&["uniform", "temperature"])
-        );
-        assert!(parse_baselines(Some("none"), &preset).unwrap().is_empty());
-        assert_eq!(
-            parse_baselines(Some("uniform,temperature"), &preset).unwrap(),
-            v(&["uniform", "temperature"])
-        );
-        let e = parse_baselines(Some("uniform,unifrom"), &preset)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("unifrom"), "{e}");
-        assert!(parse_baselines(Some("all"), &preset).is_err());
-    }
-
-    #[test]
-    fn task_filter_takes_the_flag_then_the_preset_and_all_lifts_it() {
-        let preset = vec!["drawer".to_string(), "stack".to_string()];
-        assert_eq!(task_filter(&preset, None).as_deref(), Some("drawer,stack"));
-        assert_eq!(task_filter(&preset, Some("pour")).as_deref(), Some("pour"));
-        assert_eq!(task_filter(&preset, Some(" all ")), None);
-        assert_eq!(task_filter(&[], None), None);
-    }
 }

@@ -31,7 +31,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let methods = super::run::parse_methods(&args.method)?;
+    let methods = crate::engine::request::parse_methods(&args.method)?;
     let mut preset = crate::presets::load(&args.preset)?;
     if let Some(s) = args.steps {
         preset.train.steps = s;
@@ -44,43 +44,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .exec
         .executor(&root, args.workers, &[out.as_deref().unwrap_or(&parent)])?;
     let bars = Bars::new();
-    let cx = Context::new(&root, exec.as_ref(), &bars);
-    let prepared = engine::prepare_corpus(&cx, &preset)?;
-    let table = engine::quality_table(&cx, &preset, &prepared)?;
-    // β̂ of this very corpus (by fingerprint), as the main job would take it; `bench train`
-    // does not run the scaling stage itself.
-    let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
-    let fp = engine::reuse::corpus_fingerprint(&paths, &prepared.heldout)?;
-    let (beta, beta_src) = match engine::known_beta(&root, &preset, &fp) {
-        Some(known) => known,
-        None => (
-            crate::theory::check::PAPER_BETA,
-            format!(
-                "{} (no fit for this corpus yet: `bench run` or `bench theory scaling` measures it)",
-                engine::FALLBACK
-            ),
-        ),
+    let req = engine::TrainRequest {
+        preset,
+        methods,
+        seed: args.seed,
+        out,
+        parent,
     };
-    let strategy = engine::strategy_config(&preset, beta);
-    let vocab: Vec<String> = engine::task_texts()?.into_values().collect();
-    let jobs = engine::train_jobs(
-        &preset,
-        &methods,
-        std::iter::once(args.seed),
-        &strategy,
-        &table.datasets,
-        &prepared.heldout,
-        &vocab,
-        |m, s| {
-            let folder = format!("{m}-seed{s}");
-            match (&out, methods.len()) {
-                (Some(o), 1) => o.clone(),
-                (Some(o), _) => o.join(folder),
-                (None, _) => parent.join(folder),
-            }
-        },
-    );
-    let outs = engine::train_all(&cx, &jobs)?;
+    let engine::Trained { beta, outs } =
+        engine::train(&Context::new(&root, exec.as_ref(), &bars), &req)?;
     drop(bars);
     if args.json {
         let v = if outs.len() == 1 {
@@ -91,7 +63,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    println!("beta-hat {beta:.3} ({beta_src}); seed {}", args.seed);
+    println!(
+        "beta-hat {:.3} ({}); seed {}",
+        beta.value, beta.source, args.seed
+    );
     println!("{}", outcome_table(&outs));
     for o in &outs {
         println!(

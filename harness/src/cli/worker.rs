@@ -10,6 +10,6 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    crate::workers::worker_main(args.root, args.index)?;
+    crate::workers::worker_main(args.root, args.index, crate::engine::jobs::registry())?;
     Ok(())
 }

@@ -12,7 +12,7 @@ use std::collections::{BTreeMap, HashSet};
 
 /// Which (task, robot) pairs a run evaluates, by split.
 #[derive(Debug, Clone)]
-pub struct EvalPlan {
+pub struct EvalGrid {
     pub suite: String,
     pub tasks: Vec<String>,
     pub seen: Vec<String>,
@@ -24,9 +24,9 @@ pub struct EvalPlan {
     pub control: ControlPath,
 }
 
-impl EvalPlan {
+impl EvalGrid {
     /// From the registry's pairs, keeping `robots_per_split` robots of each split (0 = all).
-    pub fn new(pairs: Vec<PairInfo>, robots_per_split: usize) -> EvalPlan {
+    pub fn new(pairs: Vec<PairInfo>, robots_per_split: usize) -> EvalGrid {
         let mut tasks: Vec<String> = Vec::new();
         let (mut seen, mut unseen): (Vec<String>, Vec<String>) = (Vec::new(), Vec::new());
         for p in &pairs {
@@ -50,7 +50,7 @@ impl EvalPlan {
             .into_iter()
             .filter(|p| seen.contains(&p.robot) || unseen.contains(&p.robot))
             .collect();
-        EvalPlan {
+        EvalGrid {
             suite: pairs.first().map(|p| p.suite.clone()).unwrap_or_default(),
             tasks,
             seen,
@@ -73,7 +73,7 @@ pub struct EvalUnit {
 /// Trials of one trained policy not yet in `done`, on the episodes of `eval_seed`.
 #[allow(clippy::too_many_arguments)]
 pub fn eval_units(
-    plan: &EvalPlan,
+    plan: &EvalGrid,
     method: &str,
     seed: u64,
     eval_seed: u64,
@@ -119,7 +119,7 @@ impl TrialCells<'_> {
     /// The units not yet in `done`, the controller of each cell from `controller`.
     pub fn units(
         &self,
-        plan: &EvalPlan,
+        plan: &EvalGrid,
         done: &HashSet<TrialKey>,
         controller: impl Fn(&PairInfo) -> ControllerSpec,
     ) -> Vec<EvalUnit> {
@@ -257,8 +257,8 @@ mod tests {
         }
     }
 
-    fn plan() -> EvalPlan {
-        EvalPlan::new(
+    fn plan() -> EvalGrid {
+        EvalGrid::new(
             vec![
                 pair("stack", "Panda", Split::Seen),
                 pair("stack", "Sawyer", Split::Seen),

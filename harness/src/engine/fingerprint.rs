@@ -8,11 +8,11 @@
 //!   dotted names (`train.policy.lr`);
 //! - the effective evaluation: eval seed, tasks, seen and unseen robots, control path (the
 //!   preset's values after `--eval-seed`, `--tasks`, `--embodiments`, `--controller`);
-//! - once the corpus stage has run, its corpus fingerprint ([`super::reuse::corpus_fingerprint`]:
+//! - once the corpus stage has run, its corpus fingerprint ([`crate::corpus::corpus_fingerprint`]:
 //!   every dataset's content metadata, imports included) and the β̂ the strategies use;
 //! - the code ([`code_field`], `code.sha256`): the `bench` binary and every Python, TOML and
 //!   Rust source under `envs/`, `policies/` and `embodiments/`, the same hash the baseline cache
-//!   keys on ([`super::reuse::code_fingerprint`]). A rebuilt binary or an edited task, expert or
+//!   keys on ([`super::policy_cache::code_fingerprint`]). A rebuilt binary or an edited task, expert or
 //!   model makes the folder refuse to resume (its trials came from other code).
 //!
 //! Left out on purpose: the preset's name (`run.json`'s `preset`, checked apart), `seeds`,
@@ -20,7 +20,7 @@
 //! apart), `record`, and how the run executes (`--workers`, `--executor`): none changes a
 //! trial's outcome. The git revision is recorded (`git_rev`) but not compared: a commit that
 //! changes only documentation or tests leaves the code hash, and the folder resumable.
-use super::{EvalPlan, RunRequest};
+use super::{EvalGrid, RunRequest};
 use crate::errors::{BenchError, Result};
 use crate::results::fingerprint::{first_difference, Difference, Fingerprint};
 use crate::results::{self, RunMeta};
@@ -64,7 +64,7 @@ fn flatten(prefix: &str, v: Value, out: &mut Fields) {
 }
 
 /// The fingerprint fields of `bench run`'s request on `plan`, known before any stage runs.
-pub fn of_run(root: &Path, req: &RunRequest, plan: &EvalPlan) -> Fields {
+pub fn of_run(root: &Path, req: &RunRequest, plan: &EvalGrid) -> Fields {
     let p = &req.preset;
     let mut out: Fields = vec![
         ("suite".into(), json!(p.suite)),
@@ -99,11 +99,11 @@ pub fn of_run(root: &Path, req: &RunRequest, plan: &EvalPlan) -> Fields {
     out
 }
 
-/// The code a run's results depend on: `code.sha256` ([`super::reuse::code_fingerprint`]).
+/// The code a run's results depend on: `code.sha256` ([`super::policy_cache::code_fingerprint`]).
 pub fn code_field(root: &Path) -> Result<Fields> {
     Ok(vec![(
         "code.sha256".into(),
-        json!(super::reuse::code_fingerprint(root)?),
+        json!(super::policy_cache::code_fingerprint(root)?),
     )])
 }
 

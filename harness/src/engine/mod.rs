@@ -13,27 +13,34 @@
 //!
 //! [`run`] sequences them for `bench run`; `bench train`, `bench quality`, `bench theory
 //! scaling` and `bench perf` call the stages they need.
+pub mod beta;
 pub mod early_stop;
 mod eval;
 mod expert;
 pub mod fingerprint;
+pub mod jobs;
 pub mod outside;
 mod pipeline;
+pub mod policy_cache;
 mod prepare;
-pub mod reuse;
+pub mod request;
 pub mod scaling;
 #[cfg(test)]
 mod tests;
 mod train;
 
+pub use beta::{Beta, BetaSource, FALLBACK};
 pub use eval::{
-    eval_units, run_trials, task_texts, trial_record, write_episode_blueprint, EvalPlan, EvalUnit,
+    eval_units, run_trials, task_texts, trial_record, write_episode_blueprint, EvalGrid, EvalUnit,
     TrialCells,
 };
 pub use expert::{expert_check, CheckRow};
-pub use pipeline::{fault_summary, known_beta, run, RunOutcome};
-pub use prepare::{content_hash, prepare_corpus, quality_table, Prepared};
-pub use train::{train_all, train_dataset, train_job, train_jobs};
+pub use pipeline::{fault_summary, run, RunOutcome};
+pub use prepare::{
+    build_corpus, content_hash, prepare_corpus, quality_table, BuildRequest, ManifestBuild,
+    Prepared,
+};
+pub use train::{train, train_all, train_dataset, train_job, train_jobs, TrainRequest, Trained};
 
 use crate::corpus::DatasetStatus;
 use crate::errors::{BenchError, Result};
@@ -115,7 +122,7 @@ pub struct RunRequest {
     /// Every method trained and evaluated: the baselines, then the requested ones.
     pub methods: Vec<String>,
     /// The baselines among `methods` (`--baselines`, else the preset's); a baseline may be
-    /// reused from the cache (`engine::reuse`).
+    /// reused from the policy cache ([`policy_cache`]).
     pub baselines: Vec<String>,
     pub seeds: u64,
     /// The evaluation seed (`--eval-seed`, else the preset's): the episodes every trial runs.
@@ -126,28 +133,6 @@ pub struct RunRequest {
     pub stop_early: Option<StopEarly>,
     pub command: String,
 }
-
-/// The β̂ the strategies use: the preset's, else a measured one, else the paper's
-/// ([`crate::theory::check::PAPER_BETA`]). With `fingerprint` (the corpus's
-/// [`reuse::corpus_fingerprint`]) a cached fit of another corpus is stale and not used.
-pub fn beta_for(root: &Path, preset: &Preset, fingerprint: Option<&str>) -> (f64, String) {
-    if let Some(b) = preset.strategy.beta {
-        return (b, "preset".into());
-    }
-    if let Some(s) = measured_scaling(root, preset, fingerprint) {
-        return (
-            s.beta,
-            format!("measured ({})", scaling_path(root, preset).display()),
-        );
-    }
-    (
-        crate::theory::check::PAPER_BETA,
-        format!("{FALLBACK} (run `bench theory scaling` to measure it)"),
-    )
-}
-
-/// The start of a β̂ source that is no measurement of the corpus.
-pub const FALLBACK: &str = "fallback: the paper's value, not measured on this corpus";
 
 /// The scaling fit `bench theory scaling` measured on the preset's corpus, if there is a usable
 /// one (0 < β̂ < 1) and, given a corpus `fingerprint`, one measured on that very corpus.
@@ -329,7 +314,7 @@ pub fn now_rfc3339() -> String {
     )
 }
 
-pub fn embodiments_of(plan: &EvalPlan) -> Embodiments {
+pub fn embodiments_of(plan: &EvalGrid) -> Embodiments {
     Embodiments {
         seen: plan.seen.clone(),
         unseen: plan.unseen.clone(),

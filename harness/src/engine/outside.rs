@@ -7,7 +7,7 @@
 //! trials.
 use super::{
     embodiments_of, now_rfc3339, run_trials, write_episode_blueprint, write_meta, Context,
-    EvalPlan, TrialCells,
+    EvalGrid, TrialCells,
 };
 use crate::errors::{BenchError, Result};
 use crate::jobs::{ControllerSpec, OutsidePolicy};
@@ -119,7 +119,7 @@ pub fn check_policy(policy: &OutsidePolicy) -> Result<String> {
 pub fn evaluate_outside(
     cx: &Context,
     req: &OutsideRequest,
-    plan: &EvalPlan,
+    plan: &EvalGrid,
 ) -> Result<OutsideReport> {
     std::fs::create_dir_all(&req.out).map_err(|e| BenchError::io(&req.out, e))?;
     // One process per run folder; held until this function returns.

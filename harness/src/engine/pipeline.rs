@@ -1,15 +1,18 @@
 //! `bench run` as one library call: the stages in order, each resumable.
+use super::beta::{self, Beta};
 use super::early_stop::{self, EarlyStopState};
 use super::fingerprint;
-use super::reuse;
+use super::policy_cache;
 use super::{
-    beta_for, embodiments_of, eval_units, measured_scaling, now_rfc3339, prepare_corpus,
-    quality_table, record_training, run_trials, strategy_config, train_all, train_jobs, write_meta,
-    Context, EvalPlan, EvalUnit, MetaCheck, RunRequest,
+    embodiments_of, eval_units, measured_scaling, now_rfc3339, prepare_corpus, quality_table,
+    record_training, run_trials, strategy_config, train_all, train_jobs, write_meta, Context,
+    EvalGrid, EvalUnit, MetaCheck, Prepared, RunRequest,
 };
 use crate::errors::BenchError;
 use crate::progress::{self, Event, Stage};
+use crate::quality::QualityTable;
 use crate::results::{self, RunMeta, TrialLog, TrialRecord};
+use crate::training::{TrainJob, TrainOutput};
 use anyhow::Context as _;
 use std::time::Instant;
 
@@ -38,13 +41,54 @@ impl RunOutcome {
     }
 }
 
-/// Runs every stage of `req` on `plan`: corpus, quality, training, evaluation, summary.
-pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<RunOutcome> {
-    let preset = &req.preset;
-    let info = |line: String| cx.reporter.report(Event::Info(line));
-    std::fs::create_dir_all(&req.out).map_err(|e| BenchError::io(&req.out, e))?;
+/// Runs every stage of `req` on `plan`: corpus, quality, β̂, training, evaluation, summary.
+pub fn run(cx: &Context, req: &RunRequest, plan: &EvalGrid) -> anyhow::Result<RunOutcome> {
     // One process per run folder; held until this function returns.
-    let _lock = crate::paths::DirLock::acquire(&req.out)?;
+    let _lock = open_folder(cx, req, plan)?;
+    let corpus = corpus_stage(cx, req)?;
+    let table = quality_stage(cx, req, &corpus.prepared)?;
+    let vocab: Vec<String> = plan.task_text.values().cloned().collect();
+    let beta = beta_stage(cx, req, &corpus.fingerprint, &vocab)?;
+    let jobs = policy_jobs(cx, req, &corpus, &table, &beta, &vocab)?;
+    let cached = from_cache(cx, req, plan, &corpus, &table, jobs.jobs)?;
+    let reused = copy_reused(cx, req, &cached.hits)?;
+    let outs = training_stage(cx, req, &cached.to_train)?;
+    let eval = evaluation_stage(cx, req, plan, &cached.hits, &reused, &outs)?;
+    store_baselines(cx, req, plan, &cached.fresh, &outs, &eval.log)?;
+    let trials = summary_stage(cx, req, eval.log)?;
+    drop(jobs.oracle_readers);
+    Ok(RunOutcome {
+        trials,
+        ran: eval.ran,
+        planned: eval.planned,
+        logged_before: eval.logged_before,
+        early_stop: eval.early_stop,
+        reused,
+        beta_fallback: beta
+            .is_fallback()
+            .then(|| format!("β̂ = {:.3}, {}", beta.value, beta.source)),
+    })
+}
+
+fn info(cx: &Context, line: String) {
+    cx.reporter.report(Event::Info(line));
+}
+
+/// The request's control-step limit (`None`: each task's own).
+fn max_steps(req: &RunRequest) -> Option<u64> {
+    (req.preset.max_steps > 0).then_some(req.preset.max_steps)
+}
+
+/// The run folder, created and locked for this process, its run.json written or checked: a
+/// folder of another preset content is refused here, before anything is built or run.
+fn open_folder(
+    cx: &Context,
+    req: &RunRequest,
+    plan: &EvalGrid,
+) -> anyhow::Result<crate::paths::DirLock> {
+    let preset = &req.preset;
+    std::fs::create_dir_all(&req.out).map_err(|e| BenchError::io(&req.out, e))?;
+    let lock = crate::paths::DirLock::acquire(&req.out)?;
     let meta = RunMeta {
         preset: preset.name.clone(),
         methods: req.methods.clone(),
@@ -65,115 +109,193 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         corpus_fingerprint: None,
         fingerprint: None,
     };
-    // A folder of another preset content is refused here, before anything is built or run.
     let mut fields = fingerprint::of_run(cx.root, req, plan);
     fields.extend(fingerprint::code_field(cx.root)?);
     if write_meta(&req.out, &meta, &fields)? == MetaCheck::Legacy {
         cx.reporter
             .report(Event::Warning(super::legacy_warning(&req.out)));
     }
+    Ok(lock)
+}
 
+/// The corpus stage's result: the datasets, and their fingerprint.
+struct Corpus {
+    prepared: Prepared,
+    fingerprint: String,
+}
+
+/// The corpus, built where missing; other data than the folder's trials came from (a rebuilt or
+/// re-imported dataset) is refused before quality.json or a policy is overwritten.
+fn corpus_stage(cx: &Context, req: &RunRequest) -> anyhow::Result<Corpus> {
     let t = Instant::now();
-    let prepared = prepare_corpus(cx, preset).context("corpus")?;
-    info(format!(
-        "corpus: {} datasets + {} held-out ready ({:.0} s)",
-        prepared.datasets.len(),
-        prepared.heldout.len(),
-        t.elapsed().as_secs_f64()
-    ));
-    // Other data than the folder's trials came from (a rebuilt or re-imported dataset) is
-    // refused before quality.json or a policy is overwritten.
+    let prepared = prepare_corpus(cx, &req.preset).context("corpus")?;
+    info(
+        cx,
+        format!(
+            "corpus: {} datasets + {} held-out ready ({:.0} s)",
+            prepared.datasets.len(),
+            prepared.heldout.len(),
+            t.elapsed().as_secs_f64()
+        ),
+    );
     let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
-    let fp = reuse::corpus_fingerprint(&paths, &prepared.heldout)?;
+    let fp = crate::corpus::corpus_fingerprint(&paths, &prepared.heldout)?;
     fingerprint::check_and_record(&req.out, &fingerprint::corpus_field(&fp))?;
-    let t = Instant::now();
-    let table = quality_table(cx, preset, &prepared).context("quality")?;
-    results::write_json(&req.out.join(results::QUALITY_FILE), &table.rows())?;
-    info(format!(
-        "quality: {} datasets x {} seeds, Kendall tau {} ({:.0} s)",
-        table.datasets.len(),
-        preset.quality.seeds,
-        table
-            .kendall_tau
-            .map(|t| format!("{t:.3}"))
-            .unwrap_or_else(|| "n/a".into()),
-        t.elapsed().as_secs_f64()
-    ));
+    Ok(Corpus {
+        prepared,
+        fingerprint: fp,
+    })
+}
 
-    let vocab: Vec<String> = plan.task_text.values().cloned().collect();
-    let (beta, beta_src) = resolve_beta(cx, preset, &fp, &vocab)?;
-    info(format!("beta-hat = {beta:.3} ({beta_src})"));
-    fingerprint::check_and_record(&req.out, &fingerprint::beta_field(beta))?;
-    // The fit behind a measured β̂ travels with the run, for the report's Fig. 2.
+/// Quality scores and tiers, written to quality.json.
+fn quality_stage(
+    cx: &Context,
+    req: &RunRequest,
+    prepared: &Prepared,
+) -> anyhow::Result<QualityTable> {
+    let t = Instant::now();
+    let table = quality_table(cx, &req.preset, prepared).context("quality")?;
+    results::write_json(&req.out.join(results::QUALITY_FILE), &table.rows())?;
+    info(
+        cx,
+        format!(
+            "quality: {} datasets x {} seeds, Kendall tau {} ({:.0} s)",
+            table.datasets.len(),
+            req.preset.quality.seeds,
+            table
+                .kendall_tau
+                .map(|t| format!("{t:.3}"))
+                .unwrap_or_else(|| "n/a".into()),
+            t.elapsed().as_secs_f64()
+        ),
+    );
+    Ok(table)
+}
+
+/// β̂ ([`beta::resolve`]), recorded in the fingerprint and in run.json (which β̂ the strategies
+/// used and where it came from); the fit behind a measured one travels with the run, for the
+/// report's Fig. 2.
+fn beta_stage(cx: &Context, req: &RunRequest, fp: &str, vocab: &[String]) -> anyhow::Result<Beta> {
+    let preset = &req.preset;
+    let beta = beta::resolve(cx, preset, fp, vocab)?;
+    info(
+        cx,
+        format!("beta-hat = {:.3} ({})", beta.value, beta.source),
+    );
+    fingerprint::check_and_record(&req.out, &fingerprint::beta_field(beta.value))?;
     if preset.strategy.beta.is_none() {
-        if let Some(fit) = measured_scaling(cx.root, preset, Some(&fp)) {
+        if let Some(fit) = measured_scaling(cx.root, preset, Some(fp)) {
             results::write_json(&req.out.join(results::SCALING_FILE), &fit)?;
         }
     }
-    // run.json says which β̂ the strategies used and whether it was a fallback.
     let run_json = req.out.join(results::RUN_FILE);
     let mut on_disk: RunMeta = results::read_json(&run_json)?;
-    on_disk.beta = Some(beta);
-    on_disk.beta_source = Some(beta_src.clone());
-    on_disk.corpus_fingerprint = Some(fp.clone());
+    on_disk.beta = Some(beta.value);
+    on_disk.beta_source = Some(beta.source.to_string());
+    on_disk.corpus_fingerprint = Some(fp.to_string());
     results::write_json(&run_json, &on_disk)?;
-    drop(meta);
-    let beta_fallback = beta_src
-        .starts_with(super::FALLBACK)
-        .then(|| format!("β̂ = {beta:.3}, {beta_src}"));
-    let strategy = strategy_config(preset, beta);
+    Ok(beta)
+}
+
+/// One training job per (method, seed), with the oracle datasets' read locks (held until the
+/// run ends) where a method trains on the oracle corpus.
+struct PolicyJobs {
+    jobs: Vec<TrainJob>,
+    oracle_readers: Option<std::sync::Arc<Vec<crate::paths::FileLock>>>,
+}
+
+fn policy_jobs(
+    cx: &Context,
+    req: &RunRequest,
+    corpus: &Corpus,
+    table: &QualityTable,
+    beta: &Beta,
+    vocab: &[String],
+) -> anyhow::Result<PolicyJobs> {
+    let strategy = strategy_config(&req.preset, beta.value);
     let jobs = train_jobs(
-        preset,
+        &req.preset,
         &req.methods,
         0..req.seeds,
         &strategy,
         &table.datasets,
-        &prepared.heldout,
-        &vocab,
+        &corpus.prepared.heldout,
+        vocab,
         |m, s| {
             req.out
                 .join(results::POLICIES_DIR)
                 .join(format!("{m}-seed{s}"))
         },
     );
-    let (jobs, _oracle_readers) = on_oracle_corpus(cx, preset, jobs)?;
-    // Baselines already trained and evaluated on the same inputs come from the cache.
-    let max_steps = (preset.max_steps > 0).then_some(preset.max_steps);
+    let (jobs, oracle_readers) = on_oracle_corpus(cx, &req.preset, jobs)?;
+    Ok(PolicyJobs {
+        jobs,
+        oracle_readers,
+    })
+}
+
+/// The jobs split by the trained-baseline cache: entries found (trained and evaluated on the
+/// same inputs), baselines to train and store, every job to train.
+struct Cached {
+    hits: Vec<policy_cache::Entry>,
+    fresh: Vec<(String, u64, policy_cache::KeyParts)>,
+    to_train: Vec<TrainJob>,
+}
+
+fn from_cache(
+    cx: &Context,
+    req: &RunRequest,
+    plan: &EvalGrid,
+    corpus: &Corpus,
+    table: &QualityTable,
+    jobs: Vec<TrainJob>,
+) -> anyhow::Result<Cached> {
     let expected = plan.pairs.len() * req.trials as usize;
     let keyer = if req.baselines.is_empty() {
         None
     } else {
         let paths: Vec<String> = table.datasets.iter().map(|d| d.path.clone()).collect();
         Some(
-            reuse::Keyer::new(
+            policy_cache::Keyer::new(
                 cx.root,
-                preset,
+                &req.preset,
                 &paths,
-                &prepared.heldout,
+                &corpus.prepared.heldout,
                 plan,
                 req.trials,
-                max_steps,
+                max_steps(req),
                 req.eval_seed,
             )
             .context("baseline cache key")?,
         )
     };
-    let mut hits: Vec<reuse::Entry> = Vec::new();
-    let mut fresh: Vec<(String, u64, reuse::KeyParts)> = Vec::new();
-    let mut to_train = Vec::new();
+    let mut cached = Cached {
+        hits: Vec::new(),
+        fresh: Vec::new(),
+        to_train: Vec::new(),
+    };
     for j in jobs {
         if let Some(k) = keyer.as_ref().filter(|_| req.baselines.contains(&j.method)) {
             let parts = k.parts(&j);
-            if let Some(e) = reuse::load(cx.root, &reuse::key_of(&parts), expected)? {
-                hits.push(e);
+            if let Some(e) = policy_cache::load(cx.root, &policy_cache::key_of(&parts), expected)? {
+                cached.hits.push(e);
                 continue;
             }
-            fresh.push((j.method.clone(), j.seed, parts));
+            cached.fresh.push((j.method.clone(), j.seed, parts));
         }
-        to_train.push(j);
+        cached.to_train.push(j);
     }
+    Ok(cached)
+}
+
+/// The cached baselines' weights and train.json copied into the run folder.
+fn copy_reused(
+    cx: &Context,
+    req: &RunRequest,
+    hits: &[policy_cache::Entry],
+) -> anyhow::Result<Vec<results::Reused>> {
     let mut reused: Vec<results::Reused> = Vec::new();
-    for e in &hits {
+    for e in hits {
         let (m, s) = (&e.train.method, e.train.seed);
         results::write_weights(&results::weights_path(&req.out, m, s), &e.weights)?;
         let dir = req
@@ -188,23 +310,39 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         });
     }
     if !reused.is_empty() {
-        info(format!(
-            "reused from {}: {}",
-            reuse::cache_root(cx.root).display(),
-            reused
-                .iter()
-                .map(|r| format!("{} seed {}", r.method, r.seed))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
+        info(
+            cx,
+            format!(
+                "reused from {}: {}",
+                policy_cache::cache_root(cx.root).display(),
+                reused
+                    .iter()
+                    .map(|r| format!("{} seed {}", r.method, r.seed))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        );
     }
+    Ok(reused)
+}
+
+/// Every policy trained (checkpointed, resumable); its weight log copied into the run folder
+/// and, with recordings, recorded.
+fn training_stage(
+    cx: &Context,
+    req: &RunRequest,
+    to_train: &[TrainJob],
+) -> anyhow::Result<Vec<TrainOutput>> {
     let t = Instant::now();
-    let outs = train_all(cx, &to_train).context("training")?;
-    info(format!(
-        "training: {} policies ({:.0} s)",
-        outs.len(),
-        t.elapsed().as_secs_f64()
-    ));
+    let outs = train_all(cx, to_train).context("training")?;
+    info(
+        cx,
+        format!(
+            "training: {} policies ({:.0} s)",
+            outs.len(),
+            t.elapsed().as_secs_f64()
+        ),
+    );
     for o in &outs {
         let dst = results::weights_path(&req.out, &o.method, o.seed);
         let rows = results::read_weights(std::path::Path::new(&o.weights_csv))?;
@@ -214,13 +352,34 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
                 .out
                 .join("recordings")
                 .join(format!("train-{}-seed{}.rrd", o.method, o.seed));
-            record_training(&rows, &o.method, o.seed, &preset.name, &rrd)?;
+            record_training(&rows, &o.method, o.seed, &req.preset.name, &rrd)?;
         }
     }
+    Ok(outs)
+}
 
+/// The evaluation stage's result: the trial log and what ran.
+struct Evaluated {
+    log: TrialLog,
+    ran: usize,
+    planned: usize,
+    logged_before: usize,
+    early_stop: Option<EarlyStopState>,
+}
+
+/// The cached baselines' trials logged, then every missing trial of the trained policies run
+/// (in `--stop-early` rounds when asked).
+fn evaluation_stage(
+    cx: &Context,
+    req: &RunRequest,
+    plan: &EvalGrid,
+    hits: &[policy_cache::Entry],
+    reused: &[results::Reused],
+    outs: &[TrainOutput],
+) -> anyhow::Result<Evaluated> {
     let mut log = TrialLog::open(&req.out)?;
     let logged_before = log.done().len();
-    for e in &hits {
+    for e in hits {
         for t in &e.trials {
             if !log.done().contains(&t.key()) {
                 log.append(t.clone())?;
@@ -228,10 +387,10 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         }
     }
     if !reused.is_empty() {
-        write_reused(&req.out, &reused)?;
+        write_reused(&req.out, reused)?;
     }
     let mut units = Vec::new();
-    for o in &outs {
+    for o in outs {
         units.extend(eval_units(
             plan,
             &o.method,
@@ -239,7 +398,7 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
             req.eval_seed,
             &o.policy_path,
             req.trials,
-            max_steps,
+            max_steps(req),
             log.done(),
             req.record,
             &req.out.join("recordings"),
@@ -251,7 +410,7 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
     let t = Instant::now();
     let planned = units.len();
     progress::started(cx.reporter, Stage::Trials, planned);
-    let (ran, early) = match req.stop_early {
+    let (ran, early_stop) = match req.stop_early {
         None => (
             run_trials(cx, &units, &mut log).context("evaluation")?,
             None,
@@ -262,15 +421,36 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         }
     };
     progress::finished(cx.reporter, Stage::Trials, "");
-    if let Some(state) = &early {
-        info(state.line());
+    if let Some(state) = &early_stop {
+        info(cx, state.line());
     }
-    info(format!(
-        "evaluation: {ran} new trials of {planned} planned ({:.0} s), {logged_before} already logged",
-        t.elapsed().as_secs_f64(),
-    ));
-    // Baselines trained and fully evaluated here go into the cache for the next run.
-    for (m, s, parts) in &fresh {
+    info(
+        cx,
+        format!(
+            "evaluation: {ran} new trials of {planned} planned ({:.0} s), {logged_before} already logged",
+            t.elapsed().as_secs_f64(),
+        ),
+    );
+    Ok(Evaluated {
+        log,
+        ran,
+        planned,
+        logged_before,
+        early_stop,
+    })
+}
+
+/// Baselines trained and fully evaluated here go into the cache for the next run.
+fn store_baselines(
+    cx: &Context,
+    req: &RunRequest,
+    plan: &EvalGrid,
+    fresh: &[(String, u64, policy_cache::KeyParts)],
+    outs: &[TrainOutput],
+    log: &TrialLog,
+) -> anyhow::Result<()> {
+    let expected = plan.pairs.len() * req.trials as usize;
+    for (m, s, parts) in fresh {
         let mine: Vec<TrialRecord> = log
             .records()
             .iter()
@@ -282,9 +462,19 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
         };
         if mine.len() == expected {
             let rows = results::read_weights(&results::weights_path(&req.out, m, *s))?;
-            reuse::store(cx.root, parts, &mine, &rows, o).context("baseline cache")?;
+            policy_cache::store(cx.root, parts, &mine, &rows, o).context("baseline cache")?;
         }
     }
+    Ok(())
+}
+
+/// summary.json of every logged trial; a warning for trials that ended with an error, a failure
+/// for trials with an open infrastructure fault ([`fault_summary`]).
+fn summary_stage(
+    cx: &Context,
+    req: &RunRequest,
+    log: TrialLog,
+) -> anyhow::Result<Vec<TrialRecord>> {
     let all = log.into_records();
     let errored: Vec<&TrialRecord> = all.iter().filter(|t| t.error.is_some()).collect();
     if let Some(first) = errored.first() {
@@ -297,109 +487,7 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
     }
     results::write_summary_of(&req.out, &all)?;
     fault_summary(&all)?;
-    Ok(RunOutcome {
-        trials: all,
-        ran,
-        planned,
-        logged_before,
-        early_stop: early,
-        reused,
-        beta_fallback,
-    })
-}
-
-/// β̂ for the strategies: the preset's; else a fit cached for this corpus's fingerprint; else,
-/// when the preset says `measure_beta`, the pipeline's own scaling stage measures it (and caches
-/// it by fingerprint); else, or when the fit is unusable, the paper's value, said to be a
-/// fallback ([`super::FALLBACK`]).
-fn resolve_beta(
-    cx: &Context,
-    preset: &crate::presets::Preset,
-    fp: &str,
-    vocab: &[String],
-) -> anyhow::Result<(f64, String)> {
-    if let Some(known) = known_beta(cx.root, preset, fp) {
-        return Ok(known);
-    }
-    // One process measures it; another one waiting here then finds its fit (or its verdict).
-    let _lock = super::scaling::lock(cx.root, preset, |holder| {
-        cx.reporter.report(Event::Info(format!(
-            "scaling: waiting for another bench process measuring beta-hat on this corpus ({holder})"
-        )))
-    })?;
-    if let Some(known) = known_beta(cx.root, preset, fp) {
-        return Ok(known);
-    }
-    let found = beta_for(cx.root, preset, Some(fp));
-    cx.reporter.report(Event::Info(format!(
-        "scaling: no fit cached for this corpus (fingerprint {}), measuring beta-hat",
-        &fp[..12]
-    )));
-    let t = Instant::now();
-    let spec = super::scaling::ScalingSpec {
-        sizes: None,
-        points: preset.scaling_sizes,
-        steps: preset.train.steps,
-        seed: 0,
-        seeds: preset.scaling_seeds.max(1),
-        bootstrap: 1000,
-    };
-    let r = super::scaling::run_scaling_locked(cx, preset, &spec, vocab).context("scaling")?;
-    cx.reporter.report(Event::Info(format!(
-        "scaling: beta-hat = {:.3} (95% CI {:.3}-{:.3}) from {} sizes ({:.0} s){}",
-        r.scaling.beta,
-        r.beta_ci[0],
-        r.beta_ci[1],
-        r.sizes.len(),
-        t.elapsed().as_secs_f64(),
-        if r.usable { "" } else { ", unusable" }
-    )));
-    if r.usable {
-        return Ok(beta_for(cx.root, preset, Some(fp)));
-    }
-    Ok((found.0, unusable_fallback(&r)))
-}
-
-/// β̂ as far as it is known without measuring the corpus of fingerprint `fp`: the preset's; a
-/// usable fit cached for this corpus; the paper's value when the preset does not measure it or
-/// this corpus and design were measured before and gave an unusable fit (the source says
-/// which). `None`: nothing known, the corpus is to be measured (`bench run` does it,
-/// `bench train` says the fallback).
-pub fn known_beta(
-    root: &std::path::Path,
-    preset: &crate::presets::Preset,
-    fp: &str,
-) -> Option<(f64, String)> {
-    let found = beta_for(root, preset, Some(fp));
-    if preset.strategy.beta.is_some() || !found.1.starts_with(super::FALLBACK) {
-        return Some(found);
-    }
-    if !preset.measure_beta {
-        let why = format!(
-            "{} (the preset does not measure it: measure_beta = false)",
-            super::FALLBACK
-        );
-        return Some((found.0, why));
-    }
-    // Measured before on this very corpus and design, and unusable (a usable fit would have
-    // been found above): its verdict stands; measuring again would give the same numbers.
-    super::scaling::cached_report(root, preset, fp).map(|r| (found.0, unusable_fallback(&r)))
-}
-
-/// The β̂ source of a run whose corpus was measured and gave an unusable fit.
-fn unusable_fallback(r: &super::scaling::ScalingReport) -> String {
-    let mut why = r.warnings.clone();
-    if crate::theory::closed_form::check_beta(r.scaling.beta).is_err()
-        && !why.iter().any(|w| w.contains("Assumption 1"))
-    {
-        why.push("outside (0, 1), the range of Assumption 1".into());
-    }
-    format!(
-        "{} (the measured fit was unusable: beta-hat = {:.3}; {})",
-        super::FALLBACK,
-        r.scaling.beta,
-        why.join("; ")
-    )
+    Ok(all)
 }
 
 /// `reused.json`: the entries of earlier runs of this folder and these, each once.
@@ -475,7 +563,7 @@ fn on_oracle_corpus(
 fn stop_early_rounds(
     cx: &Context,
     req: &RunRequest,
-    plan: &EvalPlan,
+    plan: &EvalGrid,
     stop: super::StopEarly,
     units: Vec<EvalUnit>,
     log: &mut TrialLog,

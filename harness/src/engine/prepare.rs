@@ -1,11 +1,12 @@
 //! Stages 1-2: the corpus and its quality table.
 use super::Context;
-use crate::corpus::{self, BuildStatus, Dataset};
+use crate::corpus::{self, BuildStatus, CollectResult, Dataset, DatasetStatus};
 use crate::errors::{BenchError, Result};
 use crate::presets::Preset;
 use crate::progress::{self, Stage};
 use crate::quality::{self, QualityTable};
-use std::path::Path;
+use crate::sim::ControlPath;
+use std::path::{Path, PathBuf};
 
 /// The built corpus: datasets to train on (not yet scored) and the held-out split. While any
 /// clone of it lives, this process holds a shared lock on each built dataset of the cache
@@ -28,55 +29,28 @@ pub fn prepare_corpus(cx: &Context, preset: &Preset) -> Result<Prepared> {
     let mut heldout = Vec::new();
     let mut readers = Vec::new();
     for (manifest, is_heldout) in [(&preset.corpus, false), (&preset.heldout, true)] {
-        let dest = corpus::dest_for(cx.root, manifest);
-        let _lock = corpus::lock(&dest, |holder| {
-            cx.reporter.report(progress::Event::Info(format!(
-                "corpus: waiting for another bench process building {} ({holder})",
-                dest.display()
-            )))
+        let req = BuildRequest {
+            manifest,
+            heldout: is_heldout,
+            control: preset.controller,
+            only: None,
+            force: false,
+        };
+        let m = build_corpus(cx, &req, |n, r| {
+            r.as_ref().err().map(|e| format!("dataset {n} failed: {e}"))
         })?;
-        let status = cx
-            .catalog
-            .status(cx.root, manifest, &dest, preset.controller)?;
-        let missing: Vec<String> = status
-            .iter()
-            .filter(|s| s.status != BuildStatus::Built)
-            .map(|s| s.name.clone())
-            .collect();
-        if !missing.is_empty() {
-            let stage = if is_heldout {
-                Stage::Heldout
-            } else {
-                Stage::Corpus
-            };
-            progress::started(cx.reporter, stage, missing.len());
-            corpus::build(
-                cx.exec,
-                cx.root,
-                manifest,
-                &dest,
-                &missing,
-                false,
-                preset.controller,
-                |n, r| {
-                    let note = r.as_ref().err().map(|e| format!("dataset {n} failed: {e}"));
-                    progress::unit(cx.reporter, stage, note);
-                },
-            )?;
-            progress::finished(cx.reporter, stage, "");
-        }
-        let names: Vec<String> = status.iter().map(|s| s.name.clone()).collect();
-        readers.extend(corpus::read_locks(&dest, &names)?);
-        for s in status {
-            let path = dest.join(&s.name).to_string_lossy().into_owned();
+        let names: Vec<String> = m.status.iter().map(|s| s.name.clone()).collect();
+        readers.extend(corpus::read_locks(&m.dest, &names)?);
+        for s in &m.status {
+            let path = m.dest.join(&s.name).to_string_lossy().into_owned();
             if is_heldout {
                 heldout.push(path);
             } else {
                 datasets.push(Dataset {
-                    name: s.name,
+                    name: s.name.clone(),
                     path,
-                    profile: s.profile,
-                    embodiments: s.embodiments,
+                    profile: s.profile.clone(),
+                    embodiments: s.embodiments.clone(),
                     episodes: s.episodes,
                     scores: None,
                 });
@@ -94,6 +68,86 @@ pub fn prepare_corpus(cx: &Context, preset: &Preset) -> Result<Prepared> {
         datasets,
         heldout,
         readers: std::sync::Arc::new(readers),
+    })
+}
+
+/// Which datasets of one manifest to build: of those `only` names (all without it), the
+/// missing or stale ones, or every one with `force`.
+#[derive(Debug, Clone, Copy)]
+pub struct BuildRequest<'a> {
+    pub manifest: &'a str,
+    /// The held-out split's manifest (its own progress stage).
+    pub heldout: bool,
+    pub control: ControlPath,
+    pub only: Option<&'a [String]>,
+    pub force: bool,
+}
+
+/// One manifest after [`build_corpus`]: its folder, its datasets' status as found (before the
+/// build), how many of them `only` matched, what was built. The manifest's folder stays locked
+/// while this lives.
+pub struct ManifestBuild {
+    pub dest: PathBuf,
+    pub status: Vec<DatasetStatus>,
+    pub matched: usize,
+    pub built: Vec<CollectResult>,
+    _lock: crate::paths::FileLock,
+}
+
+/// Builds the selected datasets of one manifest in its cache folder ([`corpus::dest_for`]),
+/// each a unit on the executor, reported as a progress stage (`note` says what each finished
+/// unit prints). The folder is locked first ([`corpus::lock`]): another bench process building
+/// it finishes, and what it built is then up to date here. `bench data build` and the corpus
+/// stage ([`prepare_corpus`]) both build through this.
+pub fn build_corpus(
+    cx: &Context,
+    req: &BuildRequest,
+    note: impl Fn(&str, &std::result::Result<CollectResult, String>) -> Option<String>,
+) -> Result<ManifestBuild> {
+    let dest = corpus::dest_for(cx.root, req.manifest);
+    let lock = corpus::lock(&dest, |holder| {
+        cx.reporter.report(progress::Event::Info(format!(
+            "corpus: waiting for another bench process building {} ({holder})",
+            dest.display()
+        )))
+    })?;
+    let status = cx
+        .catalog
+        .status(cx.root, req.manifest, &dest, req.control)?;
+    let selected = |s: &&DatasetStatus| req.only.is_none_or(|o| o.contains(&s.name));
+    let names: Vec<String> = status
+        .iter()
+        .filter(selected)
+        .filter(|s| req.force || s.status != BuildStatus::Built)
+        .map(|s| s.name.clone())
+        .collect();
+    let matched = status.iter().filter(selected).count();
+    let mut built = Vec::new();
+    if !names.is_empty() {
+        let stage = if req.heldout {
+            Stage::Heldout
+        } else {
+            Stage::Corpus
+        };
+        progress::started(cx.reporter, stage, names.len());
+        built = corpus::build(
+            cx.exec,
+            cx.root,
+            req.manifest,
+            &dest,
+            &names,
+            req.force,
+            req.control,
+            |n, r| progress::unit(cx.reporter, stage, note(n, r)),
+        )?;
+        progress::finished(cx.reporter, stage, "");
+    }
+    Ok(ManifestBuild {
+        dest,
+        status,
+        matched,
+        built,
+        _lock: lock,
     })
 }
 

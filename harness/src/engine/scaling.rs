@@ -26,9 +26,6 @@ use crate::training::{TrainDataset, TrainJob};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
-/// Sizes the default ladder has (geometric from K to the whole corpus).
-pub const DEFAULT_POINTS: usize = 5;
-
 /// What to measure.
 #[derive(Debug, Clone)]
 pub struct ScalingSpec {
@@ -77,7 +74,7 @@ pub struct ScalingReport {
     pub datasets: Vec<String>,
     pub heldout: Vec<String>,
     pub sizes: Vec<SizeResult>,
-    /// [`super::reuse::corpus_fingerprint`] of the corpus measured: a fit whose fingerprint
+    /// [`crate::corpus::corpus_fingerprint`] of the corpus measured: a fit whose fingerprint
     /// differs from the corpus a run uses is stale and not used.
     pub corpus_fingerprint: String,
     /// Why the fit should not be trusted (empty = no reservation found).
@@ -350,7 +347,7 @@ pub fn run_scaling_locked(
         .collect::<Result<_>>()?;
     let datasets = unscored_datasets(&prepared);
     let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
-    let corpus_fingerprint = super::reuse::corpus_fingerprint(&paths, &prepared.heldout)?;
+    let corpus_fingerprint = crate::corpus::corpus_fingerprint(&paths, &prepared.heldout)?;
     if spec.seeds == 0 {
         return Err(BenchError::invalid("scaling seeds", "must be at least 1"));
     }

@@ -193,7 +193,7 @@ struct Fixture {
     _tmp: tempfile::TempDir,
     root: PathBuf,
     req: RunRequest,
-    plan: EvalPlan,
+    plan: EvalGrid,
     catalog: FakeCatalog,
 }
 
@@ -209,7 +209,7 @@ fn fixture(methods: &[&str], trials: u64) -> Fixture {
         robot: robot.into(),
         split,
     };
-    let mut plan = EvalPlan::new(
+    let mut plan = EvalGrid::new(
         vec![
             pair("stack", "Panda", Split::Seen),
             pair("stack", "UR5e", Split::Unseen),
@@ -494,7 +494,7 @@ fn a_second_run_with_another_method_reuses_the_baselines_and_evaluates_only_that
     let first = run_with(&f, &exec, &Recorder::default()).unwrap();
     assert_eq!((exec.count("train"), exec.count("episode")), (2, 8));
     assert!(first.reused.is_empty());
-    let entries: Vec<_> = std::fs::read_dir(reuse::cache_root(&f.root))
+    let entries: Vec<_> = std::fs::read_dir(policy_cache::cache_root(&f.root))
         .unwrap()
         .filter_map(|e| e.ok())
         .filter(|e| e.path().join("entry.json").is_file())

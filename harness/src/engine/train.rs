@@ -134,3 +134,62 @@ pub fn train_all(cx: &Context, jobs: &[TrainJob]) -> Result<Vec<TrainOutput>> {
     }
     Ok(outs.into_iter().flatten().collect())
 }
+
+/// What `bench train` asks for: policies of `methods` at one training seed, on the preset's
+/// corpus.
+#[derive(Debug, Clone)]
+pub struct TrainRequest {
+    pub preset: Preset,
+    pub methods: Vec<String>,
+    pub seed: u64,
+    /// `--out`: one method's policy folder, or with several methods the folder of their
+    /// `<method>-seed<S>` folders.
+    pub out: Option<PathBuf>,
+    /// Where `<method>-seed<S>` folders go without `out`.
+    pub parent: PathBuf,
+}
+
+impl TrainRequest {
+    /// The policy folder of `method` at `seed`.
+    fn out_dir(&self, method: &str, seed: u64) -> PathBuf {
+        let folder = format!("{method}-seed{seed}");
+        match (&self.out, self.methods.len()) {
+            (Some(o), 1) => o.clone(),
+            (Some(o), _) => o.join(folder),
+            (None, _) => self.parent.join(folder),
+        }
+    }
+}
+
+/// The policies `bench train` trained, and the β̂ their strategies used.
+#[derive(Debug, Clone)]
+pub struct Trained {
+    pub beta: super::Beta,
+    pub outs: Vec<TrainOutput>,
+}
+
+/// `bench train`: the corpus and its quality table (built or cached), β̂ as the main job would
+/// take it for this very corpus (by fingerprint; this command does not run the scaling stage
+/// itself), then one training unit per method.
+pub fn train(cx: &Context, req: &TrainRequest) -> Result<Trained> {
+    let preset = &req.preset;
+    let prepared = super::prepare_corpus(cx, preset)?;
+    let table = super::quality_table(cx, preset, &prepared)?;
+    let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
+    let fp = crate::corpus::corpus_fingerprint(&paths, &prepared.heldout)?;
+    let beta = super::beta::for_training(cx.root, preset, &fp);
+    let strategy = super::strategy_config(preset, beta.value);
+    let vocab: Vec<String> = super::task_texts()?.into_values().collect();
+    let jobs = train_jobs(
+        preset,
+        &req.methods,
+        std::iter::once(req.seed),
+        &strategy,
+        &table.datasets,
+        &prepared.heldout,
+        &vocab,
+        |m, s| req.out_dir(m, s),
+    );
+    let outs = train_all(cx, &jobs)?;
+    Ok(Trained { beta, outs })
+}

@@ -1,12 +1,12 @@
 //! One seeded episode of an environment under a controller, in a worker.
 use crate::errors::Result;
+use crate::executor::{Job, WorkerContext};
 use crate::python::py_err;
 use crate::recording::{EpisodeMeta, EpisodeRecorder, StepFrame};
 use crate::sim::{
     run_episode, Controller, EnvSpec, EpisodeOptions, EpisodeOutcome, ExpertController,
     PolicyController, Step,
 };
-use crate::workers::{Job, WorkerContext};
 use numpy::{PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use serde::{Deserialize, Serialize};

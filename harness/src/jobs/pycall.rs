@@ -1,7 +1,7 @@
 //! A call of a project Python function with JSON keyword arguments and a JSON-able result,
 //! run in a worker (data collection, quality proxies and other Python-owned units).
+use crate::executor::{Job, WorkerContext};
 use crate::python::{import, py_err};
-use crate::workers::{Job, WorkerContext};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use serde::{Deserialize, Serialize};

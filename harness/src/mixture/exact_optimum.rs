@@ -5,7 +5,7 @@
 //! size-proportional w_k ≤ E·Σ_{i∈k} N_i / N_draw. N_draw = `MixtureInput::draws`, default the
 //! corpus size. Solver: vertex enumeration ([`crate::theory::exact::exact_optimum`]), exact
 //! because the objective is concave.
-use super::registry::{Build, Corpus, Entry};
+use super::entry::{Build, Corpus, Entry};
 use super::{
     expand, tiers, within_tier_shares, Mixture, MixtureInput, SplitRule, Strategy, TrainingSignal,
 };

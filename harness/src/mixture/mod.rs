@@ -1,6 +1,6 @@
 //! Mixture strategies: every method the benchmark compares, behind one object-safe trait.
 //!
-//! Adding a strategy = one file here with a `pub(crate) const ENTRY: registry::Entry` and one
+//! Adding a strategy = one file here with a `pub(crate) const ENTRY: entry::Entry` and one
 //! line in [`ENTRIES`]; a variant of `pyramidmix` (an ablation) = one row of [`ENTRIES`] naming
 //! the [`Override`]s. The trainer calls, per run:
 //! `registry::build(name, &cfg)?` → `initial_weights(&input)?` → every
@@ -9,6 +9,7 @@ use crate::errors::{BenchError, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 
+pub mod entry;
 pub mod registry;
 pub mod tiers;
 
@@ -22,7 +23,7 @@ mod temperature;
 mod uniform;
 
 pub use crate::theory::online::AlignmentTarget;
-pub use registry::{Build, Corpus, Entry, Override};
+pub use entry::{Build, Corpus, Entry, Override};
 pub use tiers::Tiering;
 
 /// The registry: one line per strategy, in the order `names()` lists them. A strategy with its

@@ -1,6 +1,6 @@
 //! `octo-size-weighted`: Octo's released mixture, hand weight × dataset size (its
 //! `balance_weights`): w_i ∝ h_i · N_i, h_i from `StrategyConfig::hand_weights` (default 1.0).
-use super::registry::{Build, Corpus, Entry};
+use super::entry::{Build, Corpus, Entry};
 use super::{tiers, Mixture, MixtureInput, Strategy, TrainingSignal};
 use crate::errors::{BenchError, Result};
 use std::collections::BTreeMap;

@@ -2,7 +2,7 @@
 //! preset's oracle corpus (`oracle = ...` in the preset: the corpus's datasets, same tasks, robots
 //! and episode counts, recorded by the clean expert). It is not a mixture of the corpus: it says
 //! how much of the gap to the experts is the policy and how much is the data.
-use super::registry::{Build, Corpus, Entry};
+use super::entry::{Build, Corpus, Entry};
 use super::uniform::Uniform;
 
 pub const NAME: &str = "oracle";

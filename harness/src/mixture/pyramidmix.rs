@@ -1,7 +1,7 @@
 //! `pyramidmix`: the full method (Algorithm 1): Eq. (2) coverage initialisation with α* from
 //! Eq. (3), then the Eq. (7) update every Δ = 1% of training. The Table 2 ablations are this
 //! type with the [`Override`]s of their row in [`super::ENTRIES`].
-use super::registry::{Build, Corpus, Entry};
+use super::entry::{Build, Corpus, Entry, Override};
 use super::{
     expand, interval_from_fraction, tiers, within_tier_shares, Mixture, MixtureInput, SplitRule,
     Strategy, StrategyConfig, TrainingSignal, DELTA_DEFAULT,
@@ -19,30 +19,6 @@ pub(crate) const ENTRY: Entry = Entry {
     about: "Eq. (2) coverage init with alpha* (Eq. 3) + Eq. (7) update every 1% of training",
     build: Build::PyramidMix(&[]),
 };
-
-/// One parameter of the full method that a variant changes.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Override {
-    /// A fixed α instead of α* (Eq. 3).
-    Alpha(f64),
-    /// β̂ in Eq. (3) instead of the measured one.
-    Beta(f64),
-    /// K tiers.
-    K(usize),
-    /// No coverage constraint (μ = 0).
-    NoCoverage,
-    /// Uniform-over-datasets initialisation instead of Eq. (2)/(6).
-    UniformInit,
-    /// Δ as a fraction of training.
-    Delta(f64),
-    /// No online update.
-    Static,
-    /// G_k aligned with this target instead of Eq. (7)'s mixture gradient.
-    Target(AlignmentTarget),
-    /// After each Eq. (7) step, the KL projection onto w*/c <= w <= c w* (w* the
-    /// initialisation, c = [`StrategyConfig::anchor_factor`]).
-    Anchored,
-}
 
 impl PyramidMix {
     /// The full method with `overrides` applied.

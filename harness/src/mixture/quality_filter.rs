@@ -1,5 +1,5 @@
 //! `quality-filter`: Tier-1 datasets only, equal weights (§5.1).
-use super::registry::{Build, Corpus, Entry};
+use super::entry::{Build, Corpus, Entry};
 use super::{tiers, Mixture, MixtureInput, Strategy, TrainingSignal};
 use crate::errors::Result;
 

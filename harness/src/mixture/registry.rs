@@ -1,45 +1,8 @@
 //! Strategies by name. The table itself is [`super::ENTRIES`] (one line per strategy file).
+use super::entry::{Build, Corpus, Entry};
 use super::pyramidmix::PyramidMix;
 use super::{Strategy, StrategyConfig, ENTRIES};
 use crate::errors::{BenchError, Result};
-
-pub use super::pyramidmix::Override;
-
-/// One registry line: a name, the report's label for it, a one-line description, which of the
-/// report's tables it is a row of, and how it is built.
-#[derive(Clone, Copy)]
-pub struct Entry {
-    pub name: &'static str,
-    /// The row name in the report's tables.
-    pub label: &'static str,
-    pub about: &'static str,
-    /// A row of Table 1 (methods against `uniform`).
-    pub table1: bool,
-    /// A row of Table 2 (ablations against `pyramidmix`).
-    pub table2: bool,
-    /// Which corpus its policies train on.
-    pub corpus: Corpus,
-    pub build: Build,
-}
-
-/// The corpus a strategy's policies train on.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Corpus {
-    /// The preset's mixed-quality corpus: every mixture strategy.
-    Main,
-    /// The preset's oracle corpus (the same datasets recorded by the clean expert): the
-    /// ceiling row, not a mixture; reports show it apart from Tables 1 and 2.
-    Oracle,
-}
-
-/// How a strategy is constructed.
-#[derive(Clone, Copy)]
-pub enum Build {
-    /// Its own type.
-    Own(fn(&StrategyConfig) -> Result<Box<dyn Strategy>>),
-    /// The full method (`pyramidmix`) with these parameters changed.
-    PyramidMix(&'static [Override]),
-}
 
 /// The registry line of `name`, if registered.
 pub fn entry(name: &str) -> Option<&'static Entry> {
@@ -90,6 +53,7 @@ pub fn build(name: &str, cfg: &StrategyConfig) -> Result<Box<dyn Strategy>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mixture::entry::Override;
 
     #[test]
     fn only_the_oracle_trains_on_the_oracle_corpus() {

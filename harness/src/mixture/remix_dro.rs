@@ -4,7 +4,7 @@
 //!   w_i ← w_i·exp(η_dro·λ_i) / Σ_j w_j·exp(η_dro·λ_j),  then  w ← (1 − c)·w + c/n,
 //! step η_dro = `StrategyConfig::dro_step` (default 1.0, DoReMi's) and smoothing
 //! c = `dro_smoothing` (default 1e-3). The trainer supplies both per-dataset loss vectors.
-use super::registry::{Build, Corpus, Entry};
+use super::entry::{Build, Corpus, Entry};
 use super::{
     interval_from_fraction, tiers, Mixture, MixtureInput, Strategy, TrainingSignal, DELTA_DEFAULT,
 };

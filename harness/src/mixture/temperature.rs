@@ -1,5 +1,5 @@
 //! `temperature`: dataset-level temperature sampling w_i ∝ N_i^{1/T} (§5.1, default T = 2).
-use super::registry::{Build, Corpus, Entry};
+use super::entry::{Build, Corpus, Entry};
 use super::{tiers, Mixture, MixtureInput, Strategy, TrainingSignal};
 use crate::errors::Result;
 

@@ -1,5 +1,5 @@
 //! `uniform`: equal probability per dataset.
-use super::registry::{Build, Corpus, Entry};
+use super::entry::{Build, Corpus, Entry};
 use super::{tiers, Mixture, MixtureInput, Strategy, TrainingSignal};
 use crate::errors::Result;
 

@@ -14,8 +14,8 @@
 //! [`TrialRecord`] per finished trial and call [`append_trial`]; before (re)starting, read
 //! [`read_trials`] and skip every [`TrialKey`] already present (resume); at the end call
 //! [`write_summary`]. Nothing counts twice: [`build_summary`] keeps the first record of each key.
-pub mod baseline;
 pub mod fingerprint;
+pub mod reference;
 
 use crate::errors::{BenchError, Result};
 use crate::paths::write_atomic;
@@ -31,30 +31,9 @@ pub const QUALITY_FILE: &str = "quality.json";
 pub const SCALING_FILE: &str = "scaling.json";
 pub const WEIGHTS_DIR: &str = "weights";
 
-/// Seen or unseen embodiment.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Split {
-    Seen,
-    Unseen,
-}
-
-impl Split {
-    pub const ALL: [Split; 2] = [Split::Seen, Split::Unseen];
-
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Split::Seen => "seen",
-            Split::Unseen => "unseen",
-        }
-    }
-}
-
-impl std::fmt::Display for Split {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
+/// Seen or unseen embodiment (the simulator boundary's [`crate::sim::Split`], the word every
+/// run-folder file uses).
+pub use crate::sim::Split;
 
 /// Which embodiments are seen in training and which are held out.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -100,7 +79,7 @@ pub struct RunMeta {
     pub beta: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub beta_source: Option<String>,
-    /// The corpus fingerprint (`engine::reuse::corpus_fingerprint`) the β̂ fit and the baseline
+    /// The corpus fingerprint (`corpus::corpus_fingerprint`) the β̂ fit and the baseline
     /// cache are keyed by.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub corpus_fingerprint: Option<String>,
@@ -112,7 +91,7 @@ pub struct RunMeta {
     pub fingerprint: Option<fingerprint::Fingerprint>,
 }
 
-/// `reused.json`: one (method, seed) of a run taken from the baseline cache.
+/// `reused.json`: one (method, seed) of a run taken from the policy cache.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Reused {
     pub method: String,
@@ -653,7 +632,7 @@ pub struct RunFolder {
     /// (method, seed) → the trained policy's held-out loss, from `policies/<method>-seed<s>/
     /// train.json` where one is present and has one.
     pub heldout_loss: BTreeMap<(String, u64), f64>,
-    /// (method, seed) entries taken from the baseline cache (`reused.json`), if any.
+    /// (method, seed) entries taken from the policy cache (`reused.json`), if any.
     pub reused: Vec<Reused>,
 }
 

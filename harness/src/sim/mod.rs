@@ -12,7 +12,7 @@ pub use episode::StepHook;
 pub use episode::{
     run_episode, Controller, EpisodeOptions, EpisodeOutcome, ExpertController, PolicyController,
 };
-pub use spec::{ControlPath, EnvSpec, PairInfo};
+pub use spec::{filter_pairs, registry_pairs, ControlPath, EnvSpec, PairInfo, Split};
 
 use crate::errors::{BenchError, Result};
 use crate::python::{import, py_err};

@@ -1,4 +1,7 @@
 //! What names one environment, and the listing of known (suite, task, robot) pairs.
+use crate::errors::{BenchError, Result};
+use crate::python::{import, py_err};
+use pyo3::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// One environment: suite (robosuite | metaworld), task, robot, and adapter options.
@@ -31,13 +34,38 @@ impl EnvSpec {
     }
 }
 
+/// Seen or unseen embodiment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Split {
+    Seen,
+    Unseen,
+}
+
+impl Split {
+    pub const ALL: [Split; 2] = [Split::Seen, Split::Unseen];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Split::Seen => "seen",
+            Split::Unseen => "unseen",
+        }
+    }
+}
+
+impl std::fmt::Display for Split {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// A pair the registry knows, with its split.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PairInfo {
     pub suite: String,
     pub task: String,
     pub robot: String,
-    pub split: crate::results::Split,
+    pub split: Split,
 }
 
 /// Which control path steps a robosuite task: the native Rust control step (default) or
@@ -89,6 +117,75 @@ impl EnvSpec {
         }
         self
     }
+}
+
+/// All (suite, task, robot) pairs the Python registry knows, optionally one split.
+pub fn registry_pairs(split: Option<&str>) -> Result<Vec<PairInfo>> {
+    Python::attach(|py| {
+        let reg = import(py, "envs.registry")?;
+        let json = import(py, "json")?;
+        let pairs = reg
+            .call_method1("pairs", (split,))
+            .map_err(|e| py_err(py, "envs.registry.pairs", e))?;
+        let text: String = json
+            .call_method1("dumps", (pairs,))
+            .and_then(|s| s.extract())
+            .map_err(|e| py_err(py, "envs.registry.pairs", e))?;
+        serde_json::from_str(&text).map_err(|e| BenchError::Python {
+            context: "envs.registry.pairs".into(),
+            message: e.to_string(),
+        })
+    })
+}
+
+/// Keeps the pairs matching comma lists of suites/tasks/robots; unknown names are errors.
+pub fn filter_pairs(
+    pairs: Vec<PairInfo>,
+    suite: Option<&str>,
+    tasks: Option<&str>,
+    robots: Option<&str>,
+) -> Result<Vec<PairInfo>> {
+    let pick =
+        |list: Option<&str>, kind: &'static str, known: Vec<&str>| -> Result<Option<Vec<String>>> {
+            let Some(list) = list else { return Ok(None) };
+            let mut out = Vec::new();
+            for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+                if !known.contains(&name) {
+                    let mut k = known.clone();
+                    k.sort();
+                    k.dedup();
+                    return Err(BenchError::unknown(kind, name, &k));
+                }
+                out.push(name.to_string());
+            }
+            Ok(Some(out))
+        };
+    let suites = pick(
+        suite,
+        "suite",
+        pairs.iter().map(|p| p.suite.as_str()).collect(),
+    )?;
+    let in_suite: Vec<&PairInfo> = pairs
+        .iter()
+        .filter(|p| suites.as_ref().is_none_or(|s| s.contains(&p.suite)))
+        .collect();
+    let tasks = pick(
+        tasks,
+        "task",
+        in_suite.iter().map(|p| p.task.as_str()).collect(),
+    )?;
+    let robots = pick(
+        robots,
+        "robot",
+        in_suite.iter().map(|p| p.robot.as_str()).collect(),
+    )?;
+    Ok(pairs
+        .iter()
+        .filter(|p| suites.as_ref().is_none_or(|s| s.contains(&p.suite)))
+        .filter(|p| tasks.as_ref().is_none_or(|s| s.contains(&p.task)))
+        .filter(|p| robots.as_ref().is_none_or(|s| s.contains(&p.robot)))
+        .cloned()
+        .collect())
 }
 
 #[cfg(test)]

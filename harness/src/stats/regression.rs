@@ -6,7 +6,9 @@
 //! rows are shown for diagnosis (Holm-adjusted among themselves) but do not fail the check. A
 //! method × split that the baseline has and the run lacks fails the check.
 use super::fisher::fisher_less;
-use crate::results::baseline::{group_counts, Baseline, BaselineGroup};
+use crate::results::reference::{
+    group_counts, Reference as Baseline, ReferenceGroup as BaselineGroup,
+};
 use crate::results::{Split, TrialRecord};
 
 /// What happened to one group.

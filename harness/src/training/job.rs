@@ -3,13 +3,13 @@
 //! resumes exactly (batches depend only on (seed, step), never on earlier steps).
 use super::sampler::{batch_counts, draw_indices, step_rng};
 use crate::errors::{BenchError, Result};
+use crate::executor::{Job, WorkerContext};
 use crate::mixture::{
     registry, AlignmentTarget, Dataset, Mixture, MixtureInput, StrategyConfig, TrainingSignal,
 };
 use crate::python::{import, py_err};
 use crate::results::{read_weights, write_weights, WeightKind, WeightRow};
 use crate::theory::online::{alignments, Gram};
-use crate::workers::{Job, WorkerContext};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyList;

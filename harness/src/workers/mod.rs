@@ -5,28 +5,14 @@
 //!
 //! A worker that dies is replaced and its unit retried once; a unit that fails twice is recorded
 //! as an error with the reason. Python is never forked.
-mod context;
 mod pool;
+mod probe;
 mod protocol;
-pub mod registry;
 mod worker;
 
-pub use crate::executor::UnitResult;
-pub use context::WorkerContext;
+pub use crate::executor::{Job, UnitResult, WorkerContext};
 pub use pool::{default_workers, Pool, PoolOptions};
 pub(crate) use pool::{log_tail, read_json_line};
+pub use probe::{ProbeJob, ProbeReport};
 pub use protocol::{Reply, Request};
 pub use worker::worker_main;
-
-use serde::{de::DeserializeOwned, Serialize};
-
-/// A self-contained unit of work that a worker process can run.
-///
-/// Units carry everything they need (paths, seeds, parameters), so they can as well be shipped
-/// to another machine by a distributed engine.
-pub trait Job: Serialize + DeserializeOwned + Send + 'static {
-    /// The name under which the worker's registry dispatches this job.
-    const KIND: &'static str;
-    type Output: Serialize + DeserializeOwned + Send + 'static;
-    fn run(self, ctx: &mut WorkerContext) -> anyhow::Result<Self::Output>;
-}

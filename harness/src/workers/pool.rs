@@ -360,8 +360,8 @@ impl Drop for Pool {
 impl Pool {
     /// Starts every worker now (one short probe each), so later timings exclude start-up.
     pub fn warm(&self) -> Result<()> {
-        let units: Vec<crate::jobs::ProbeJob> = (0..self.opts.workers)
-            .map(|_| crate::jobs::ProbeJob {
+        let units: Vec<super::ProbeJob> = (0..self.opts.workers)
+            .map(|_| super::ProbeJob {
                 hold_ms: 200,
                 crash: false,
             })

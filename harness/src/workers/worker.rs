@@ -1,7 +1,8 @@
 //! The worker side: `bench worker --root DIR --index I`.
 use super::protocol::{Reply, Request};
-use super::{registry, WorkerContext};
+use super::{ProbeJob, WorkerContext};
 use crate::errors::{BenchError, Result};
+use crate::executor::Registry;
 use std::io::{BufRead, Write};
 use std::os::fd::FromRawFd;
 use std::path::PathBuf;
@@ -40,8 +41,10 @@ fn exit_with_parent(index: usize) {
     }
 }
 
-/// Runs the worker loop until stdin closes or a shutdown request arrives.
-pub fn worker_main(root: PathBuf, index: usize) -> Result<()> {
+/// Runs the worker loop until stdin closes or a shutdown request arrives, running each unit
+/// through `registry` (plus the pool's own [`ProbeJob`]).
+pub fn worker_main(root: PathBuf, index: usize, registry: Registry) -> Result<()> {
+    let registry = registry.with::<ProbeJob>();
     // One BLAS thread per worker, as torch gets one thread: the workers are the parallelism,
     // and numpy's OpenBLAS (the MLP policy's evaluation forward) would otherwise start a thread
     // per core that contends with the other workers. Set before Python (and numpy) start, while
@@ -101,7 +104,7 @@ pub fn worker_main(root: PathBuf, index: usize) -> Result<()> {
         match req {
             Request::Shutdown => break,
             Request::Run { id, kind, payload } => {
-                let reply = match registry::dispatch(&kind, payload, &mut ctx) {
+                let reply = match registry.dispatch(&kind, payload, &mut ctx) {
                     Ok(output) => Reply::Done { id, output },
                     Err(reason) => Reply::Failed { id, reason },
                 };

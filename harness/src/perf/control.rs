@@ -4,11 +4,12 @@
 //! states the native path visits. Repetitions rotate the order of the loops ([`super::rotate`]),
 //! medians are reported.
 use super::{median, rotate};
-use crate::cli::common::markdown_table;
 use crate::python::{import, py_err};
+use crate::report::table::markdown_table;
 use crate::sim::{run_episode, ControlPath, EnvSpec, EpisodeOptions, ExpertController, SimEnv};
 use pyo3::prelude::*;
 use serde::Serialize;
+use std::fmt::Write as _;
 use std::time::Instant;
 
 /// One timed repetition: (control steps, seconds).
@@ -149,10 +150,11 @@ pub fn measure(
 }
 
 /// The table (or JSON) of control-path rows.
-pub fn report(rows: &[ControlRow], paths: &[ControlPath], json: bool) -> anyhow::Result<()> {
+pub fn render(rows: &[ControlRow], paths: &[ControlPath], json: bool) -> anyhow::Result<String> {
+    let mut out = String::new();
     if json {
-        println!("{}", serde_json::to_string_pretty(rows)?);
-        return Ok(());
+        writeln!(out, "{}", serde_json::to_string_pretty(rows)?)?;
+        return Ok(out);
     }
     let mut header: Vec<String> = vec!["task".into(), "robot".into(), "steps".into()];
     for p in paths {
@@ -196,15 +198,16 @@ pub fn report(rows: &[ControlRow], paths: &[ControlPath], json: bool) -> anyhow:
         })
         .collect();
     let h: Vec<&str> = header.iter().map(String::as_str).collect();
-    println!("{}", markdown_table(&h, &body));
+    writeln!(out, "{}", markdown_table(&h, &body))?;
     let substeps = rows.first().map(|r| r.substeps).unwrap_or(0);
-    println!(
+    writeln!(
+        out,
         "control steps/s per worker, medians over the repetitions. episodes: whole scripted-expert \
          episodes in the Rust episode loop (expert, observations and success checks included). \
          step: one control step alone from the same recorded states and actions (raw physics = \
          {substeps} bare mj_step from Rust; native = the native control step; robosuite = \
          robosuite's env.step). contacts and solver iterations per mj_step, sampled after each \
          control step's last substep"
-    );
-    Ok(())
+    )?;
+    Ok(out)
 }

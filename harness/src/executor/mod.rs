@@ -5,14 +5,30 @@
 //!
 //! Every stage of the pipeline goes through [`run`], never through a concrete executor, so the
 //! stages can be tested with a fake one (`engine`'s tests).
+mod context;
+mod registry;
+
+pub use context::WorkerContext;
+pub use registry::Registry;
+
 use crate::errors::{BenchError, Result};
-use crate::workers::Job;
-use serde::{Deserialize, Serialize};
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+
+/// A self-contained unit of work that a worker process can run.
+///
+/// Units carry everything they need (paths, seeds, parameters), so they can as well be shipped
+/// to another machine by a distributed engine.
+pub trait Job: Serialize + DeserializeOwned + Send + 'static {
+    /// The name under which a worker's [`Registry`] dispatches this job.
+    const KIND: &'static str;
+    type Output: Serialize + DeserializeOwned + Send + 'static;
+    fn run(self, ctx: &mut WorkerContext) -> anyhow::Result<Self::Output>;
+}
 
 /// The outcome of one unit: its output, or the reason it failed.
 pub type UnitResult<T> = std::result::Result<T, String>;
 
-/// A self-contained, serialised unit: the job kind the worker registry dispatches on
+/// A self-contained, serialised unit: the job kind a worker's [`Registry`] dispatches on
 /// ([`Job::KIND`]) and the job itself as JSON.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Unit {

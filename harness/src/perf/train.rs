@@ -13,28 +13,26 @@
 //! from its first step (no untimed warm-up inside a repetition; the process is warmed once for
 //! both before the timed repetitions). The job checkpoints only at its end, which is outside the
 //! timed loop, as the bare loop has no checkpoints.
-use super::super::common::{self, markdown_table, median};
-use super::{paired_ratio, rotate};
+use super::{median, paired_ratio, rotate};
 use crate::engine::scaling::{uniform_job, unscored_datasets};
+use crate::executor::{Job, WorkerContext};
 use crate::python::{import, py_err};
+use crate::report::table::markdown_table;
 use crate::training::TrainJob;
-use crate::workers::{Job, Pool, PoolOptions, WorkerContext};
+use crate::workers::{Pool, PoolOptions};
 use anyhow::Context;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use std::fmt::Write as _;
+use std::path::Path;
 
-#[derive(Debug, clap::Args)]
-pub struct TrainArgs {
-    /// Preset whose corpus (built if missing), policy and batch size are used.
-    #[arg(long, default_value = "smoke")]
+/// What `bench perf train` measures: the preset whose corpus (built if missing), policy and
+/// batch size are used, timed steps per repetition, repetitions of each loop.
+#[derive(Debug, Clone)]
+pub struct TrainSettings {
     pub preset: String,
-    /// Timed steps per repetition.
-    #[arg(long, default_value_t = 200, value_parser = common::at_least_one::<u64>)]
     pub steps: u64,
-    /// Repetitions of each loop (medians are reported).
-    #[arg(long, default_value_t = 9, value_parser = common::at_least_one::<usize>)]
     pub repeats: usize,
-    #[arg(long)]
     pub json: bool,
 }
 
@@ -107,9 +105,12 @@ fn scheduled_loop(
     Ok(out.steps_per_s)
 }
 
-pub fn run(a: TrainArgs) -> anyhow::Result<()> {
+/// Steps/s of the scheduler, the bare loop and the Python-driven loop, rendered; the
+/// interpreter must be started (at `root`).
+pub fn run(root: &Path, a: &TrainSettings) -> anyhow::Result<String> {
+    let mut out = String::new();
     let preset = crate::presets::load(&a.preset)?;
-    let root = common::root_with_python()?;
+    let root = root.to_path_buf();
     let prepared = {
         let pool = Pool::new(PoolOptions::new(root.clone(), 1)?)?;
         let bars = crate::progress::Bars::new();
@@ -171,10 +172,11 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
             "python_driven_over_bare": api_cost,
             "goal": 0.95,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
-        return Ok(());
+        writeln!(out, "{}", serde_json::to_string_pretty(&v)?)?;
+        return Ok(out);
     }
-    println!(
+    writeln!(
+        out,
         "training: preset {} corpus ({} datasets), {model} policy, batch {}, {} steps per \
          repetition, {} repetitions, one process",
         preset.name,
@@ -182,7 +184,7 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
         job.batch,
         a.steps,
         a.repeats
-    );
+    )?;
     let rows = vec![
         vec!["scheduler (TrainJob loop)".into(), format!("{ms:.1}")],
         vec!["bare torch loop".into(), format!("{mb:.1}")],
@@ -204,11 +206,12 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
             format!("{api_cost:.3}"),
         ],
     ];
-    println!(
+    writeln!(
+        out,
         "{}",
         markdown_table(&["measure", "steps/s (median)"], &rows)
-    );
-    Ok(())
+    )?;
+    Ok(out)
 }
 
 #[cfg(test)]

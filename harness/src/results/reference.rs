@@ -1,16 +1,17 @@
-//! The regression baseline (`reports/baselines/*.json`): successes/trials per method × split and
-//! per method × split × task of one real run, with the command and git revision that made it.
+//! The regression reference (`reports/baselines/*.json`, `bench regress --baseline FILE`):
+//! successes/trials per method × split and per method × split × task of one real run, with the
+//! command and git revision that made it.
 //! Written only by `bench regress --update RUN_DIR`, never by hand.
 use super::{pool_trials, read_json, write_json, Split, TrialRecord};
 use crate::errors::{BenchError, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-pub const BASELINE_FORMAT: u32 = 1;
+pub const REFERENCE_FORMAT: u32 = 1;
 
-/// Where the baseline's numbers came from.
+/// Where the reference's numbers came from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct BaselineSource {
+pub struct ReferenceSource {
     pub run_dir: String,
     pub preset: String,
     pub run_command: String,
@@ -21,7 +22,7 @@ pub struct BaselineSource {
 
 /// Successes out of trials for one method × split (`task` = None) or method × split × task.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct BaselineGroup {
+pub struct ReferenceGroup {
     pub method: String,
     pub split: Split,
     pub task: Option<String>,
@@ -29,9 +30,9 @@ pub struct BaselineGroup {
     pub trials: u64,
 }
 
-/// A baseline file.
+/// A reference file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Baseline {
+pub struct Reference {
     pub format: u32,
     /// The `bench regress --update ...` command line that wrote this file.
     pub command: String,
@@ -39,18 +40,18 @@ pub struct Baseline {
     pub git_rev: String,
     /// Seconds since the Unix epoch.
     pub created_unix: u64,
-    pub source: BaselineSource,
-    pub groups: Vec<BaselineGroup>,
+    pub source: ReferenceSource,
+    pub groups: Vec<ReferenceGroup>,
 }
 
-impl Baseline {
-    pub fn load(path: &Path) -> Result<Baseline> {
-        let b: Baseline = read_json(path)?;
-        if b.format != BASELINE_FORMAT {
+impl Reference {
+    pub fn load(path: &Path) -> Result<Reference> {
+        let b: Reference = read_json(path)?;
+        if b.format != REFERENCE_FORMAT {
             return Err(BenchError::Config {
                 path: path.to_path_buf(),
                 reason: format!(
-                    "baseline format {} (this build reads {BASELINE_FORMAT})",
+                    "baseline format {} (this build reads {REFERENCE_FORMAT})",
                     b.format
                 ),
             });
@@ -80,16 +81,16 @@ impl Baseline {
 }
 
 /// Pools trials into groups: every method × split, then every method × split × task.
-pub fn group_counts(trials: &[TrialRecord]) -> Vec<BaselineGroup> {
+pub fn group_counts(trials: &[TrialRecord]) -> Vec<ReferenceGroup> {
     let m = pool_trials(trials, |t| {
         vec![
             (t.method.clone(), t.split, None),
             (t.method.clone(), t.split, Some(t.task.clone())),
         ]
     });
-    let mut groups: Vec<BaselineGroup> = m
+    let mut groups: Vec<ReferenceGroup> = m
         .into_iter()
-        .map(|((method, split, task), c)| BaselineGroup {
+        .map(|((method, split, task), c)| ReferenceGroup {
             method,
             split,
             task,
@@ -112,13 +113,13 @@ pub fn group_counts(trials: &[TrialRecord]) -> Vec<BaselineGroup> {
 mod tests {
     use super::*;
 
-    fn baseline(groups: Vec<BaselineGroup>) -> Baseline {
-        Baseline {
-            format: BASELINE_FORMAT,
+    fn baseline(groups: Vec<ReferenceGroup>) -> Reference {
+        Reference {
+            format: REFERENCE_FORMAT,
             command: "bench regress --update r".into(),
             git_rev: "x".into(),
             created_unix: 0,
-            source: BaselineSource {
+            source: ReferenceSource {
                 run_dir: "r".into(),
                 preset: "smoke".into(),
                 run_command: "bench run".into(),
@@ -135,9 +136,9 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         let p = d.path().join("b.json");
         baseline(vec![]).save(&p).unwrap();
-        let e = Baseline::load(&p).unwrap_err().to_string();
+        let e = Reference::load(&p).unwrap_err().to_string();
         assert!(e.contains("no method x split groups"), "{e}");
-        let g = BaselineGroup {
+        let g = ReferenceGroup {
             method: "uniform".into(),
             split: Split::Seen,
             task: None,
@@ -145,6 +146,6 @@ mod tests {
             trials: 2,
         };
         baseline(vec![g.clone()]).save(&p).unwrap();
-        assert_eq!(Baseline::load(&p).unwrap().groups, vec![g]);
+        assert_eq!(Reference::load(&p).unwrap().groups, vec![g]);
     }
 }

@@ -6,58 +6,47 @@
 //! [`EpisodeJob`] with a Policy controller each) through a warmed 1-worker pool. Bare side: the
 //! same episodes (same environment, seeds, horizon and policy file) in this process with
 //! `envs.loop.run_episode` and the loaded policy behind `policies.perf.PolicyController`.
-use super::super::common::{self, markdown_table, median};
-use super::{alternate, paired_ratio, run_episodes, worker_scaling, Rate};
+use super::{alternate, median, paired_ratio, run_episodes, worker_scaling, Rate};
 use crate::engine::scaling::{uniform_job, unscored_datasets};
-use crate::engine::{eval_units, EvalPlan};
+use crate::engine::{eval_units, EvalGrid};
 use crate::errors::BenchError;
 use crate::jobs::EpisodeJob;
 use crate::python::{import, py_err};
+use crate::report::table::markdown_table;
 use crate::sim::SimEnv;
 use crate::workers::{Pool, PoolOptions};
 use anyhow::Context;
 use pyo3::prelude::*;
 use std::collections::HashSet;
+use std::fmt::Write as _;
 use std::time::Instant;
 
-#[derive(Debug, clap::Args)]
-pub struct EvalArgs {
-    /// Preset whose corpus, policy, suite and horizon are used.
-    #[arg(long, default_value = "smoke")]
-    pub preset: String,
+/// What `bench perf eval` measures (see the command's flags).
+#[derive(Debug, Clone)]
+pub struct EvalSettings {
+    pub preset: crate::presets::Preset,
     /// Task (default: the first of the preset's pairs).
-    #[arg(long)]
     pub task: Option<String>,
     /// Robot (default: the first that runs the task).
-    #[arg(long)]
     pub robot: Option<String>,
     /// Trials per repetition.
-    #[arg(long, default_value_t = 4, value_parser = common::at_least_one::<u64>)]
     pub episodes: u64,
     /// Repetitions of each loop (medians are reported).
-    #[arg(long, default_value_t = 3, value_parser = common::at_least_one::<usize>)]
     pub repeats: usize,
     /// Training steps of the policy (default: the preset's).
-    #[arg(long, value_parser = common::at_least_one::<u64>)]
     pub train_steps: Option<u64>,
-    /// Workers for the scaling measurement (default: cores).
-    #[arg(long, value_parser = common::at_least_one::<usize>)]
-    pub workers: Option<usize>,
+    /// Workers for the scaling measurement, as asked (`None`: cores) and resolved.
+    pub workers_arg: Option<usize>,
+    pub workers: usize,
     /// Trials per worker in the scaling measurement.
-    #[arg(long, default_value_t = 4, value_parser = common::at_least_one::<u64>)]
     pub scaling_episodes: u64,
-    /// Compare control paths instead (comma list: native,robosuite): the evaluation stage of
-    /// `bench run` on every (task, robot) cell of the preset, --episodes trials per cell, through
-    /// a pool of --workers workers, paths alternating by repetition; prints the projected
-    /// evaluation-stage wall time of the preset's trial count on each path.
-    #[arg(long, value_delimiter = ',')]
+    /// Compare these control paths instead.
     pub controller: Option<Vec<crate::sim::ControlPath>>,
-    /// With `--executor ray`: trials/s of the Ray executor beside the local pool at 1 and N
-    /// slots (without `--ray-address`/`$RAY_ADDRESS`: on a loopback cluster of 2 nodes x 1 CPU
-    /// started for the measurement), instead of the engine vs bare-loop comparison.
-    #[command(flatten)]
-    pub exec: common::ExecArgs,
-    #[arg(long)]
+    /// Measure the Ray executor beside the local pool instead, at this address (`None`: a
+    /// loopback cluster started for the measurement).
+    pub ray: Option<Option<String>>,
+    /// `--shared-dir`, for Ray.
+    pub shared: Option<crate::cluster_share::SharedDir>,
     pub json: bool,
 }
 
@@ -99,12 +88,13 @@ fn perf_policy(
 
 /// `--controller`: the evaluation stage's trials on each control path, side by side.
 fn compare_control(
-    a: &EvalArgs,
+    a: &EvalSettings,
     preset: &crate::presets::Preset,
     root: &std::path::Path,
     workers: usize,
     paths: &[crate::sim::ControlPath],
-) -> anyhow::Result<()> {
+) -> anyhow::Result<String> {
+    let mut out = String::new();
     let mut uniq: Vec<crate::sim::ControlPath> = Vec::new();
     for p in paths {
         if !uniq.contains(p) {
@@ -113,13 +103,13 @@ fn compare_control(
     }
     let preset_tasks = (!preset.tasks.is_empty()).then(|| preset.tasks.join(","));
     let (robots, per_split) = preset.robot_selection(a.robot.as_deref());
-    let pairs = common::filter_pairs(
-        common::registry_pairs(None)?,
+    let pairs = crate::sim::filter_pairs(
+        crate::sim::registry_pairs(None)?,
         Some(&preset.suite),
         a.task.as_deref().or(preset_tasks.as_deref()),
         robots.as_deref(),
     )?;
-    let mut plan = EvalPlan::new(pairs, per_split);
+    let mut plan = EvalGrid::new(pairs, per_split);
     if plan.pairs.is_empty() {
         anyhow::bail!(BenchError::invalid(
             "--task/--robot",
@@ -210,14 +200,16 @@ fn compare_control(
             "repeats": a.repeats, "workers": workers, "stage_trials": stage_trials,
             "paths": js, "stage_speedup": speedup,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
-        return Ok(());
+        writeln!(out, "{}", serde_json::to_string_pretty(&v)?)?;
+        return Ok(out);
     }
-    println!(
+    writeln!(
+        out,
         "evaluation stage of preset {}: {cells} cells x {} trials per repetition, {}          repetitions, {workers} workers, the preset's uniform policy",
         preset.name, a.episodes, a.repeats
-    );
-    println!(
+    )?;
+    writeln!(
+        out,
         "{}",
         markdown_table(
             &[
@@ -231,11 +223,14 @@ fn compare_control(
             ],
             &rows
         )
-    );
+    )?;
     if let Some(x) = speedup {
-        println!("evaluation stage: native {x:.2}x shorter than robosuite (median trials/s)");
+        writeln!(
+            out,
+            "evaluation stage: native {x:.2}x shorter than robosuite (median trials/s)"
+        )?;
     }
-    Ok(())
+    Ok(out)
 }
 
 /// The bare loop's objects, kept across repetitions.
@@ -312,15 +307,18 @@ impl Bare {
     }
 }
 
-pub fn run(a: EvalArgs) -> anyhow::Result<()> {
-    let workers = common::workers(a.workers);
-    let preset = crate::presets::load(&a.preset)?;
-    let root = common::root_with_python()?;
-    // Checked (and refused with the local executor) before anything runs.
-    let shared = a.exec.shared(&root, &[])?;
+/// Trials/s of the engine against the bare loop and the worker scaling (or, with `controller`,
+/// the control paths side by side; with `ray`, the Ray executor beside the local pool),
+/// rendered; the interpreter must be started (at `root`).
+pub fn run(root: &std::path::Path, a: EvalSettings) -> anyhow::Result<String> {
+    let mut out = String::new();
+    let workers = a.workers;
+    let preset = a.preset.clone();
+    let root = root.to_path_buf();
+    let shared = a.shared.clone();
     let preset_tasks = (!preset.tasks.is_empty()).then(|| preset.tasks.join(","));
-    let pairs = common::filter_pairs(
-        common::registry_pairs(None)?,
+    let pairs = crate::sim::filter_pairs(
+        crate::sim::registry_pairs(None)?,
         Some(&preset.suite),
         a.task.as_deref().or(preset_tasks.as_deref()),
         a.robot.as_deref(),
@@ -334,7 +332,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
             "no (task, robot) pair of the preset's suite matches"
         ));
     };
-    let mut plan = EvalPlan::new(vec![pair], 0);
+    let mut plan = EvalGrid::new(vec![pair], 0);
     plan.task_text = crate::engine::task_texts()?;
     let vocab: Vec<String> = plan.task_text.values().cloned().collect();
 
@@ -372,18 +370,13 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         ..template.clone()
     };
 
-    if a.exec.executor == common::ExecutorKind::Ray {
+    if let Some(address) = a.ray.clone() {
         drop(pool);
-        let address = a
-            .exec
-            .ray_address
-            .clone()
-            .or_else(|| std::env::var(crate::ray::ADDRESS_ENV).ok());
         return super::ray::compare(
             super::ray::Setup {
                 root: &root,
                 address,
-                workers: a.workers,
+                workers: a.workers_arg,
                 shared,
                 per_slot: a.scaling_episodes,
                 repeats: a.repeats,
@@ -480,10 +473,11 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
             "speedup": speedup,
             "goals": {"ratio": 0.95, "speedup_on_2": 1.8},
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
-        return Ok(());
+        writeln!(out, "{}", serde_json::to_string_pretty(&v)?)?;
+        return Ok(out);
     }
-    println!(
+    writeln!(
+        out,
         "evaluation: {} under the preset {} policy ({} trials = {} steps per repetition, {} \
          repetitions)",
         template.env.label(),
@@ -491,7 +485,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         a.episodes,
         steps_per_rep,
         a.repeats
-    );
+    )?;
     let rows = vec![
         vec![
             format!("engine, 1 worker ({engine_steps:.0} steps/s)"),
@@ -533,9 +527,10 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
             format!("{speedup:.2}"),
         ],
     ];
-    println!(
+    writeln!(
+        out,
         "{}",
         markdown_table(&["measure", "trials/s (median)"], &rows)
-    );
-    Ok(())
+    )?;
+    Ok(out)
 }

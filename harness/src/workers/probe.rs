@@ -1,7 +1,8 @@
 //! A probe: reports which interpreter a worker embeds, optionally holding for a while
-//! (used to check the embedding and to test worker replacement).
+//! (used to check the embedding, to start a pool's workers ([`super::Pool::warm`]) and to test
+//! worker replacement). Every worker runs it, whatever registry it is handed.
+use crate::executor::{Job, WorkerContext};
 use crate::python::py_err;
-use crate::workers::{Job, WorkerContext};
 use pyo3::prelude::*;
 use serde::{Deserialize, Serialize};
 

@@ -1,5 +1,5 @@
-//! Baseline reuse: a baseline (method, training seed) already trained and evaluated on the same
-//! inputs is taken from `cache/baselines/<key>/` instead of being trained and evaluated again,
+//! The policy cache: a baseline (method, training seed) already trained and evaluated on the
+//! same inputs is taken from `cache/baselines/<key>/` instead of being trained and evaluated again,
 //! so trying one more strategy costs one method, not five.
 //!
 //! The key is SHA-256 over everything the baseline's trials depend on:
@@ -17,7 +17,7 @@
 //! (method, seed), no fault), `weights.csv` and `train.json`. It is written to a temporary
 //! sibling and renamed into place under an exclusive lock on `<key>.lock`, so a reader sees a
 //! whole entry or none.
-use super::EvalPlan;
+use super::EvalGrid;
 use crate::errors::{BenchError, Result};
 use crate::presets::Preset;
 use crate::results::{self, TrialRecord, WeightRow};
@@ -36,37 +36,6 @@ pub fn cache_root(root: &Path) -> PathBuf {
 
 fn hex(d: &[u8]) -> String {
     d.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-/// The corpus fingerprint: SHA-256 over each dataset folder's name and
-/// `meta/pyramidbench.json` (a folder without one, e.g. an imported dataset, enters with its
-/// `meta/info.json`), training datasets then held-out ones.
-pub fn corpus_fingerprint(datasets: &[String], heldout: &[String]) -> Result<String> {
-    let mut h = Sha256::new();
-    for (kind, paths) in [("train", datasets), ("heldout", heldout)] {
-        h.update(kind.as_bytes());
-        for p in paths {
-            let dir = Path::new(p);
-            let meta = [
-                dir.join("meta/pyramidbench.json"),
-                dir.join("meta/info.json"),
-            ]
-            .into_iter()
-            .find(|m| m.is_file());
-            h.update(
-                dir.file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default()
-                    .as_bytes(),
-            );
-            h.update([0u8]);
-            if let Some(m) = meta {
-                h.update(std::fs::read(&m).map_err(|e| BenchError::io(&m, e))?);
-            }
-            h.update([0u8]);
-        }
-    }
-    Ok(hex(&h.finalize()))
 }
 
 /// The code fingerprint: the running executable and the Python / TOML / Rust sources under
@@ -145,7 +114,7 @@ impl Keyer {
         preset: &Preset,
         datasets: &[String],
         heldout: &[String],
-        plan: &EvalPlan,
+        plan: &EvalGrid,
         trials: u64,
         max_steps: Option<u64>,
         eval_seed: u64,
@@ -156,7 +125,7 @@ impl Keyer {
         p.baselines = Vec::new();
         p.record = 0;
         Ok(Keyer {
-            corpus: corpus_fingerprint(datasets, heldout)?,
+            corpus: crate::corpus::corpus_fingerprint(datasets, heldout)?,
             code: code_fingerprint(root)?,
             preset: serde_json::to_value(&p).unwrap_or_default(),
             cells: plan
@@ -263,35 +232,4 @@ pub fn store(
     }
     std::fs::rename(&tmp, &dest).map_err(|e| BenchError::io(&dest, e))?;
     Ok(key)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_corpus_fingerprint_follows_the_datasets_metadata() {
-        let d = tempfile::tempdir().unwrap();
-        let a = d.path().join("a");
-        std::fs::create_dir_all(a.join("meta")).unwrap();
-        std::fs::write(
-            a.join("meta/pyramidbench.json"),
-            b"{\"fingerprint\": \"1\"}",
-        )
-        .unwrap();
-        let ds = vec![a.to_string_lossy().into_owned()];
-        let f1 = corpus_fingerprint(&ds, &[]).unwrap();
-        assert_eq!(f1, corpus_fingerprint(&ds, &[]).unwrap());
-        assert_ne!(
-            f1,
-            corpus_fingerprint(&[], &ds).unwrap(),
-            "train vs held-out"
-        );
-        std::fs::write(
-            a.join("meta/pyramidbench.json"),
-            b"{\"fingerprint\": \"2\"}",
-        )
-        .unwrap();
-        assert_ne!(f1, corpus_fingerprint(&ds, &[]).unwrap());
-    }
 }

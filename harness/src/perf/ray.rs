@@ -6,13 +6,14 @@
 //! actor on each node. With `--ray-address` (or `$RAY_ADDRESS`) it uses that cluster, at 1 slot
 //! and at `--workers` slots. At each slot count the local pool and the Ray executor run the
 //! same trials (the preset's uniform policy on one cell), alternating which goes first.
-use super::super::common::{markdown_table, median};
-use super::{alternate, run_episodes_on, Rate};
+use super::{alternate, median, run_episodes_on, Rate};
 use crate::executor::Executor;
 use crate::jobs::EpisodeJob;
 use crate::ray::{LocalCluster, RayExecutor, RayOptions};
+use crate::report::table::markdown_table;
 use crate::workers::{Pool, PoolOptions};
 use anyhow::Context;
+use std::fmt::Write as _;
 
 /// Runs episode units on any executor, timed (wall clock; CPU time is not known for Ray).
 fn run_on(exec: &dyn Executor, units: Vec<EpisodeJob>) -> anyhow::Result<Rate> {
@@ -24,15 +25,16 @@ pub struct Setup<'a> {
     pub address: Option<String>,
     pub workers: Option<usize>,
     /// `--shared-dir`: the policy and every other file the trials name go through it.
-    pub shared: Option<crate::shared::SharedDir>,
+    pub shared: Option<crate::cluster_share::SharedDir>,
     pub per_slot: u64,
     pub repeats: usize,
     pub json: bool,
     pub label: String,
 }
 
-pub fn compare(s: Setup, make: impl Fn(u64) -> EpisodeJob) -> anyhow::Result<()> {
-    let load_before = crate::plan::load_average();
+pub fn compare(s: Setup, make: impl Fn(u64) -> EpisodeJob) -> anyhow::Result<String> {
+    let mut out = String::new();
+    let load_before = crate::estimate::load_average();
     let (own, address) = match &s.address {
         Some(a) => (None, a.clone()),
         None => {
@@ -86,7 +88,7 @@ pub fn compare(s: Setup, make: impl Fn(u64) -> EpisodeJob) -> anyhow::Result<()>
         drop(pool);
     }
     drop(own);
-    let load_after = crate::plan::load_average();
+    let load_after = crate::estimate::load_average();
     let med = |v: &[(Rate, Rate)], ray: bool| -> f64 {
         median(
             &v.iter()
@@ -133,10 +135,11 @@ pub fn compare(s: Setup, make: impl Fn(u64) -> EpisodeJob) -> anyhow::Result<()>
             "trials_per_slot": s.per_slot, "repeats": s.repeats, "results": js,
             "load_average": [load_before, load_after], "goal_ratio": 0.95,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
-        return Ok(());
+        writeln!(out, "{}", serde_json::to_string_pretty(&v)?)?;
+        return Ok(out);
     }
-    println!(
+    writeln!(
+        out,
         "evaluation trials/s, local pool vs Ray ({}; {} trials per slot, {} repetitions, medians; Ray at {address}{}; load average {load_before} -> {load_after})",
         s.label,
         s.per_slot,
@@ -146,14 +149,18 @@ pub fn compare(s: Setup, make: impl Fn(u64) -> EpisodeJob) -> anyhow::Result<()>
         } else {
             ""
         }
-    );
-    println!(
+    )?;
+    writeln!(
+        out,
         "{}",
         markdown_table(
             &["executor", "trials/s", "Ray / local (goal >= 0.95)"],
             &rows
         )
-    );
-    println!("(nodes on one machine: real multi-machine scaling is not measured here)");
-    Ok(())
+    )?;
+    writeln!(
+        out,
+        "(nodes on one machine: real multi-machine scaling is not measured here)"
+    )?;
+    Ok(out)
 }

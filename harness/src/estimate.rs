@@ -10,7 +10,7 @@
 //! steps of a trial: it fails, so it runs to the step limit, an upper bound for a trained policy),
 //! and the collection of the corpus manifest's first dataset into a scratch folder (seconds per
 //! collected episode; the corpus stage of datasets not yet cached is their episodes at that rate).
-use crate::engine::{self, Context, EvalPlan};
+use crate::engine::{self, Context, EvalGrid};
 use crate::errors::{BenchError, Result};
 use crate::executor;
 use crate::jobs::{EpisodeJob, PyCallJob};
@@ -47,7 +47,7 @@ pub struct Rates {
 
 /// One stage of the plan.
 #[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct StagePlan {
+pub struct StageEstimate {
     pub stage: String,
     pub units: u64,
     /// Training steps (quality proxies, policies) of the whole stage.
@@ -60,7 +60,7 @@ pub struct StagePlan {
     pub cached: u64,
 }
 
-impl StagePlan {
+impl StageEstimate {
     /// Wall seconds on `slots` cores: whole rounds of equal units.
     pub fn wall_s(&self, slots: u64) -> f64 {
         let todo = self.units.saturating_sub(self.cached);
@@ -106,9 +106,9 @@ pub fn stages(
     preset: &Preset,
     methods: u64,
     corpus: CorpusWork,
-    eval: &EvalPlan,
+    eval: &EvalGrid,
     rates: &Rates,
-) -> Vec<StagePlan> {
+) -> Vec<StageEstimate> {
     let CorpusWork {
         datasets,
         heldout,
@@ -130,7 +130,7 @@ pub fn stages(
     }
     let trials = trials_per_cell * eval.pairs.len() as u64;
     vec![
-        StagePlan {
+        StageEstimate {
             stage: "corpus".into(),
             units: datasets + heldout,
             train_steps: 0,
@@ -143,7 +143,7 @@ pub fn stages(
             },
             cached: built,
         },
-        StagePlan {
+        StageEstimate {
             stage: "quality".into(),
             units: datasets * q.seeds,
             train_steps: datasets * q.seeds * q.steps,
@@ -151,7 +151,7 @@ pub fn stages(
             unit_core_s: rates.proxy_fixed_s + q.steps as f64 * rates.proxy_step_s,
             cached: 0,
         },
-        StagePlan {
+        StageEstimate {
             stage: "training".into(),
             units: trainings,
             train_steps: trainings * preset.train.steps,
@@ -159,7 +159,7 @@ pub fn stages(
             unit_core_s: preset.train.steps as f64 * rates.train_step_s,
             cached: 0,
         },
-        StagePlan {
+        StageEstimate {
             stage: "evaluation".into(),
             units: trials,
             train_steps: 0,
@@ -213,7 +213,7 @@ pub fn cached_rates(root: &Path, preset: &Preset) -> Option<Rates> {
 
 /// Measures the rates on `cx.exec` (give it one worker: the rates are per core) and caches them.
 /// `eval` must hold one seen and one unseen robot per task.
-pub fn calibrate(cx: &Context, preset: &Preset, eval: &EvalPlan) -> Result<Rates> {
+pub fn calibrate(cx: &Context, preset: &Preset, eval: &EvalGrid) -> Result<Rates> {
     // One calibration of an entry at a time: two at once would also slow each other's rates.
     let _lock = crate::paths::FileLock::wait_noting(
         &rates_path(cx.root, preset).with_extension("lock"),
@@ -441,7 +441,7 @@ mod tests {
             split,
         };
         use crate::results::Split;
-        let eval = EvalPlan::new(
+        let eval = EvalGrid::new(
             vec![
                 pair("drawer", "Panda", Split::Seen),
                 pair("stack", "Panda", Split::Seen),
