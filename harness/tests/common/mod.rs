@@ -1,4 +1,4 @@
-//! What several integration tests share (`mod common;` in each): the resume test's preset, the
+//! What several integration tests share (`crate::common` of the `it` test binary): the resume test's preset, the
 //! `bench run` it runs, and killing a run once it has logged some trials.
 use std::collections::BTreeSet;
 use std::path::Path;

@@ -1,8 +1,8 @@
 //! `bench run` killed mid-evaluation and started again with the same command: nothing lost,
 //! nothing counted twice. (The same on a Ray cluster, driver killed: `ray_cluster.rs`.)
-mod common;
-
-use common::{kill_when_logged, lines, resume_preset, resume_run, trial_keys, RESUME_TRIALS};
+use crate::common::{
+    kill_when_logged, lines, resume_preset, resume_run, trial_keys, RESUME_TRIALS,
+};
 use std::process::Command;
 use std::time::Duration;
 

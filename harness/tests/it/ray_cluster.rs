@@ -15,14 +15,12 @@
 //!   dir, under its mirror of the local paths;
 //! - a missing, non-folder or read-only `--shared-dir`, or one with the local executor: one line
 //!   naming the flag, exit 1, nothing written.
-mod common;
-
-use common::{
+use crate::common::{
     kill_when_logged, lines, resume_preset, resume_run, small_preset, trial_keys, RESUME_TRIALS,
 };
 use pyramidbench::executor::{self, Executor};
-use pyramidbench::jobs::ProbeJob;
 use pyramidbench::ray::{LocalCluster, RayExecutor, RayOptions};
+use pyramidbench::workers::ProbeJob;
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};

@@ -11,8 +11,7 @@ use std::process::Command;
 
 // Shared with the resume tests (`common::small_preset`): 3 Drawer trials on one seen and one
 // unseen robot, with the first trial of each cell recorded.
-#[allow(dead_code)] // this test uses only the preset of `common`
-mod common;
+use crate::common;
 
 fn preset_text() -> String {
     common::small_preset("outside-test", 3, r#"["drawer"]"#, 0).replace("record = 0", "record = 1")

@@ -1,6 +1,6 @@
 //! Worker processes for real: the embedded interpreter is the venv's, a killed worker is
 //! replaced and its unit rerun, a unit whose worker dies twice is an error with the reason.
-use pyramidbench::jobs::ProbeJob;
+use pyramidbench::workers::ProbeJob;
 use pyramidbench::workers::{Pool, PoolOptions};
 use std::path::PathBuf;
 use std::time::Duration;

@@ -37,7 +37,7 @@ const LAYERS: &[(&str, &[&str])] = &[
     ),
     (
         // The units of work and the data they work on: episode and Python-call jobs, training,
-        // the corpus, quality scores, presets, LeRobot export, performance measurements.
+        // the corpus, quality scores, presets, LeRobot export.
         "stages",
         &[
             "jobs",
@@ -46,18 +46,24 @@ const LAYERS: &[(&str, &[&str])] = &[
             "corpus",
             "quality",
             "lerobot_export",
-            "perf",
         ],
     ),
     (
-        // The pipeline: stages chained into `bench run`, `bench train`, the cost estimate.
+        // The pipeline: stages chained into `bench run`, `bench train`; the cost estimate of
+        // `bench plan`.
         "engine",
-        &["engine", "plan"],
+        &["engine", "estimate"],
     ),
     (
         // Tables, figures and the report written from a finished run.
         "report",
         &["report"],
+    ),
+    (
+        // `bench perf`'s measurements: the engine's loops against bare Python loops, worker
+        // and Ray scaling (they render their tables with the report's).
+        "measurement",
+        &["perf"],
     ),
     (
         // The command line: argument parsing and printing, one file per subcommand.
@@ -176,7 +182,8 @@ fn strip(src: &str) -> String {
             i = end;
         } else if c == b'\''
             && (b.get(i + 2) == Some(&b'\'')
-                || (b.get(i + 1) == Some(&b'\\') && b[i + 2..].iter().take(10).any(|&x| x == b'\'')))
+                || (b.get(i + 1) == Some(&b'\\')
+                    && b[i + 2..].iter().take(10).any(|&x| x == b'\'')))
         {
             // A char literal ('x', '\n', '\u{..}'); a lifetime has no closing quote.
             let mut j = i + 1;
@@ -281,7 +288,9 @@ fn paths_after(src: &[u8], mut i: usize) -> Vec<Vec<String>> {
             if src[*i..].starts_with(b"::") {
                 *i += 2;
             } else {
-                if src[*i..].starts_with(b"as") && src.get(*i + 2).is_some_and(|c| c.is_ascii_whitespace()) {
+                if src[*i..].starts_with(b"as")
+                    && src.get(*i + 2).is_some_and(|c| c.is_ascii_whitespace())
+                {
                     *i += 2;
                     skip_ws(src, i);
                     while *i < src.len() && (src[*i].is_ascii_alphanumeric() || src[*i] == b'_') {
@@ -314,7 +323,8 @@ fn edges() -> (Vec<Edge>, BTreeSet<Module>) {
     let mut sources: Vec<(Module, PathBuf, String)> = Vec::new();
     let mut test_only: BTreeSet<Module> = BTreeSet::new();
     for (m, path) in &files {
-        let raw = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let raw =
+            std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let mut src = strip(&raw);
         for name in drop_test_items(&mut src) {
             let mut t = m.clone();
@@ -335,7 +345,12 @@ fn edges() -> (Vec<Edge>, BTreeSet<Module>) {
             .map(|(i, _)| (i, "crate::"))
             .chain(src.match_indices("super::").map(|(i, _)| (i, "super::")))
         {
-            if at > 0 && (b[at - 1].is_ascii_alphanumeric() || b[at - 1] == b'_' || b[at - 1] == b':' || b[at - 1] == b'$') {
+            if at > 0
+                && (b[at - 1].is_ascii_alphanumeric()
+                    || b[at - 1] == b'_'
+                    || b[at - 1] == b':'
+                    || b[at - 1] == b'$')
+            {
                 continue; // `$crate::`, `pyo3::…::super::`, or the second `super::` of a chain
             }
             // `super::` from `engine/reuse.rs` is `engine`; from `engine/mod.rs`, the crate root.
@@ -374,7 +389,11 @@ fn sibling_edge(from: &Module, to: &Module) -> Option<(Module, String, String)> 
     if common == from.len() || common == to.len() {
         return None;
     }
-    Some((from[..common].to_vec(), from[common].clone(), to[common].clone()))
+    Some((
+        from[..common].to_vec(),
+        from[common].clone(),
+        to[common].clone(),
+    ))
 }
 
 /// The strongly connected components of more than one node (Tarjan).
@@ -444,12 +463,25 @@ fn layer_of(module: &str) -> Option<usize> {
 #[test]
 fn every_top_level_module_has_one_layer() {
     let (_, modules) = edges();
-    let top: BTreeSet<&str> = modules.iter().filter_map(|m| m.first()).map(|s| s.as_str()).collect();
+    let top: BTreeSet<&str> = modules
+        .iter()
+        .filter_map(|m| m.first())
+        .map(|s| s.as_str())
+        .collect();
     let missing: Vec<&&str> = top.iter().filter(|m| layer_of(m).is_none()).collect();
-    assert!(missing.is_empty(), "modules without a layer in LAYERS: {missing:?}");
-    let mut listed: Vec<&str> = LAYERS.iter().flat_map(|(_, ms)| ms.iter().copied()).collect();
+    assert!(
+        missing.is_empty(),
+        "modules without a layer in LAYERS: {missing:?}"
+    );
+    let mut listed: Vec<&str> = LAYERS
+        .iter()
+        .flat_map(|(_, ms)| ms.iter().copied())
+        .collect();
     let stale: Vec<&&str> = listed.iter().filter(|m| !top.contains(*m)).collect();
-    assert!(stale.is_empty(), "LAYERS lists modules that do not exist: {stale:?}");
+    assert!(
+        stale.is_empty(),
+        "LAYERS lists modules that do not exist: {stale:?}"
+    );
     listed.sort();
     let n = listed.len();
     listed.dedup();
@@ -472,10 +504,7 @@ fn no_upward_imports_and_no_circles() {
             if let (Some(la), Some(lb)) = (la, lb) {
                 let line = format!("{}: upward import {a} -> {b}", e.at);
                 if lb > la && !problems.iter().any(|p: &String| p.starts_with(&line)) {
-                    problems.push(format!(
-                        "{line} ({} -> {})",
-                        LAYERS[la].0, LAYERS[lb].0
-                    ));
+                    problems.push(format!("{line} ({} -> {})", LAYERS[la].0, LAYERS[lb].0));
                 }
             }
         }
@@ -501,13 +530,22 @@ fn no_upward_imports_and_no_circles() {
             }
             problems.push(format!(
                 "import circle in {}: {} [{}]",
-                if folder.is_empty() { "crate root".to_string() } else { folder.join("/") },
+                if folder.is_empty() {
+                    "crate root".to_string()
+                } else {
+                    folder.join("/")
+                },
                 scc.join(", "),
                 why.join("; ")
             ));
         }
     }
-    assert!(problems.is_empty(), "{} layering problems:\n{}", problems.len(), problems.join("\n"));
+    assert!(
+        problems.is_empty(),
+        "{} layering problems:\n{}",
+        problems.len(),
+        problems.join("\n")
+    );
 }
 
 /// The checker itself: a hand-made graph with one circle and one clean chain.
@@ -522,16 +560,33 @@ fn the_checker_finds_a_circle_and_parses_use_trees() {
     .into_iter()
     .map(|(k, v)| (k.to_string(), v.into_iter().map(String::from).collect()))
     .collect();
-    assert_eq!(circles(&g), vec![vec!["a".to_string(), "b".into(), "c".into()]]);
+    assert_eq!(
+        circles(&g),
+        vec![vec!["a".to_string(), "b".into(), "c".into()]]
+    );
     let src = b"x::{y, z::{w, v}, u as t};";
     let got = paths_after(src, 0);
-    let want: Vec<Vec<String>> = [vec!["x", "y"], vec!["x", "z", "w"], vec!["x", "z", "v"], vec!["x", "u"]]
-        .iter()
-        .map(|p| p.iter().map(|s| s.to_string()).collect())
-        .collect();
+    let want: Vec<Vec<String>> = [
+        vec!["x", "y"],
+        vec!["x", "z", "w"],
+        vec!["x", "z", "v"],
+        vec!["x", "u"],
+    ]
+    .iter()
+    .map(|p| p.iter().map(|s| s.to_string()).collect())
+    .collect();
     assert_eq!(got, want);
     let stripped = strip("let s = \"crate::cli\"; // crate::cli\nr#\"crate::cli\"#; 'c'; crate::a");
     assert_eq!(stripped.matches("crate::").count(), 1);
-    assert_eq!(sibling_edge(&vec!["e".into(), "r".into()], &vec!["e".into(), "s".into(), "x".into()]), Some((vec!["e".into()], "r".into(), "s".into())));
-    assert_eq!(sibling_edge(&vec!["e".into(), "r".into()], &vec!["e".into()]), None);
+    assert_eq!(
+        sibling_edge(
+            &vec!["e".into(), "r".into()],
+            &vec!["e".into(), "s".into(), "x".into()]
+        ),
+        Some((vec!["e".into()], "r".into(), "s".into()))
+    );
+    assert_eq!(
+        sibling_edge(&vec!["e".into(), "r".into()], &vec!["e".into()]),
+        None
+    );
 }

@@ -1,0 +1,24 @@
+//! The integration tests, one test binary (one link of the library and pyo3, one place to look):
+//! one module per area. `cargo test --release -p pyramidbench --test it -- MODULE::` runs one.
+#[path = "../common/mod.rs"]
+mod common;
+
+mod cli_errors;
+mod cli_mixture;
+mod data_build_lock;
+mod data_import;
+mod layering;
+mod mixture;
+mod outside_eval;
+mod project_root;
+mod ray_cluster;
+mod recording_verify;
+mod report_regress;
+mod run_resume;
+mod stats_reference;
+mod theory;
+mod theory_online;
+mod theory_scaling;
+mod training;
+mod worker_orphan;
+mod workers;
