@@ -29,7 +29,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -123,9 +125,9 @@ def quality_score(
     key = cache_key(dataset, spec, cfg, seed)
     cache_path = Path(cache_dir) / f"{key}.json" if cache_dir else None
     if cache_path is not None and cache_path.exists():
-        with cache_path.open() as f:
-            cached = json.load(f)
-        return {**cached, "dataset": dataset, "cached": True}
+        cached = _verified_entry(cache_path, key, dataset)
+        if cached is not None:
+            return {**cached, "dataset": dataset, "cached": True}
 
     t0 = time.perf_counter()
     held_raws = [read_dataset(p) for p in spec["paths"]]
@@ -158,12 +160,60 @@ def quality_score(
         "steps": cfg.total_steps,
         "seed": int(seed),
         "key": key,
+        "content_hash": content_hash(dataset),
         "seconds": time.perf_counter() - t0,
         "cached": False,
     }
     if cache_path is not None:
-        _write_json_atomic(cache_path, result)
+        _write_json_atomic(cache_path, {**result, "checksum": _checksum(result)})
     return result
+
+
+def _checksum(entry: dict[str, Any]) -> str:
+    """SHA-256 of an entry's fields (less ``checksum``, ``dataset`` and ``cached``: where and
+    how it is read), canonical JSON."""
+    body = {k: v for k, v in entry.items() if k not in ("checksum", "dataset", "cached")}
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+
+
+def _entry_problem(entry: Any, key: str, dataset: str) -> str | None:
+    """Why a cache entry is not the score of (``key``, ``dataset``), or None."""
+    if not isinstance(entry, dict):
+        return "not a JSON object"
+    if entry.get("key") != key:
+        return f"its key is {str(entry.get('key'))[:12]}, not {key[:12]} (copied from another entry?)"
+    if entry.get("name") != Path(dataset).name:
+        return f"it scores dataset {entry.get('name')!r}, not {Path(dataset).name!r}"
+    if entry.get("content_hash") != content_hash(dataset):
+        return "it was computed on other content of the dataset"
+    if entry.get("checksum") != _checksum(entry):
+        return "its content does not match its checksum (edited?)"
+    q, loss = entry.get("q"), entry.get("heldout_loss")
+    if not all(isinstance(v, float) and math.isfinite(v) and v > 0 for v in (q, loss)):
+        return f"q = {q}, held-out loss = {loss} are not positive finite numbers"
+    return None
+
+
+def _verified_entry(path: Path, key: str, dataset: str) -> dict[str, Any] | None:
+    """The cache entry at ``path`` when it is the score of (``key``, ``dataset``) and intact;
+    else None, the entry moved aside (``<file>.bad-<pid>``) with one line on stderr naming it,
+    so the caller recomputes it."""
+    try:
+        entry = json.loads(path.read_text(), parse_constant=lambda c: float(c))
+        why = _entry_problem(entry, key, dataset)
+    except (OSError, ValueError) as e:
+        why = f"unreadable ({type(e).__name__}: {e})"
+    if why is None:
+        return dict(entry)
+    aside = path.with_name(f"{path.name}.bad-{os.getpid()}")
+    try:
+        os.replace(path, aside)
+        where = f"moved aside to {aside.name}"
+    except OSError as e:
+        where = f"not moved aside ({e})"
+    print(f"warning: quality cache entry {path}: {why}; {where}, recomputing", file=sys.stderr,
+          flush=True)
+    return None
 
 
 def main() -> None:
