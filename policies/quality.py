@@ -181,7 +181,8 @@ def _entry_problem(entry: Any, key: str, dataset: str) -> str | None:
     if not isinstance(entry, dict):
         return "not a JSON object"
     if entry.get("key") != key:
-        return f"its key is {str(entry.get('key'))[:12]}, not {key[:12]} (copied from another entry?)"
+        other = str(entry.get("key"))[:12]
+        return f"its key is {other}, not {key[:12]} (copied from another entry?)"
     if entry.get("name") != Path(dataset).name:
         return f"it scores dataset {entry.get('name')!r}, not {Path(dataset).name!r}"
     if entry.get("content_hash") != content_hash(dataset):
