@@ -594,17 +594,23 @@ def _check_column(fail: Any, key: str, ft: dict[str, Any], col: pa.ChunkedArray)
 # ---------------------------------------------------------------- content hash
 
 
+NORMALISER_FILES = (STATS_PATH, "meta/stats_by_embodiment.json")
+
+
 def content_hash(root: Path | str) -> str:
-    """The dataset's identity: SHA-256 over every parquet file (length-prefixed relative path,
-    size and bytes, in sorted path order). The one hash of the project: `bench data inspect`
-    shows it and the quality cache (`policies.quality`) keys on it. Metadata JSON is left out on
-    purpose: it is derived from the parquet files, and leaving it out keeps the key of a
-    dataset whose data did not change."""
+    """The dataset's identity: SHA-256 over every parquet file, then the normaliser's files
+    (``meta/stats.json``, ``meta/stats_by_embodiment.json`` where present), each as
+    length-prefixed relative path, size and bytes, parquet files in sorted path order. The one
+    hash of the project: `bench data inspect` shows it and the quality cache
+    (`policies.quality`) keys on it. The normaliser's files are in it because training reads
+    them (an edit of the same size changes the trained policy); the other metadata JSON is left
+    out: it is derived from the parquet files."""
     root = Path(root)
     h = hashlib.sha256()
     files = sorted(p for p in root.rglob("*.parquet") if p.is_file())
     if not files:
         raise DatasetError(f"{root}: no parquet files to hash")
+    files += [root / n for n in NORMALISER_FILES if (root / n).is_file()]
     for p in files:
         rel = p.relative_to(root).as_posix().encode()
         h.update(len(rel).to_bytes(8, "little"))
