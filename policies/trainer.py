@@ -18,6 +18,7 @@ Index spaces:
 
 from __future__ import annotations
 
+import io
 import math
 import os
 from pathlib import Path
@@ -54,9 +55,13 @@ def atomic_torch_save(obj: Any, path: str | os.PathLike[str]) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    # Serialised in memory first, then written by Python: a full disk is then an OSError that
+    # says "No space left on device" (torch's own writer reports it as an internal error).
+    buf = io.BytesIO()
+    torch.save(obj, buf)
     try:
         with tmp.open("wb") as f:
-            torch.save(obj, f)
+            f.write(buf.getbuffer())
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
