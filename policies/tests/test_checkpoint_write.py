@@ -38,7 +38,7 @@ def test_a_short_write_names_the_checkpoint_path(tmp_path: Path) -> None:
 
 FULL_DISK = """
 import sys, torch
-from policies.trainer import atomic_torch_save
+from policies.files import atomic_torch_save
 try:
     atomic_torch_save({"w": torch.zeros(1_000_000)}, sys.argv[1])
 except OSError as e:
