@@ -517,3 +517,59 @@ fn report_md(run: &Path, out: &Path) -> String {
     assert!(ok, "{text}");
     std::fs::read_to_string(out.join("report.md")).unwrap()
 }
+
+#[test]
+fn regress_tests_a_multi_seed_baseline_at_the_seed_level_and_refuses_another_preset() {
+    let d = tempfile::tempdir().unwrap();
+    let (base_run, rerun) = (d.path().join("base"), d.path().join("rerun"));
+    let pair = [("uniform", 0.45), ("pyramidmix", 0.65)];
+    make_run(&base_run, &pair, 4, 20, 20, None);
+    make_run(&rerun, &pair, 1, 20, 21, None);
+    let baseline = d.path().join("b.json");
+    let b = baseline.to_str().unwrap();
+    let (ok, text) = bench(&[
+        "regress",
+        "--update",
+        "--baseline",
+        b,
+        base_run.to_str().unwrap(),
+    ]);
+    assert!(ok && text.contains("4 training seed(s)"), "{text}");
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&baseline).unwrap()).unwrap();
+    assert_eq!(saved["format"], 2);
+    assert_eq!(saved["groups"][0]["per_seed"].as_array().unwrap().len(), 4);
+    let (ok, text) = bench(&["regress", "--baseline", b, rerun.to_str().unwrap()]);
+    assert!(ok, "an honest retrained run passes: {text}");
+    assert!(
+        text.contains("seed-level t =") && text.contains("4 baseline vs 1 run seeds"),
+        "{text}"
+    );
+    assert!(
+        text.contains("(seed-level t):"),
+        "the seed-level design line: {text}"
+    );
+    // Another preset is refused, naming both.
+    let meta = rerun.join("run.json");
+    let mut m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&meta).unwrap()).unwrap();
+    m["preset"] = "smoke".into();
+    std::fs::write(&meta, serde_json::to_string(&m).unwrap()).unwrap();
+    let (ok, text) = bench(&["regress", "--baseline", b, rerun.to_str().unwrap()]);
+    assert!(
+        !ok && text.contains("\"smoke\"") && text.contains("\"synthetic-test\""),
+        "{text}"
+    );
+    // The false-alarm measurement: C(4, 3) · C(1, 1) = 4 combinations, both gates.
+    let (ok, text) = bench(&[
+        "regress",
+        "--false-alarm",
+        "--baseline-seeds",
+        "3",
+        "--gate-seeds",
+        "1",
+        base_run.to_str().unwrap(),
+    ]);
+    assert!(ok && text.contains("all 4 combinations"), "{text}");
+    assert!(text.contains("seed-level gate") && text.contains("old trial-level gate"));
+}

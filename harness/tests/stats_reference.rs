@@ -138,8 +138,10 @@ fn detectable_effects_match_scipy() {
         close(d, f(c, "mde"), 1e-9, "mde_proportions");
     }
     for c in cases(&fx, "mde_seeds") {
-        let d = power::mde_seeds(f(c, "sd"), u(c, "seeds"), 0.05, 0.8).unwrap();
-        close(d, f(c, "mde"), 1e-9, "mde_seeds");
+        // Equal SDs and seeds per arm: Welch–Satterthwaite ν = 2(s − 1), the fixture's df.
+        let (sd, s) = (f(c, "sd"), u(c, "seeds"));
+        let d = power::mde_seeds(sd, s, sd, s, 0.05, 0.8).unwrap();
+        close(d.mde, f(c, "mde"), 1e-9, "mde_seeds");
     }
 }
 
@@ -150,5 +152,76 @@ fn mixture_lr_matches_numerical_integration() {
         let (p, m) = sequential::log_mixture_lr(u(c, "x"), u(c, "y"), f(c, "a"));
         assert!((p - f(c, "ln_lr_plus")).abs() < 1e-9, "plus {c}: {p}");
         assert!((m - f(c, "ln_lr_minus")).abs() < 1e-9, "minus {c}: {m}");
+    }
+}
+
+/// The seed-level verdict against numbers scipy 1.15.3 printed once (pasted, not regenerated):
+/// for each (a, b),
+/// `r = scipy.stats.ttest_ind(a, b, equal_var=False)`: `r.pvalue`, `r.df`,
+/// `r.confidence_interval(0.95)` (`.low`, `.high`), and
+/// `scipy.stats.mannwhitneyu(a, b).statistic` (U, ties ½; P(X > Y) = U / (len(a)·len(b))).
+#[test]
+fn seed_level_verdict_matches_scipy() {
+    use pyramidbench::stats::verdict;
+    // (a, b, p, df, ci low, ci high, U)
+    type Case = (&'static [f64], &'static [f64], f64, f64, f64, f64, f64);
+    let cases: [Case; 4] = [
+        (
+            &[0.62, 0.55, 0.71, 0.58, 0.66],
+            &[0.48, 0.52, 0.41, 0.57, 0.45],
+            0.008320822071597966,
+            7.994823648163365,
+            0.046560193252888044,
+            0.22943980674711187,
+            24.0,
+        ),
+        (
+            &[0.30, 0.45],
+            &[0.35, 0.20, 0.28],
+            0.3921481550674498,
+            1.685195327541692,
+            -0.3497096197680386,
+            0.5463762864347053,
+            5.0,
+        ),
+        (
+            &[0.80, 0.76, 0.80],
+            &[0.80, 0.70, 0.74, 0.62],
+            0.15353752766147255,
+            3.708647558788473,
+            -0.04301751218276702,
+            0.18635084551610032,
+            10.0,
+        ),
+        (
+            &[0.5, 0.5, 0.5],
+            &[0.1, 0.3],
+            0.20483276469913345,
+            1.0,
+            -0.9706204736432094,
+            1.5706204736432094,
+            6.0,
+        ),
+    ];
+    for (a, b, p, df, lo, hi, u) in cases {
+        let v = verdict::cell(a, b);
+        match v.test {
+            welch::WelchOutcome::Tested { df: d, p: q, .. } => {
+                close(q, p, 1e-8, "Welch p");
+                close(d, df, 1e-9, "Welch df");
+            }
+            o => panic!("{o:?} for {a:?} {b:?}"),
+        }
+        let ci = v.ci.expect("interval");
+        close(ci.lo, lo, 1e-9, "ci low");
+        close(ci.hi, hi, 1e-9, "ci high");
+        assert_eq!(verdict::mann_whitney_u(a, b), u, "U of {a:?} {b:?}");
+        close(
+            v.poi.unwrap(),
+            u / (a.len() * b.len()) as f64,
+            1e-15,
+            "P(X>Y)",
+        );
+        assert_eq!(v.mark(), welch::mark(Some(p)));
     }
 }

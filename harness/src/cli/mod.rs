@@ -12,6 +12,7 @@ pub mod quality;
 pub mod regress;
 pub mod report;
 pub mod run;
+pub mod stats;
 pub mod theory;
 pub mod train;
 pub mod weights;
@@ -58,6 +59,8 @@ pub enum Command {
     Report(report::Args),
     /// CI check: fail on a significant drop in success rate against a baseline.
     Regress(regress::Args),
+    /// Calibration of the statistics (A/A false-positive rates).
+    Stats(stats::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -75,6 +78,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Theory(a) => theory::run(a),
         Command::Report(a) => report::run(a),
         Command::Regress(a) => regress::run(a),
+        Command::Stats(a) => stats::run(a),
     }
 }
 

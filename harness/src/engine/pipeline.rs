@@ -295,7 +295,7 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
             first.error.as_deref().unwrap_or("")
         )));
     }
-    results::write_summary_of(&req.out, &all)?;
+    crate::stats::verdict::write_summary_of(&req.out, &all)?;
     fault_summary(&all)?;
     Ok(RunOutcome {
         trials: all,

@@ -3,6 +3,8 @@
 //! - [`sections`]: Table 1 (+ Welch tests and per-cell details), Table 2, quality, weights, design
 //!   and detectable effects, paper vs ours.
 //! - [`figures`]: scaling fit, α* vs ρ, w(t) / G_k(t) / loss over training, success vs datasets.
+//! - [`verdict_chart`]: the opening chart of the verdict (rates and Δ vs Uniform, seed-level
+//!   intervals).
 //! - [`svg`]: the small SVG plotter; [`table`]: tables as Markdown and HTML.
 //! - [`template`]: `reports/templates/*.tmpl` rendering; [`paper`]: `reports/paper_reference.toml`.
 pub mod failures;
@@ -12,6 +14,7 @@ pub mod sections;
 pub mod svg;
 pub mod table;
 pub mod template;
+pub mod verdict_chart;
 
 use crate::errors::{BenchError, Result};
 use crate::paths::write_atomic;
@@ -22,8 +25,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The placeholders both templates may use.
-pub const PLACEHOLDERS: [&str; 14] = [
+pub const PLACEHOLDERS: [&str; 15] = [
     "title",
+    "verdict",
     "runs",
     "design",
     "table1",
@@ -138,7 +142,9 @@ pub fn build(runs: &[RunFolder]) -> Result<Report> {
         notes.push(n);
     }
     if !a.methods.iter().any(|m| m == BASELINE) {
-        notes.push("Uniform did not run, so no Welch test against it (no † / ‡ marks).".into());
+        notes.push(
+            "Uniform did not run, so no seed-level verdict against it (no † / ‡ marks).".into(),
+        );
     }
 
     // Figures.
@@ -174,9 +180,28 @@ pub fn build(runs: &[RunFolder]) -> Result<Report> {
         ),
     }
 
-    let (t1, t1_tests, t1_detail) = sections::table1(&a);
-    let mut fig_sec = Section::default();
     let mut fig_files = Vec::new();
+    let (t1, t1_tests, t1_detail) = sections::table1(&a);
+    let mut verdict_sec = Section::default();
+    match verdict_chart::render(&a) {
+        Some(svg) => {
+            let caption = "Each method's success rate averaged over tasks (left: mean over training seeds with its 95% t interval over seeds) and its difference from Uniform (right: the verdict's 95% Welch interval over seeds, and its mark: † p < 0.05, ‡ p < 0.01, n/a not testable). An interval that crosses 0 is no verdict for either side.";
+            verdict_sec.md.push_str(&format!(
+                "\n![The verdict](figures/verdict.svg)\n\n*{caption}*\n"
+            ));
+            verdict_sec.html.push_str(&format!(
+                "<figure>\n{svg}<figcaption>{}</figcaption>\n</figure>\n",
+                svg::esc(caption)
+            ));
+            fig_files.push(("verdict.svg".to_string(), svg));
+        }
+        None => {
+            verdict_sec = Section::text(
+                "No method has a split average (no trials yet), so there is no verdict chart.",
+            )
+        }
+    }
+    let mut fig_sec = Section::default();
     for f in &figs {
         let svg = f.plot.render();
         fig_sec.md.push_str(&format!(
@@ -200,6 +225,7 @@ pub fn build(runs: &[RunFolder]) -> Result<Report> {
         notes_sec.push_list(&notes);
     }
     let sections: BTreeMap<&str, Section> = [
+        ("verdict", verdict_sec),
         ("runs", sections::runs(runs)),
         ("design", sections::design(&a)),
         ("table1", t1),

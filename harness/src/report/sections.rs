@@ -8,7 +8,8 @@ use crate::stats::aggregate::{Analysis, SeedStats};
 use crate::stats::describe::{mean, sample_std};
 use crate::stats::paired::PairCounts;
 use crate::stats::power::{mde_proportions, mde_seeds};
-use crate::stats::welch::{mark, welch, WelchOutcome};
+use crate::stats::verdict::SeedVerdict;
+use crate::stats::welch::{welch, WelchOutcome};
 use crate::theory::online::COLLAPSE;
 use std::collections::BTreeMap;
 
@@ -80,54 +81,52 @@ fn mean_std(s: &SeedStats) -> String {
     }
 }
 
-/// Seeds per side from which Table 1's marks come from Welch's test over per-seed rates; with
-/// fewer, from the exact paired test on the trials pooled over seeds (Welch on 2 seeds has 2
-/// degrees of freedom at best and resolves almost nothing).
-pub const WELCH_MIN_SEEDS: usize = 3;
+/// Table 1's caption of the marks and the bold.
+pub const MARKS_NOTE: &str = "†: p < 0.05, ‡: p < 0.01 vs Uniform, two-sided Welch t-test over the per-seed success rates (the unit is the training run; averages: tasks averaged within a seed first). Bold: the highest mean, only where the same test separates it from every other row at p < 0.05 (no bold: no row is separated).";
 
-/// Table 1's caption of the marks.
-pub const MARKS_NOTE: &str = "†: p < 0.05, ‡: p < 0.01 vs Uniform, two-sided; the letter after a mark names the test that gave it: w = Welch t-test over per-seed rates (both sides with at least 3 seeds), p = exact paired test (McNemar / sign test on the discordant pairs of the common evaluation episodes, trials pooled over seeds), used where seeds are fewer.";
-
-/// A cell's mark and the test behind it: Welch when both sides have [`WELCH_MIN_SEEDS`] seeds and
-/// it could test, else the paired test when there are true pairs; "" otherwise.
-fn cell_mark(
-    seeds: (usize, usize),
-    w: Option<&WelchOutcome>,
-    paired: Option<&PairCounts>,
-) -> String {
-    let welch_ok = seeds.0 >= WELCH_MIN_SEEDS && seeds.1 >= WELCH_MIN_SEEDS;
-    if welch_ok {
-        if let Some(p) = w.and_then(|w| w.p()) {
-            let m = mark(Some(p));
-            return if m.is_empty() {
-                String::new()
-            } else {
-                format!("{m}w")
-            };
-        }
-    }
-    match paired {
-        Some(c) => {
-            let m = mark(Some(c.p()));
-            if m.is_empty() {
-                String::new()
-            } else {
-                format!("{m}p")
-            }
-        }
-        None => String::new(),
-    }
+/// A cell's seed-level mark ("" when not significant or not tested).
+fn verdict_mark(v: Option<&SeedVerdict>) -> &'static str {
+    v.map_or("", SeedVerdict::mark)
 }
 
+/// The exact paired test on the trials pooled over seeds: about these trained policies.
 fn paired_text(c: Option<&PairCounts>) -> String {
     match c {
-        None => "paired: no true pairs".into(),
+        None => "no true pairs".into(),
         Some(c) => format!(
-            "paired: {}:{} discordant of {}, p = {}",
+            "{}:{} discordant of {}, p = {}",
             c.a_wins,
             c.b_wins,
             c.pairs(),
             fmt_p(c.p())
+        ),
+    }
+}
+
+fn interval_pp(i: &crate::stats::wilson::Interval) -> String {
+    format!("[{:+.1}, {:+.1}]", 100.0 * i.lo, 100.0 * i.hi)
+}
+
+/// A verdict cell: Δ with its seed-level 95% interval, Welch's p and ν, and the probability of
+/// improvement with its bootstrap interval; "n/a" with the reason when Welch cannot test.
+pub fn verdict_text(v: &SeedVerdict) -> String {
+    let poi = match (v.poi, v.poi_ci) {
+        (Some(p), Some(ci)) => format!("P(X>Y) = {p:.2} [{:.2}, {:.2}]", ci.lo, ci.hi),
+        (Some(p), None) => format!("P(X>Y) = {p:.2}"),
+        _ => "P(X>Y) n/a".into(),
+    };
+    match (&v.test, v.ci) {
+        (WelchOutcome::Tested { df, p, .. }, Some(ci)) => format!(
+            "Δ {:+.1} {} pp, p = {}{}, ν = {df:.1}; {poi}",
+            100.0 * v.diff,
+            interval_pp(&ci),
+            fmt_p(*p),
+            v.mark()
+        ),
+        _ => format!(
+            "Δ {:+.1} pp, {}; {poi}",
+            100.0 * v.diff,
+            v.not_tested().unwrap_or("n/a")
         ),
     }
 }
@@ -176,7 +175,9 @@ pub fn table1_methods(a: &Analysis) -> Vec<String> {
         .collect()
 }
 
-/// Table 1 (one table per split), the Welch tests behind its marks, and the per-cell details.
+/// Table 1 (one table per split) with the seed-level marks and bold, the seed-level verdict of
+/// every method against Uniform (and, secondary, the exact paired test about these trained
+/// policies), and the per-cell details.
 pub fn table1(a: &Analysis) -> (Section, Section, Section) {
     let tasks = table_tasks(a);
     let methods = table1_methods(a);
@@ -190,7 +191,7 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
         let h: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
         let mut t = Table::new(
             format!(
-                "Table 1 ({split} embodiments){}: success rate (%), mean ± std over seeds. {MARKS_NOTE} Best in bold.",
+                "Table 1 ({split} embodiments){}: success rate (%), mean ± std over training seeds. {MARKS_NOTE}",
                 a.beta_fallback
                     .as_ref()
                     .map(|b| format!(" [{b}]"))
@@ -198,17 +199,14 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
             ),
             &h,
         );
-        let mut pt = Table::new(
-            format!("Tests vs Uniform, {split} embodiments: Welch t-test over seeds; exact paired test (A:Uniform discordant pairs)"),
+        let mut vt = Table::new(
+            format!("Seed-level verdict vs Uniform, {split} embodiments (the method's verdict; unit: the training run): Δ = difference in mean success (pp) with its 95% Welch interval over seeds, Welch p and ν, and P(X>Y) = the probability that a training run of the method beats one of Uniform (Mann–Whitney U / mn, ties ½; Avg: mean over tasks, as rliable) with a 95% bootstrap interval over training runs."),
             &h,
         );
-        // Best mean per column.
-        let col_best = |get: &dyn Fn(&str) -> Option<f64>| -> Option<f64> {
-            methods
-                .iter()
-                .filter_map(|m| get(m))
-                .fold(None, |b, x| Some(b.map_or(x, |b: f64| b.max(x))))
-        };
+        let mut pt = Table::new(
+            format!("These trained policies, {split} embodiments (not the method's verdict): exact paired test (McNemar) on the discordant pairs of the common evaluation episodes, trials pooled over seeds (method:Uniform wins). It asks whether these particular networks differ on these episodes; a retrained set may not."),
+            &h,
+        );
         let row_label = |m: &str| {
             if a.reused.contains(m) {
                 format!("{} (reused)", label(m))
@@ -220,57 +218,58 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
             .iter()
             .map(|m| vec![Cell::new(row_label(m))])
             .collect();
+        let mut vrow: Vec<Vec<Cell>> = methods.iter().map(|m| vec![Cell::new(label(m))]).collect();
         let mut prow: Vec<Vec<Cell>> = methods.iter().map(|m| vec![Cell::new(label(m))]).collect();
-        for task in &tasks {
-            let best = col_best(&|m| a.cell(m, task, split).map(|c| c.stats.mean));
+        let columns: Vec<Option<&str>> = tasks
+            .iter()
+            .map(|t| Some(t.as_str()))
+            .chain(std::iter::once(None))
+            .collect();
+        for task in columns {
+            let best = a.best(&methods, task, split);
             for (i, m) in methods.iter().enumerate() {
-                let w = a.vs_baseline_cell(m, task, split);
-                let pc = a.paired_vs_baseline(m, Some(task), split);
-                let cell = match a.cell(m, task, split) {
-                    Some(c) => {
-                        let mk = cell_mark(
-                            (c.stats.rates.len(), baseline_seeds(a, task, split)),
-                            w.as_ref(),
-                            pc.as_ref(),
-                        );
-                        let text = format!("{} {mk}", mean_std(&c.stats)).trim().to_string();
+                let (stats, v, n_tasks) = match task {
+                    Some(tk) => (
+                        a.cell(m, tk, split).map(|c| &c.stats),
+                        a.verdict_cell(m, tk, split),
+                        None,
+                    ),
+                    None => (
+                        a.average(m, split).map(|x| &x.stats),
+                        a.verdict_avg(m, split),
+                        a.average(m, split).map(|x| x.tasks.len()),
+                    ),
+                };
+                let pc = a.paired_vs_baseline(m, task, split);
+                let cell = match stats {
+                    Some(st) => {
+                        let mut text = format!("{} {}", mean_std(st), verdict_mark(v.as_ref()))
+                            .trim()
+                            .to_string();
+                        if let Some(n) = n_tasks.filter(|&n| n < TASKS.len()) {
+                            text.push_str(&format!(" ({n} tasks)"));
+                        }
                         Cell {
                             text,
-                            bold: best.is_some_and(|b| (c.stats.mean - b).abs() < 1e-12),
+                            bold: best.as_deref() == Some(m.as_str()),
                         }
                     }
                     None => Cell::new("—"),
                 };
                 rows[i].push(cell);
-                prow[i].push(Cell::new(test_text(m, a, &w, pc.as_ref())));
+                vrow[i].push(Cell::new(v.as_ref().map_or("—".into(), verdict_text)));
+                prow[i].push(Cell::new(if m == &a.baseline {
+                    "—".into()
+                } else {
+                    paired_text(pc.as_ref())
+                }));
             }
-        }
-        let best = col_best(&|m| a.average(m, split).map(|c| c.stats.mean));
-        for (i, m) in methods.iter().enumerate() {
-            let w = a.vs_baseline_avg(m, split);
-            let pc = a.paired_vs_baseline(m, None, split);
-            let cell = match a.average(m, split) {
-                Some(avg) => {
-                    let base = a
-                        .average(&a.baseline, split)
-                        .map_or(0, |b| b.stats.rates.len());
-                    let mk = cell_mark((avg.stats.rates.len(), base), w.as_ref(), pc.as_ref());
-                    let mut text = format!("{} {mk}", mean_std(&avg.stats)).trim().to_string();
-                    if avg.tasks.len() < TASKS.len() {
-                        text.push_str(&format!(" ({} tasks)", avg.tasks.len()));
-                    }
-                    Cell {
-                        text,
-                        bold: best.is_some_and(|b| (avg.stats.mean - b).abs() < 1e-12),
-                    }
-                }
-                None => Cell::new("—"),
-            };
-            rows[i].push(cell);
-            prow[i].push(Cell::new(test_text(m, a, &w, pc.as_ref())));
         }
         for r in rows {
             t.push(r);
+        }
+        for r in vrow {
+            vt.push(r);
         }
         for r in prow {
             pt.push(r);
@@ -278,6 +277,7 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
         // A run of the ceiling row alone has no Table 1 rows: no empty table then.
         if !methods.is_empty() {
             main.push_table(&t);
+            tests.push_table(&vt);
             tests.push_table(&pt);
         }
         if let Some(c) = ceiling_table(a, &tasks, split, &h) {
@@ -315,20 +315,6 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
         detail.push_table(&d);
     }
     (main, tests, detail)
-}
-
-/// Seeds of the baseline in one cell.
-fn baseline_seeds(a: &Analysis, task: &str, split: Split) -> usize {
-    a.cell(&a.baseline, task, split)
-        .map_or(0, |c| c.stats.rates.len())
-}
-
-/// A tests-table cell: Welch and the paired test (nothing for the baseline itself).
-fn test_text(m: &str, a: &Analysis, w: &Option<WelchOutcome>, pc: Option<&PairCounts>) -> String {
-    if m == a.baseline || (w.is_none() && pc.is_none()) {
-        return "—".into();
-    }
-    format!("Welch: {}; {}", welch_text(w), paired_text(pc))
 }
 
 /// The ceiling rows (strategies that train on the oracle corpus), apart from Table 1: the same
@@ -779,26 +765,47 @@ pub fn design(a: &Analysis) -> Section {
         let f =
             |d: Option<f64>| d.map_or("not resolvable".to_string(), |d| format!("{} pp", pct(d)));
         items.push(format!(
-            "{split}: {per_cell} trials per seed and task, {seeds} seed(s). Pooling all trials (two-proportion test, α = 0.05, power 0.8, baseline {} = {p0_from}), the smallest detectable improvement is {} on one task ({n_task} trials per arm) and {} on the average ({n_avg} trials per arm).",
+            "{split}: {per_cell} trials per seed and task, {seeds} seed(s). Pooling all trials (two-proportion test, α = 0.05, power 0.8, baseline {} = {p0_from}; this is about these trained policies, it ignores the spread between training runs), the smallest detectable improvement is {} on one task ({n_task} trials per arm) and {} on the average ({n_avg} trials per arm).",
             pct(p0),
             f(mde_proportions(p0, n_task, 0.05, 0.8)),
             f(mde_proportions(p0, n_avg, 0.05, 0.8)),
         ));
-        let vars: Vec<f64> = a
-            .averages
-            .values()
-            .filter(|x| x.split == split)
-            .filter_map(|x| x.stats.std.map(|s| s * s))
-            .collect();
-        match (mean(&vars), seeds) {
-            (Some(v), s) if s >= 2 => items.push(format!(
-                "{split}: across seeds (Welch, {s} seeds per arm, pooled between-seed std of the averages {} pp), the smallest detectable gap in the average is {}.",
-                pct(v.sqrt()),
-                f(mde_seeds(v.sqrt(), s as u64, 0.05, 0.8))
-            )),
-            _ => items.push(format!(
-                "{split}: fewer than 2 seeds per method, so no Welch test across seeds is possible and no seed-level detectable effect is given."
-            )),
+        // The seed-level test's detectable gap on the average, per method against Uniform, at
+        // the Welch–Satterthwaite ν of the two measured between-seed SDs (the ν the test uses).
+        let base = a.average(BASELINE, split);
+        let mut per_method = Vec::new();
+        for m in table1_methods(a).iter().filter(|m| *m != BASELINE) {
+            let (Some(x), Some(b)) = (a.average(m, split), base) else {
+                continue;
+            };
+            let (na, nb) = (x.stats.rates.len() as u64, b.stats.rates.len() as u64);
+            match (x.stats.std, b.stats.std) {
+                (Some(sa), Some(sb)) => match mde_seeds(sa, na, sb, nb, 0.05, 0.8) {
+                    Some(d) => per_method.push(format!(
+                        "{} {} pp (seeds {na} vs {nb}, between-seed SDs {} and {} pp, ν = {:.1})",
+                        label(m),
+                        pct(d.mde),
+                        pct(sa),
+                        pct(sb),
+                        d.df
+                    )),
+                    None => per_method.push(format!(
+                        "{} n/a (zero between-seed variance on both sides)",
+                        label(m)
+                    )),
+                },
+                _ => per_method.push(format!("{} n/a (fewer than 2 seeds on a side)", label(m))),
+            }
+        }
+        if per_method.is_empty() {
+            items.push(format!(
+                "{split}: no method with Uniform beside it on this split, so no seed-level detectable gap is given."
+            ));
+        } else {
+            items.push(format!(
+                "{split}: the verdict's test (Welch over per-seed averages, two-sided α = 0.05, power 0.8, at the Welch–Satterthwaite ν of the measured SDs) detects, on the average, a gap over Uniform of: {}.",
+                per_method.join("; ")
+            ));
         }
     }
     let mut s = Section::default();
@@ -1091,10 +1098,11 @@ mod tests {
     }
 
     #[test]
-    fn few_seeds_are_marked_by_the_paired_test_and_many_by_welch() {
+    fn marks_come_from_the_seed_level_test_and_the_paired_test_is_secondary() {
         // 2 seeds x 40 trials: uniform wins trials < 10, pyramidmix trials < 30: 40 discordant
-        // pairs, all pyramidmix's: sign test p = 2^-39, a ‡ from the paired test; Welch on two
-        // seeds of identical rates cannot test (zero variance).
+        // pairs, all pyramidmix's (sign test p = 2^-39), but both seeds of each side have the
+        // same rate: Welch cannot test (zero variance), so no mark; the paired test is shown
+        // only in the "these trained policies" table.
         let mut t = Vec::new();
         for s in 0..2 {
             t.extend(seed_trials("uniform", s, 40, |i| i < 10));
@@ -1103,34 +1111,58 @@ mod tests {
         let a = Analysis::new(&t, &[], &["stack".into()], "uniform");
         let (main, tests, _) = table1(&a);
         let r = row(&main.md, "PyramidMix (full)");
-        assert!(r.contains("75.0 ± 0.0 ‡p"), "{r}");
-        assert!(!row(&main.md, "Uniform").contains('‡'));
-        assert!(main.md.contains("p = exact paired test"));
-        let tr = row(&tests.md, "PyramidMix (full)");
-        assert!(tr.contains("paired: 40:0 discordant of 80"), "{tr}");
+        assert!(
+            r.contains("75.0 ± 0.0") && !r.contains('‡') && !r.contains('†'),
+            "{r}"
+        );
+        // No bold either: Welch cannot separate the highest mean.
+        assert!(!main.md.contains("**"), "{}", main.md);
+        let (verdict, policies) = tests.md.split_once("These trained policies").unwrap();
+        assert!(
+            row(verdict, "PyramidMix (full)").contains("n/a: zero variance on both sides"),
+            "{verdict}"
+        );
+        let pr = row(policies, "PyramidMix (full)");
+        assert!(pr.contains("40:0 discordant of 80, p = 1.8e-12"), "{pr}");
 
-        // 3 seeds with spread: Welch decides, marked w.
+        // 3 seeds with spread: Welch decides. Uniform 10, 12, 9 of 40; pyramidmix 30, 31, 29:
+        // Δ = 0.75 − 0.2583 = +49.2 pp, and PyramidMix is the separated best (bold).
         let mut t = Vec::new();
         for (s, (u, p)) in [(10, 30), (12, 31), (9, 29)].into_iter().enumerate() {
             t.extend(seed_trials("uniform", s as u64, 40, |i| i < u));
             t.extend(seed_trials("pyramidmix", s as u64, 40, |i| i < p));
         }
         let a = Analysis::new(&t, &[], &["stack".into()], "uniform");
-        let (main, _, _) = table1(&a);
+        let (main, tests, _) = table1(&a);
         let r = row(&main.md, "PyramidMix (full)");
-        assert!(r.contains("‡w"), "{r}");
+        assert!(r.contains("**75.0 ± 2.5 ‡**"), "{r}");
+        let v = row(&tests.md, "PyramidMix (full)");
+        assert!(
+            v.contains("Δ +49.2 [") && v.contains("P(X>Y) = 1.00"),
+            "{v}"
+        );
+    }
 
-        // Pairs on different episodes (old seeding) give no paired mark.
-        let mut t = seed_trials("uniform", 0, 40, |i| i < 10);
-        for mut x in seed_trials("pyramidmix", 0, 40, |i| i < 30) {
-            x.trial_seed += 5000;
-            t.push(x);
+    #[test]
+    fn a_run_of_one_recipe_under_two_names_marks_nothing() {
+        // The same per-seed outcomes under both names, in another seed order: identical rate
+        // sets, so Δ = 0, p = 1, no mark, no bold; the paired test, pairing seed k with seed k,
+        // sees 20:20 discordant pairs.
+        let mut t = Vec::new();
+        for (s, (u, p)) in [(10, 30), (30, 20), (20, 10)].into_iter().enumerate() {
+            t.extend(seed_trials("uniform", s as u64, 40, |i| i < u));
+            t.extend(seed_trials("pyramidmix", s as u64, 40, |i| i < p));
         }
         let a = Analysis::new(&t, &[], &["stack".into()], "uniform");
         let (main, tests, _) = table1(&a);
-        let r = row(&main.md, "PyramidMix (full)");
-        assert!(!r.contains('‡') && !r.contains('†'), "{r}");
-        assert!(row(&tests.md, "PyramidMix (full)").contains("no true pairs"));
+        assert!(
+            !main.md.contains('‡') && !main.md.contains('†'),
+            "{}",
+            main.md
+        );
+        assert!(!main.md.contains("**"), "{}", main.md);
+        let v = row(&tests.md, "PyramidMix (full)");
+        assert!(v.contains("Δ +0.0") && v.contains("p = 1.0000"), "{v}");
     }
 
     #[test]
@@ -1146,7 +1178,8 @@ mod tests {
             r.contains("90.0") && !r.contains('‡') && !r.contains("**"),
             "{r}"
         );
-        assert!(row(table, "Uniform").contains("**20.0"), "{table}"); // the best of Table 1
+        // One Table 1 row: nothing to separate it from, so no bold.
+        assert!(!table.contains("**"), "{table}");
         assert!(!tests.md.contains("Oracle"));
     }
 }

@@ -112,7 +112,7 @@ pub fn markdown_table(header: &[&str], rows: &[Vec<String>]) -> String {
 
 /// `bench regress`'s verdict: the gate rows, then the task rows that dropped.
 pub fn regression_markdown(r: &crate::stats::regression::RegressionReport) -> String {
-    use crate::stats::regression::{RegressionRow, RowStatus};
+    use crate::stats::regression::{GateTest, RegressionRow, RowStatus};
     let pct = |c: (u64, u64)| format!("{}/{} ({:.1}%)", c.0, c.1, 100.0 * c.0 as f64 / c.1 as f64);
     let p = |x: Option<f64>| x.map_or("—".to_string(), |p| format!("{p:.4}"));
     let row = |r: &RegressionRow, with_task: bool| -> Vec<Cell> {
@@ -131,9 +131,19 @@ pub fn regression_markdown(r: &crate::stats::regression::RegressionReport) -> St
                 bold: true,
             },
         };
+        let test = match &r.test {
+            None => "—".to_string(),
+            Some(GateTest::Seeds { n, k, t, df }) => {
+                format!("seed-level t = {t:.2}, ν = {df:.0} ({n} baseline vs {k} run seeds)")
+            }
+            Some(GateTest::Fisher { why }) => {
+                format!("trial-level Fisher (ignores retraining noise: {why})")
+            }
+        };
         cells.extend([
             Cell::new(pct(r.base)),
             Cell::new(r.new.map_or("—".into(), pct)),
+            Cell::new(test),
             Cell::new(p(r.p)),
             Cell::new(p(r.p_adj)),
             status,
@@ -143,7 +153,8 @@ pub fn regression_markdown(r: &crate::stats::regression::RegressionReport) -> St
     let cols = [
         "baseline",
         "run",
-        "p (one-sided Fisher)",
+        "test",
+        "p (one-sided)",
         "p (Holm)",
         "result",
     ];

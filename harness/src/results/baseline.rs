@@ -1,12 +1,18 @@
 //! The regression baseline (`reports/baselines/*.json`): successes/trials per method × split and
 //! per method × split × task of one real run, with the command and git revision that made it.
 //! Written only by `bench regress --update RUN_DIR`, never by hand.
+//!
+//! Format 2 adds, per group, the successes/trials of every training seed (`per_seed`: the
+//! between-run spread the gate tests against) and the run's fingerprint; format 1 files (no
+//! per-seed counts) are still read, and the gate falls back to its trial-level test for them.
 use super::{pool_trials, read_json, write_json, Split, TrialRecord};
 use crate::errors::{BenchError, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-pub const BASELINE_FORMAT: u32 = 1;
+pub const BASELINE_FORMAT: u32 = 2;
+/// Formats this build reads.
+pub const BASELINE_FORMATS_READ: [u32; 2] = [1, 2];
 
 /// Where the baseline's numbers came from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -17,6 +23,23 @@ pub struct BaselineSource {
     pub run_git_rev: String,
     pub seeds: Vec<u64>,
     pub trials: u64,
+    /// The run's fingerprint (`run.json`); absent in format 1 files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingerprint: Option<super::fingerprint::Fingerprint>,
+}
+
+/// Successes out of trials of one training seed in a group.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SeedCounts {
+    pub seed: u64,
+    pub successes: u64,
+    pub trials: u64,
+}
+
+impl SeedCounts {
+    pub fn rate(&self) -> f64 {
+        self.successes as f64 / self.trials.max(1) as f64
+    }
 }
 
 /// Successes out of trials for one method × split (`task` = None) or method × split × task.
@@ -27,6 +50,16 @@ pub struct BaselineGroup {
     pub task: Option<String>,
     pub successes: u64,
     pub trials: u64,
+    /// Per training seed, in seed order (empty in format 1 files).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub per_seed: Vec<SeedCounts>,
+}
+
+impl BaselineGroup {
+    /// The per-seed success rates, in seed order.
+    pub fn seed_rates(&self) -> Vec<f64> {
+        self.per_seed.iter().map(SeedCounts::rate).collect()
+    }
 }
 
 /// A baseline file.
@@ -46,11 +79,11 @@ pub struct Baseline {
 impl Baseline {
     pub fn load(path: &Path) -> Result<Baseline> {
         let b: Baseline = read_json(path)?;
-        if b.format != BASELINE_FORMAT {
+        if !BASELINE_FORMATS_READ.contains(&b.format) {
             return Err(BenchError::Config {
                 path: path.to_path_buf(),
                 reason: format!(
-                    "baseline format {} (this build reads {BASELINE_FORMAT})",
+                    "baseline format {} (this build reads {BASELINE_FORMATS_READ:?})",
                     b.format
                 ),
             });
@@ -61,10 +94,13 @@ impl Baseline {
                 reason: "the baseline has no method x split groups, so it gates nothing; rebuild it with `bench regress --update RUN_DIR`".into(),
             });
         }
-        if b.groups
-            .iter()
-            .any(|g| g.successes > g.trials || g.trials == 0)
-        {
+        if b.groups.iter().any(|g| {
+            g.successes > g.trials
+                || g.trials == 0
+                || g.per_seed
+                    .iter()
+                    .any(|c| c.successes > c.trials || c.trials == 0)
+        }) {
             return Err(BenchError::Config {
                 path: path.to_path_buf(),
                 reason: "a group has successes > trials or no trials".into(),
@@ -79,22 +115,38 @@ impl Baseline {
     }
 }
 
-/// Pools trials into groups: every method × split, then every method × split × task.
+/// Pools trials into groups: every method × split, then every method × split × task, each with
+/// its per-seed counts.
 pub fn group_counts(trials: &[TrialRecord]) -> Vec<BaselineGroup> {
     let m = pool_trials(trials, |t| {
         vec![
-            (t.method.clone(), t.split, None),
-            (t.method.clone(), t.split, Some(t.task.clone())),
+            (t.method.clone(), t.split, None, t.seed),
+            (t.method.clone(), t.split, Some(t.task.clone()), t.seed),
         ]
     });
-    let mut groups: Vec<BaselineGroup> = m
+    let mut by: std::collections::BTreeMap<(String, Split, Option<String>), Vec<SeedCounts>> =
+        std::collections::BTreeMap::new();
+    for ((method, split, task, seed), c) in m {
+        by.entry((method, split, task))
+            .or_default()
+            .push(SeedCounts {
+                seed,
+                successes: c.successes,
+                trials: c.trials,
+            });
+    }
+    let mut groups: Vec<BaselineGroup> = by
         .into_iter()
-        .map(|((method, split, task), c)| BaselineGroup {
-            method,
-            split,
-            task,
-            successes: c.successes,
-            trials: c.trials,
+        .map(|((method, split, task), mut per_seed)| {
+            per_seed.sort_by_key(|c| c.seed);
+            BaselineGroup {
+                method,
+                split,
+                task,
+                successes: per_seed.iter().map(|c| c.successes).sum(),
+                trials: per_seed.iter().map(|c| c.trials).sum(),
+                per_seed,
+            }
         })
         .collect();
     groups.sort_by(|a, b| {
@@ -125,6 +177,7 @@ mod tests {
                 run_git_rev: "x".into(),
                 seeds: vec![0],
                 trials: 2,
+                fingerprint: None,
             },
             groups,
         }
@@ -143,6 +196,7 @@ mod tests {
             task: None,
             successes: 1,
             trials: 2,
+            per_seed: vec![],
         };
         baseline(vec![g.clone()]).save(&p).unwrap();
         assert_eq!(Baseline::load(&p).unwrap().groups, vec![g]);

@@ -204,6 +204,66 @@ pub struct SummaryCell {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Summary {
     pub cells: Vec<SummaryCell>,
+    /// The test behind `verdict` and `best` (written by `stats::verdict::summary`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub verdict_test: Option<String>,
+    /// The seed-level verdict of every method against Uniform, per task and split and on the
+    /// split's average.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub verdict: Vec<VerdictEntry>,
+    /// Per task (or average) and split, the best method by the seed-level test, if any.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub best: Vec<BestEntry>,
+}
+
+/// One seed-level verdict of `summary.json`: `method` against `baseline` on `task` (`None`: the
+/// split's average over tasks). Rates are fractions (0..1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VerdictEntry {
+    pub method: String,
+    pub baseline: String,
+    pub task: Option<String>,
+    pub split: Split,
+    pub seeds: u64,
+    pub baseline_seeds: u64,
+    pub mean: f64,
+    pub baseline_mean: f64,
+    /// mean − baseline_mean.
+    pub diff: f64,
+    /// Its 95% interval over training seeds (Welch); `None` when not tested.
+    pub diff_ci95: Option<[f64; 2]>,
+    pub t: Option<f64>,
+    pub df: Option<f64>,
+    pub p: Option<f64>,
+    /// "‡", "†" or "".
+    pub mark: String,
+    /// Why there is no test ("n/a: ..."); `None` when there is one.
+    pub not_tested: Option<String>,
+    /// P(a training run of `method` beats one of `baseline`).
+    pub prob_improvement: Option<f64>,
+    pub prob_improvement_ci95: Option<[f64; 2]>,
+    /// Secondary, about these trained policies (not the method's verdict): the exact paired
+    /// test on the trials pooled over seeds.
+    pub these_trained_policies: Option<PairedEntry>,
+}
+
+/// The exact paired (McNemar) test of `summary.json`'s verdict entries.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairedEntry {
+    /// Discordant pairs won by the method, by the baseline; all pairs.
+    pub method_wins: u64,
+    pub baseline_wins: u64,
+    pub pairs: u64,
+    pub p: f64,
+}
+
+/// A column's best row of `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BestEntry {
+    pub task: Option<String>,
+    pub split: Split,
+    /// `None`: the highest mean is not separated from every other row at p < 0.05.
+    pub method: Option<String>,
 }
 
 /// One row of `weights/<method>-seed<k>.csv`.
@@ -492,7 +552,10 @@ pub fn build_summary(trials: &[TrialRecord]) -> Summary {
             errors: c.errors,
         })
         .collect();
-    Summary { cells }
+    Summary {
+        cells,
+        ..Summary::default()
+    }
 }
 
 /// Rebuilds `summary.json` from `trials.jsonl`, atomically.

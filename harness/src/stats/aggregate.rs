@@ -4,6 +4,7 @@
 //! paired test (McNemar) on the true pairs of common evaluation episodes, pooled over seeds.
 use super::describe::{mean, sample_std};
 use super::paired::{self, PairCounts};
+use super::verdict::{self, SeedVerdict};
 use super::welch::{welch, WelchOutcome};
 use super::wilson::{wilson, Interval};
 use crate::results::{pool_trials, Split, TrialRecord};
@@ -257,6 +258,61 @@ impl Analysis {
         let a = self.average(method, split)?;
         let b = self.average(&self.baseline, split)?;
         Some(welch(&a.stats.values(), &b.stats.values()))
+    }
+}
+
+impl Analysis {
+    /// The seed-level verdict ([`super::verdict`]) of `method` against the baseline on one task;
+    /// `None` for the baseline itself or when either side did not run.
+    pub fn verdict_cell(&self, method: &str, task: &str, split: Split) -> Option<SeedVerdict> {
+        if method == self.baseline {
+            return None;
+        }
+        let a = self.cell(method, task, split)?;
+        let b = self.cell(&self.baseline, task, split)?;
+        Some(verdict::cell(&a.stats.values(), &b.stats.values()))
+    }
+
+    /// The seed-level verdict of `method` against the baseline on the split's average: the test
+    /// on the per-seed averages over tasks, the probability of improvement averaged over the
+    /// tasks both sides ran.
+    pub fn verdict_avg(&self, method: &str, split: Split) -> Option<SeedVerdict> {
+        if method == self.baseline {
+            return None;
+        }
+        let a = self.average(method, split)?;
+        let b = self.average(&self.baseline, split)?;
+        let tasks: Vec<(Vec<f64>, Vec<f64>)> = a
+            .tasks
+            .iter()
+            .filter_map(|t| {
+                let x = self.cell(method, t, split)?;
+                let y = self.cell(&self.baseline, t, split)?;
+                Some((x.stats.values(), y.stats.values()))
+            })
+            .collect();
+        Some(verdict::average(
+            &a.stats.values(),
+            &b.stats.values(),
+            &tasks,
+        ))
+    }
+
+    /// The best of `methods` on one task (`Some(task)`) or the average (`None`) by the
+    /// seed-level test ([`verdict::separated_best`]); `None` when no row is separated.
+    pub fn best(&self, methods: &[String], task: Option<&str>, split: Split) -> Option<String> {
+        let rows: Vec<(String, Vec<f64>)> = methods
+            .iter()
+            .filter_map(|m| {
+                let v = match task {
+                    Some(t) => self.cell(m, t, split)?.stats.values(),
+                    None => self.average(m, split)?.stats.values(),
+                };
+                Some((m.clone(), v))
+            })
+            .collect();
+        let refs: Vec<&[f64]> = rows.iter().map(|r| r.1.as_slice()).collect();
+        verdict::separated_best(&refs).map(|i| rows[i].0.clone())
     }
 }
 

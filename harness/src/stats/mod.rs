@@ -9,8 +9,12 @@
 //! - [`power`]: minimum detectable effects of a design.
 //! - [`sequential`]: an anytime-valid paired sequential test to stop a comparison early.
 //! - [`regression`]: the CI check of a run against a committed baseline.
+//! - [`verdict`]: the seed-level verdict of a method against Uniform (the unit is the training
+//!   run): Welch's difference and interval, probability of improvement, the † / ‡ marks, "best".
+//! - [`calibration`]: A/A false-positive rates of the seed-level marks and the pooled paired test.
 //! - [`aggregate`]: trial records to table cells, averages and tests against `uniform`.
 pub mod aggregate;
+pub mod calibration;
 pub mod describe;
 pub mod fisher;
 pub mod paired;
@@ -19,5 +23,6 @@ pub mod rank;
 pub mod regression;
 pub mod sequential;
 pub mod special;
+pub mod verdict;
 pub mod welch;
 pub mod wilson;

@@ -41,17 +41,68 @@ pub fn mde_proportions(p0: f64, n: u64, alpha: f64, power: f64) -> Option<f64> {
     None
 }
 
-/// The smallest difference in mean per-seed success rate that Welch's test across `seeds` seeds
-/// per arm detects at level `alpha` (two-sided) with probability `power`, when the per-seed rates
-/// have standard deviation `sd`: (t_{1−α/2, ν} + t_{power, ν})·sd·sqrt(2/seeds), ν = 2(seeds − 1).
-/// `None` below two seeds.
-pub fn mde_seeds(sd: f64, seeds: u64, alpha: f64, power: f64) -> Option<f64> {
-    if seeds < 2 || sd.is_nan() || sd < 0.0 || !valid_level(alpha) || !valid_level(power) {
+/// The Welch–Satterthwaite degrees of freedom of a difference of two means with per-seed
+/// standard deviations `sd_a`, `sd_b` over `n_a`, `n_b` seeds:
+/// ν = (v_a + v_b)² / (v_a²/(n_a − 1) + v_b²/(n_b − 1)), v = sd²/n. `None` below two seeds on a
+/// side or when both standard deviations are 0 (no test).
+pub fn welch_df(sd_a: f64, n_a: u64, sd_b: f64, n_b: u64) -> Option<f64> {
+    if n_a < 2 || n_b < 2 || !(sd_a >= 0.0 && sd_b >= 0.0) {
         return None;
     }
-    let df = 2.0 * (seeds as f64 - 1.0);
+    let (va, vb) = (sd_a * sd_a / n_a as f64, sd_b * sd_b / n_b as f64);
+    let den = va * va / (n_a as f64 - 1.0) + vb * vb / (n_b as f64 - 1.0);
+    (den > 0.0).then(|| (va + vb) * (va + vb) / den)
+}
+
+/// A seed-level minimum detectable difference and the degrees of freedom it was computed at.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeedMde {
+    pub mde: f64,
+    /// The Welch–Satterthwaite ν of the test that is applied ([`welch_df`]).
+    pub df: f64,
+}
+
+/// The smallest difference in mean per-seed success rate that the two-sided Welch test at level
+/// `alpha` detects with probability `power`, for per-seed standard deviations `sd_a`, `sd_b` over
+/// `n_a`, `n_b` seeds per arm.
+///
+/// Derivation: with se = sqrt(sd_a²/n_a + sd_b²/n_b), Welch's statistic at a true gap δ is
+/// approximately Student-t with ν degrees of freedom shifted by δ/se, so (neglecting the far
+/// tail) power = P(T_ν > t_{1−α/2,ν} − δ/se); setting it to `power` gives
+/// δ = (t_{1−α/2,ν} + t_{power,ν})·se. The ν is the one the applied test uses: Welch–Satterthwaite
+/// from the same standard deviations ([`welch_df`]). Only with equal standard deviations and equal
+/// seeds is it 2(s − 1), the pooled test's df; with unequal ones it falls towards
+/// min(n_a, n_b) − 1 (at 2 seeds per arm: between 1 and 2), and the detectable gap grows
+/// accordingly. `None` where [`welch_df`] is.
+pub fn mde_seeds(
+    sd_a: f64,
+    n_a: u64,
+    sd_b: f64,
+    n_b: u64,
+    alpha: f64,
+    power: f64,
+) -> Option<SeedMde> {
+    if !valid_level(alpha) || !valid_level(power) {
+        return None;
+    }
+    let df = welch_df(sd_a, n_a, sd_b, n_b)?;
+    let se = (sd_a * sd_a / n_a as f64 + sd_b * sd_b / n_b as f64).sqrt();
     let k = t_ppf(1.0 - alpha / 2.0, df) + t_ppf(power, df);
-    Some(k * sd * (2.0 / seeds as f64).sqrt())
+    Some(SeedMde { mde: k * se, df })
+}
+
+/// The minimum detectable drop of the seed-level regression gate: against a baseline of `n`
+/// training seeds with between-seed SD `sd`, a gate of `k` seeds, the one-sided pooled t-test
+/// at level `alpha` ([`super::regression::seed_test`], ν = n + k − 2) detects a drop δ with
+/// probability `power` when δ = (t_{1−α,ν} + t_{power,ν})·sd·sqrt(1/n + 1/k) (the same shifted-t
+/// approximation as [`mde_seeds`]). `None` below 2 baseline seeds, with no gate seed, or sd ≤ 0.
+pub fn mde_drop_seeds(sd: f64, n: u64, k: u64, alpha: f64, power: f64) -> Option<f64> {
+    if n < 2 || k == 0 || !(sd > 0.0) || !valid_level(alpha) || !valid_level(power) {
+        return None;
+    }
+    let df = (n + k - 2) as f64;
+    let q = t_ppf(1.0 - alpha, df) + t_ppf(power, df);
+    Some(q * sd * (1.0 / n as f64 + 1.0 / k as f64).sqrt())
 }
 
 /// The largest count `x1` of `n1` new trials that `bench regress`'s one-sided Fisher test at
@@ -151,8 +202,39 @@ mod tests {
         let approx = 2.8 * (2.0 * 0.24 / 500.0f64).sqrt();
         assert!((d500 - approx).abs() < 0.01, "{d500} vs {approx}");
         assert_eq!(mde_proportions(0.99, 2, 0.05, 0.8), None);
-        assert_eq!(mde_seeds(0.05, 1, 0.05, 0.8), None);
-        let m = mde_seeds(0.05, 5, 0.05, 0.8).unwrap();
-        assert!(m > (1.96 + 0.84) * 0.05 * (0.4f64).sqrt());
+        assert_eq!(mde_seeds(0.05, 1, 0.05, 1, 0.05, 0.8), None);
+        let m = mde_seeds(0.05, 5, 0.05, 5, 0.05, 0.8).unwrap();
+        assert!(m.mde > (1.96 + 0.84) * 0.05 * (0.4f64).sqrt());
+    }
+
+    #[test]
+    fn welch_df_by_hand_and_the_mde_at_it() {
+        // Equal SDs and seeds: ν = (2v)² / (2v²/(s − 1)) = 2(s − 1).
+        assert!((welch_df(0.06, 5, 0.06, 5).unwrap() - 8.0).abs() < 1e-12);
+        // sd 0.1 and 0.05 over 2 seeds each: v = 0.005, 0.00125; ν = 0.00625² / (0.005² +
+        // 0.00125²) = 3.90625e-5 / 2.65625e-5 = 25/17.
+        let df = welch_df(0.1, 2, 0.05, 2).unwrap();
+        assert!((df - 25.0 / 17.0).abs() < 1e-12, "{df}");
+        // One side constant: ν = the other side's n − 1; both constant: no test.
+        assert!((welch_df(0.1, 4, 0.0, 9).unwrap() - 3.0).abs() < 1e-12);
+        assert_eq!(welch_df(0.0, 4, 0.0, 4), None);
+        // δ = (t.ppf(0.975, ν) + t.ppf(0.8, ν))·sqrt(0.00625); scipy 1.x, ν = 25/17:
+        // (stats.t.ppf(0.975, nu) + stats.t.ppf(0.8, nu)) * math.sqrt(0.00625) = 0.5810203631292435
+        let m = mde_seeds(0.1, 2, 0.05, 2, 0.05, 0.8).unwrap();
+        assert!((m.mde - 0.581_020_363_129_243_5).abs() < 1e-9, "{m:?}");
+        // The old ν = 2(s − 1) = 2 gave (t.ppf(.975, 2) + t.ppf(.8, 2))·se = 5.3633·0.0791 = 0.424:
+        // too optimistic by the factor the issue describes.
+        assert!(m.mde > 1.3 * 0.424);
+    }
+
+    #[test]
+    fn gate_seed_mde_by_hand() {
+        // n = 3, k = 1: ν = 2; t_{0.95,2} = 2.919985580355516, t_{0.8,2} = 1.0606601717798223
+        // (scipy stats.t.ppf), sd 0.1: δ = 3.9806457521353372 · 0.1 · sqrt(4/3).
+        let d = mde_drop_seeds(0.1, 3, 1, 0.05, 0.8).unwrap();
+        let want = (2.919_985_580_355_516 + 1.060_660_171_779_822_3) * 0.1 * (4.0f64 / 3.0).sqrt();
+        assert!((d - want).abs() < 1e-9, "{d} {want}");
+        assert_eq!(mde_drop_seeds(0.1, 1, 1, 0.05, 0.8), None);
+        assert_eq!(mde_drop_seeds(0.0, 3, 1, 0.05, 0.8), None);
     }
 }
