@@ -16,8 +16,8 @@ Every number comes from ``bench weights ... --json`` (the Rust strategies of
 ``bench weights`` (``sizes``, ``diversity``, ``names``, ``level``, ``beta``, ``temperature``,
 ``min_coverage``, ``k``, ``eta``, ``split``, ``max_epochs``, ``draws``, ``anchor_factor``);
 see ``bench weights --help``. The binary is ``$PYRAMIDBENCH_BENCH``, else
-``<project>/target/release/bench``, else ``bench`` on ``PATH``. A training loop with a torch
-``WeightedRandomSampler`` is in ``policies/README.md``.
+``<project>/target/release/bench``, else ``bench`` on ``PATH``. Torch samplers that draw
+several datasets by these weights: ``policies.sampling``.
 """
 
 from __future__ import annotations

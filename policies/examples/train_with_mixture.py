@@ -1,12 +1,15 @@
-"""A plain torch training loop that samples datasets with PyramidMix weights from ``bench``.
+"""A plain torch training loop under PyramidMix weights from ``bench``, with Eq. (7) updates.
 
     .venv/bin/python -m policies.examples.train_with_mixture [DATASET_DIR ...] [--steps N]
 
 Without dataset folders it writes three synthetic LeRobot v3.0 datasets (clean, noisy, very
 noisy labels) to a temporary folder. Quality scores would normally come from ``bench quality``
-(q = 1 / held-out loss); here they are given. Every ``--delta`` steps the loop measures the
-per-tier gradient alignments G_k = cos(g_k, g) (g_k: the gradient of tier k's mean loss,
-g = sum_k w_k g_k) and applies Eq. (7) through ``bench weights --alignment`` (policies.mixture).
+(q = 1 / held-out loss); here they are given. Batches come from
+``policies.sampling.MixtureBatchSampler`` (|B_k| = w_k B per dataset, the paper's Algorithm 1);
+one pass of the loader is ``--delta`` steps, after which the loop measures the per-tier gradient
+alignments G_k = cos(g_k, g) (g_k: the gradient of tier k's mean loss, g = sum_k w_k g_k) and
+applies Eq. (7) with ``sampler.update(G)`` (``Mixture.update``: ``bench weights --alignment``);
+the next pass draws by the new weights.
 """
 
 from __future__ import annotations
@@ -17,10 +20,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, TensorDataset, WeightedRandomSampler
+from torch.utils.data import ConcatDataset, DataLoader, TensorDataset
 
 from envs.collect.lerobot_v3 import read_frames
 from policies.mixture import Mixture
+from policies.sampling import MixtureBatchSampler
 
 
 def flat_grad(model: torch.nn.Module, loss: torch.Tensor) -> torch.Tensor:
@@ -51,27 +55,24 @@ def main(argv: list[str] | None = None) -> None:
     mix = Mixture("pyramidmix", quality, sizes=[d.n_episodes for d in data])
     print("tiers", mix.tier_of, "initial weights", np.round(mix.dataset_weights, 4))
 
-    # 2. one torch dataset over all frames; a frame of dataset i is drawn with w_i / N_i
-    state = torch.from_numpy(np.concatenate([d.state for d in data]))
-    action = torch.from_numpy(np.concatenate([d.action for d in data]))
-    owner = np.concatenate([np.full(d.n_frames, i) for i, d in enumerate(data)])
-    sizes = np.array([d.n_frames for d in data], dtype=np.float64)
-    frames = TensorDataset(state, action)
+    # 2. one torch dataset per dataset (any sized datasets do: LeRobotDataset too); the batch
+    #    sampler draws |B_k| = w_k B frames of dataset k per batch, a pass is Δ batches
+    frames = [TensorDataset(torch.tensor(d.state), torch.tensor(d.action)) for d in data]
+    sampler = MixtureBatchSampler.from_mixture(mix, frames, batch_size=64, num_batches=a.delta,
+                                               seed=0, names=[p.name for p in paths])
+    loader = DataLoader(ConcatDataset(frames), batch_sampler=sampler)
 
-    def loader() -> DataLoader:
-        w = np.asarray(mix.dataset_weights)[owner] / sizes[owner]
-        sampler = WeightedRandomSampler(torch.as_tensor(w, dtype=torch.double),
-                                        num_samples=a.delta * 64, replacement=True,
-                                        generator=torch.Generator().manual_seed(mix.updates))
-        return DataLoader(frames, batch_size=64, sampler=sampler)
-
+    state = torch.cat([f.tensors[0] for f in frames])
+    action = torch.cat([f.tensors[1] for f in frames])
+    tier_frames = [np.concatenate([np.arange(o, o + n) for o, n, t in
+                                   zip(sampler.offsets, sampler.sizes, mix.tier_of, strict=True)
+                                   if t == k]) for k in range(1, mix.k + 1)]
     model = torch.nn.Sequential(torch.nn.Linear(state.shape[1], 128), torch.nn.ReLU(),
                                 torch.nn.Linear(128, action.shape[1]))
     opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
-    tier_of = np.array(mix.tier_of)
     step = 0
     while step < a.steps:
-        for s, act in loader():
+        for s, act in loader:  # Δ steps under the current weights
             loss = torch.nn.functional.mse_loss(model(s), act)
             opt.zero_grad()
             loss.backward()
@@ -79,8 +80,7 @@ def main(argv: list[str] | None = None) -> None:
             step += 1
         # 3. Eq. (7): per-tier gradients on a batch of each tier's frames
         g_k = []
-        for k in range(1, mix.k + 1):
-            idx = np.flatnonzero(tier_of[owner] == k)
+        for k, idx in enumerate(tier_frames, start=1):
             pick = torch.as_tensor(np.random.default_rng(step + k).choice(idx, 256))
             g_k.append(flat_grad(model, torch.nn.functional.mse_loss(model(state[pick]),
                                                                      action[pick])))
@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> None:
         g = sum(wk * gk for wk, gk in zip(w, g_k, strict=True))
         align = [min(1.0, max(-1.0, float(torch.nn.functional.cosine_similarity(gk, g, dim=0))))
                  for gk in g_k]  # float32 cosines may overshoot 1 by an ulp
-        mix.update(align)
+        sampler.update(align)  # Mixture.update (bench weights --alignment); next pass uses it
         print(f"step {step}: loss {loss.item():.4f}  G_k {np.round(align, 3)}  "
               f"tier weights {np.round(mix.tier_weights, 4)}")
 
