@@ -67,6 +67,37 @@ pub struct Preset {
     pub quality: QualityPreset,
     pub train: TrainPreset,
     pub strategy: StrategyPreset,
+    /// Where design choices are tuned (`bench run --tuning`): training seeds and evaluation
+    /// episodes the reported run never uses.
+    #[serde(default)]
+    pub tuning: TuningPreset,
+}
+
+/// The tuning runs' seeds, disjoint from the reported ones: training seeds `seed_base..` (the
+/// reported run trains `0..seeds`) and evaluation episodes of `eval_seed` (the reported run's
+/// is the preset's `eval_seed`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TuningPreset {
+    /// First training seed of a tuning run (absent = 100).
+    #[serde(default = "tuning_seed_base")]
+    pub seed_base: u64,
+    /// Evaluation seed of a tuning run (absent = 1).
+    #[serde(default = "one")]
+    pub eval_seed: u64,
+}
+
+impl Default for TuningPreset {
+    fn default() -> Self {
+        TuningPreset {
+            seed_base: tuning_seed_base(),
+            eval_seed: 1,
+        }
+    }
+}
+
+fn tuning_seed_base() -> u64 {
+    100
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -183,6 +214,15 @@ impl Preset {
         };
         if self.seeds == 0 {
             return Err(bad("seeds"));
+        }
+        if self.tuning.eval_seed == self.eval_seed || self.tuning.seed_base < self.seeds {
+            return Err(BenchError::Config {
+                path: origin.into(),
+                reason: format!(
+                    "tuning (seed_base {}, eval_seed {}) must be disjoint from the reported run (training seeds 0..{}, eval_seed {})",
+                    self.tuning.seed_base, self.tuning.eval_seed, self.seeds, self.eval_seed
+                ),
+            });
         }
         if self.trials == 0 {
             return Err(bad("trials"));
@@ -361,6 +401,27 @@ mod tests {
         let smoke = load("smoke").unwrap();
         assert!(smoke.embodiments.is_empty());
         assert_eq!(smoke.robot_selection(None), (None, smoke.robots_per_split));
+    }
+
+    #[test]
+    fn tuning_seeds_are_disjoint_from_the_reported_ones() {
+        for n in names() {
+            let p = load(n).unwrap();
+            assert!(p.tuning.seed_base >= p.seeds, "{n}");
+            assert_ne!(p.tuning.eval_seed, p.eval_seed, "{n}");
+        }
+        let d = tempfile::tempdir().unwrap();
+        let path = d.path().join("p.toml");
+        let text = format!(
+            "{}\n[tuning]\nseed_base = 0\n",
+            include_str!("../presets/smoke.toml")
+        );
+        std::fs::write(&path, text).unwrap();
+        let e = load(path.to_str().unwrap()).unwrap_err().to_string();
+        assert!(
+            e.contains("tuning (seed_base 0") && e.contains("disjoint"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -28,6 +28,10 @@ pub struct Args {
     /// method and training seed meets the same episodes; another value gives disjoint ones.
     #[arg(long)]
     pub eval_seed: Option<u64>,
+    /// A tuning run: training seeds from the preset's `tuning.seed_base` (100) and the episodes
+    /// of its `tuning.eval_seed` (1), disjoint from the reported run's; out: runs/<preset>-tuning.
+    #[arg(long, conflicts_with = "eval_seed")]
+    pub tuning: bool,
     /// Comma list of tasks, or `all` (default: the preset's, else all).
     #[arg(long)]
     pub tasks: Option<String>,
@@ -77,6 +81,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         preset.controller = c;
     }
     let seeds = args.seeds.unwrap_or(preset.seeds);
+    if !args.tuning && seeds > preset.tuning.seed_base {
+        anyhow::bail!(BenchError::invalid(
+            "--seeds",
+            format!(
+                "{seeds} training seeds reach the preset's tuning seeds (from {}); a reported run stays below them",
+                preset.tuning.seed_base
+            )
+        ));
+    }
     let trials = args.trials.unwrap_or(preset.trials);
     let record = match args.record.as_deref() {
         None => preset.record,
@@ -103,11 +116,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // Refused before anything starts or is written; again once the cells are known.
     request::check_run_size(n_methods, seeds, trials, None, args.yes)?;
     let root = common::root_with_python()?;
-    let out = args.exec.place(
-        args.out
-            .clone()
-            .unwrap_or_else(|| root.join("runs").join(&preset.name)),
-    )?;
+    let out = args.exec.place(args.out.clone().unwrap_or_else(|| {
+        let name = if args.tuning {
+            format!("{}-tuning", preset.name)
+        } else {
+            preset.name.clone()
+        };
+        root.join("runs").join(name)
+    }))?;
     // Before anything is printed or written: a cluster that does not answer is refused here.
     let exec = args.exec.executor(&root, args.workers, &[out.as_path()])?;
     let plan = request::eval_plan(&preset, args.tasks.as_deref(), args.embodiments.as_deref())?;
@@ -119,13 +135,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.yes,
     )?;
     eprintln!("plan: {planned} trials");
-    let req_preset_eval_seed = preset.eval_seed;
+    let (seed_base, preset_eval_seed) = if args.tuning {
+        (preset.tuning.seed_base, preset.tuning.eval_seed)
+    } else {
+        (0, preset.eval_seed)
+    };
     let req = RunRequest {
         preset,
         methods,
         baselines,
         seeds,
-        eval_seed: args.eval_seed.unwrap_or(req_preset_eval_seed),
+        seed_base,
+        eval_seed: args.eval_seed.unwrap_or(preset_eval_seed),
         trials,
         out,
         record,

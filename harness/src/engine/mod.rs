@@ -125,6 +125,9 @@ pub struct RunRequest {
     /// reused from the policy cache ([`policy_cache`]).
     pub baselines: Vec<String>,
     pub seeds: u64,
+    /// First training seed: the run trains seeds `seed_base..seed_base + seeds` (0 for a
+    /// reported run, the preset's `tuning.seed_base` for `--tuning`).
+    pub seed_base: u64,
     /// The evaluation seed (`--eval-seed`, else the preset's): the episodes every trial runs.
     pub eval_seed: u64,
     pub trials: u64,

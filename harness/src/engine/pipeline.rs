@@ -92,7 +92,7 @@ fn open_folder(
     let meta = RunMeta {
         preset: preset.name.clone(),
         methods: req.methods.clone(),
-        seeds: (0..req.seeds).collect(),
+        seeds: (req.seed_base..req.seed_base + req.seeds).collect(),
         trials: req.trials,
         tasks: plan.tasks.clone(),
         embodiments: embodiments_of(plan),
@@ -216,7 +216,7 @@ fn policy_jobs(
     let jobs = train_jobs(
         &req.preset,
         &req.methods,
-        0..req.seeds,
+        req.seed_base..req.seed_base + req.seeds,
         &strategy,
         &table.datasets,
         &corpus.prepared.heldout,

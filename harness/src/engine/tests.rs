@@ -225,6 +225,7 @@ fn fixture(methods: &[&str], trials: u64) -> Fixture {
         methods: methods.iter().map(|m| m.to_string()).collect(),
         baselines: Vec::new(),
         seeds: 1,
+        seed_base: 0,
         eval_seed: 0,
         trials,
         out: root.join("run"),
