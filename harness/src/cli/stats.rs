@@ -135,7 +135,7 @@ fn aa(a: AaArgs) -> anyhow::Result<()> {
             BenchError::invalid("--seeds/--trials/--cells", "each must be at least 1").into(),
         );
     }
-    if !(0.0..=1.0).contains(&a.p) || !(a.between_sd >= 0.0) {
+    if !(0.0..=1.0).contains(&a.p) || a.between_sd.is_nan() || a.between_sd < 0.0 {
         return Err(BenchError::invalid(
             "--p/--between-sd",
             format!(

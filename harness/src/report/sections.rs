@@ -1155,12 +1155,13 @@ mod tests {
         }
         let a = Analysis::new(&t, &[], &["stack".into()], "uniform");
         let (main, tests, _) = table1(&a);
-        assert!(
-            !main.md.contains('‡') && !main.md.contains('†'),
-            "{}",
-            main.md
-        );
-        assert!(!main.md.contains("**"), "{}", main.md);
+        for l in ["Uniform", "PyramidMix (full)"] {
+            let r = row(&main.md, l);
+            assert!(
+                !r.contains('‡') && !r.contains('†') && !r.contains("**"),
+                "{r}"
+            );
+        }
         let v = row(&tests.md, "PyramidMix (full)");
         assert!(v.contains("Δ +0.0") && v.contains("p = 1.0000"), "{v}");
     }

@@ -263,7 +263,8 @@ mod tests {
         let a = Analysis::new(&t, &[], &["stack".into()], "uniform");
         let r = rows(&a, Split::Seen);
         assert_eq!(r.len(), 2);
-        let (u, p) = (&r[0], &r[1]);
+        let find = |l: &str| r.iter().find(|x| x.label == l).unwrap();
+        let (u, p) = (find("Uniform"), find("PyramidMix (full)"));
         assert!(u.diff.is_none() && p.mark == "‡");
         // pyramidmix 0.75, 0.775, 0.725: sd 0.025, t_{0.975,2} = 4.302652729749464.
         let h = 4.302_652_729_749_464 * 0.025 / 3f64.sqrt();

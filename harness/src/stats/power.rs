@@ -97,7 +97,7 @@ pub fn mde_seeds(
 /// probability `power` when δ = (t_{1−α,ν} + t_{power,ν})·sd·sqrt(1/n + 1/k) (the same shifted-t
 /// approximation as [`mde_seeds`]). `None` below 2 baseline seeds, with no gate seed, or sd ≤ 0.
 pub fn mde_drop_seeds(sd: f64, n: u64, k: u64, alpha: f64, power: f64) -> Option<f64> {
-    if n < 2 || k == 0 || !(sd > 0.0) || !valid_level(alpha) || !valid_level(power) {
+    if n < 2 || k == 0 || sd.is_nan() || sd <= 0.0 || !valid_level(alpha) || !valid_level(power) {
         return None;
     }
     let df = (n + k - 2) as f64;

@@ -189,7 +189,7 @@ pub fn seed_test(base: &[f64], new: &[f64]) -> Option<(f64, f64, f64)> {
     let vb = sample_var(base)?;
     let vy = sample_var(new).unwrap_or(0.0);
     let df = (n + k - 2) as f64;
-    let sp2 = ((n - 1) as f64 * vb + (k.saturating_sub(1)) as f64 * vy) / df;
+    let sp2 = ((n - 1) as f64 * vb + k.saturating_sub(1) as f64 * vy) / df;
     if sp2 <= 0.0 {
         return None;
     }

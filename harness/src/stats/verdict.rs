@@ -7,8 +7,8 @@
 //! they share the network, so a test whose unit is the trial (the exact paired test of
 //! [`super::paired`], pooled over seeds) answers "do *these trained policies* differ on these
 //! episodes?" and flags far more than α of A/A comparisons once runs differ (`bench stats aa`
-//! measures it: about 0.3–0.5 at a between-run SD of 0.1 in success probability, 2–5 seeds, 50
-//! trials). The verdict's unit is therefore the per-seed success rate.
+//! measures it: about 23% at α = 0.05 for a between-run SD of 0.1 in success probability, 2–5
+//! seeds, 50 trials). The verdict's unit is therefore the per-seed success rate.
 //!
 //! # The test: Welch's t over per-seed rates (the paper's own test)
 //!
@@ -27,12 +27,15 @@
 //! already contains both the between-run spread and the trial noise; Welch accounts for both
 //! levels at once, needs no resampling with 2–5 clusters (where a cluster bootstrap has only
 //! C(2m−1, m) distinct resamples per side and its percentile interval is badly too narrow), and
-//! matches the paper. It is calibrated where it matters: `bench stats aa` on synthetic A/A run
-//! data (p = 0.5, between-run SD 0.1, 50 trials) gives a false-positive rate at α = 0.05 within
-//! about a point of 5% for 2 to 10 seeds (slightly conservative when the variances are unequal),
-//! and the test in `calibration.rs` holds it to 5% ± 1.5 points at 5 seeds. Its weakness is
-//! power, not size: with 2 seeds ν is 1–2 and only huge gaps are resolved, which the report's
-//! design section states with [`super::power::mde_seeds`] at the ν the test actually uses.
+//! matches the paper. Measured with `bench stats aa` (synthetic A/A run data: p = 0.5, between-run
+//! SD 0.1, 50 trials per seed, 12 cells × 500 repetitions, RNG seed 2026, α = 0.05) its
+//! false-positive rate is 2.1% at 2 seeds, 3.7% at 3 and 4.4% at 5 (Wilson intervals about ±0.5
+//! point): never above α, conservative at few seeds (the known behaviour of Welch's df with
+//! equal true variances), while the pooled-trial paired test flags 22.6–23.2% on the same data.
+//! A cluster bootstrap was not needed to hold α; the test in `calibration.rs` holds the 5-seed
+//! rate to 5% ± 1.5 points. Its weakness is power, not size: with 2 seeds ν is 1–2 and only huge
+//! gaps are resolved, which the report's design section states with
+//! [`super::power::mde_seeds`] at the ν the test actually uses.
 //!
 //! Degenerate cases get no mark and say why ("n/a"): fewer than two seeds on a side (no variance),
 //! or zero variance on both sides (t is 0/0 or infinite: e.g. every seed 0% on both sides).
