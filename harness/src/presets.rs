@@ -368,17 +368,10 @@ mod tests {
             assert_eq!(p.name, n);
         }
         let d = load("default").unwrap();
-        // Issue 15's comparison rows over at least 2 seeds; the oracle row stays reachable.
-        assert_eq!(d.seeds, 2);
-        assert_eq!(
-            d.baselines,
-            [
-                "uniform",
-                "quality-filter",
-                "temperature",
-                "pyramidmix-static"
-            ]
-        );
+        // The verdict's unit is the training run: at least 5 seeds per method (the paper's
+        // design), Uniform beside the method; the oracle row stays reachable.
+        assert!(d.seeds >= 5, "{} seeds", d.seeds);
+        assert_eq!(d.baselines, ["uniform"]);
         assert!(d.oracle.is_some());
         assert_eq!(
             d.trials * d.seeds,
@@ -392,7 +385,7 @@ mod tests {
         let default = load("default").unwrap();
         assert_eq!(
             default.robot_selection(None),
-            (Some("Panda,UR5e".to_string()), 0)
+            (Some("Panda,UR5e,Kinova3".to_string()), 0)
         );
         assert_eq!(
             default.robot_selection(Some("Jaco")),
