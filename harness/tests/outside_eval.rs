@@ -88,6 +88,7 @@ fn outside_expert_reproduces_the_expert_controller_on_the_same_trials() {
                 },
                 max_steps: None,
                 record: None,
+                step_budget_s: None,
             }
         })
         .collect();

@@ -55,6 +55,11 @@ pub struct Args {
     /// Rerun recordings of the first N trials per cell, or `all` (default: the preset's).
     #[arg(long)]
     pub record: Option<String>,
+    /// Seconds a trial may take per control step: a trial still running after its step limit
+    /// (plus the reset) times this ends as the policy's failed trial, or as a fault when the
+    /// simulator hung (default 0.25).
+    #[arg(long, value_parser = common::positive_seconds)]
+    pub step_budget: Option<f64>,
     /// Run a very large plan (over a million trials).
     #[arg(long)]
     pub yes: bool,
@@ -123,6 +128,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         eval_seed: args.eval_seed.unwrap_or(preset.eval_seed),
         trials,
         max_steps: (preset.max_steps > 0).then_some(preset.max_steps),
+        step_budget_s: args.step_budget,
         record,
         out: out.clone(),
         command: std::env::args().collect::<Vec<_>>().join(" "),
@@ -157,5 +163,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None,
     );
     println!("results in {}", out.display());
-    crate::engine::fault_summary(&rep.trials)
+    crate::engine::fault_summary(&rep.trials)?;
+    all_errored(&rep.trials)
+}
+
+/// An evaluation whose every trial ended with an error measured nothing: an error of the run.
+pub fn all_errored(trials: &[crate::results::TrialRecord]) -> anyhow::Result<()> {
+    let errored = trials.iter().filter(|t| t.error.is_some()).count();
+    if errored > 0 && errored == trials.len() {
+        let first = trials.iter().find_map(|t| t.error.as_deref()).unwrap_or("");
+        anyhow::bail!(
+            "every trial ({errored}) ended with an error, nothing was measured; first: {first}"
+        );
+    }
+    Ok(())
 }

@@ -443,6 +443,7 @@ fn unit(spec: &EnvSpec, seed: u64) -> EpisodeJob {
         },
         max_steps: None,
         record: None,
+        step_budget_s: None,
     }
 }
 

@@ -158,6 +158,7 @@ impl TrialCells<'_> {
                             seed,
                             trial: t,
                         }),
+                        step_budget_s: None,
                     },
                 });
             }
@@ -186,6 +187,21 @@ pub fn write_episode_blueprint(record_dir: &std::path::Path) -> Result<()> {
 pub fn trial_record(unit: &EvalUnit, outcome: executor::UnitResult<EpisodeOutcome>) -> TrialRecord {
     let (o, fault) = match outcome {
         Ok(o) => (o, None),
+        // The outside policy hung or ended its process: its failed trial, with the reason.
+        Err(e) if e.starts_with(crate::workers::watchdog::POLICY_TAG) => (
+            EpisodeOutcome {
+                success: false,
+                steps: 0,
+                ret: 0.0,
+                progress: 0.0,
+                wall_s: 0.0,
+                error: Some(format!(
+                    "policy {}",
+                    &e[crate::workers::watchdog::POLICY_TAG.len()..]
+                )),
+            },
+            None,
+        ),
         Err(e) => (
             EpisodeOutcome {
                 success: false,
@@ -221,12 +237,26 @@ pub fn trial_record(unit: &EvalUnit, outcome: executor::UnitResult<EpisodeOutcom
 pub fn run_trials(cx: &Context, units: &[EvalUnit], log: &mut TrialLog) -> Result<usize> {
     let jobs: Vec<EpisodeJob> = units.iter().map(|u| u.job.clone()).collect();
     let mut write_err = None;
+    let mut factory_err = None;
     executor::run(cx.exec, &jobs, |i, r| {
+        // The outside policy's factory failed: one error of the run, no trial logged.
+        if let Err(e) = &r {
+            if let Some(why) = e.strip_prefix(crate::workers::watchdog::FACTORY_TAG) {
+                factory_err.get_or_insert_with(|| why.to_string());
+                return;
+            }
+        }
         if let Err(e) = log.append(trial_record(&units[i], r)) {
             write_err.get_or_insert(e);
         }
         progress::unit(cx.reporter, Stage::Trials, None);
     })?;
+    if let Some(why) = factory_err {
+        return Err(crate::errors::BenchError::invalid(
+            "--policy",
+            format!("the policy's factory failed in a worker: {why}"),
+        ));
+    }
     match write_err {
         Some(e) => Err(e),
         None => Ok(units.len()),

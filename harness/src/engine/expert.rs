@@ -49,6 +49,7 @@ pub fn expert_check(
                 },
                 max_steps: None,
                 record: None,
+                step_budget_s: None,
             });
         }
     }

@@ -33,6 +33,8 @@ pub struct OutsideRequest {
     pub eval_seed: u64,
     pub trials: u64,
     pub max_steps: Option<u64>,
+    /// Seconds a trial may take per control step (its deadline: the step limit times this).
+    pub step_budget_s: Option<f64>,
     pub record: u64,
     pub out: PathBuf,
     pub command: String,
@@ -185,10 +187,13 @@ pub fn evaluate_outside(
         record: req.record,
         record_dir: &record_dir,
     };
-    let units = cells.units(plan, log.done(), |p| ControllerSpec::Outside {
+    let mut units = cells.units(plan, log.done(), |p| ControllerSpec::Outside {
         policy: req.policy.clone(),
         task_text: plan.task_text.get(&p.task).cloned(),
     });
+    for u in &mut units {
+        u.job.step_budget_s = req.step_budget_s;
+    }
     if req.record > 0 && !units.is_empty() {
         write_episode_blueprint(&record_dir)?;
     }

@@ -6,6 +6,7 @@ use crate::sim::{
     run_episode, Controller, EnvSpec, EpisodeOptions, EpisodeOutcome, ExpertController,
     PolicyController, Step,
 };
+use crate::workers::watchdog::{self, Blame};
 use crate::workers::{Job, WorkerContext};
 use numpy::{PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
@@ -58,6 +59,34 @@ pub struct EpisodeJob {
     /// Write a rerun recording of this episode.
     #[serde(default)]
     pub record: Option<RecordSpec>,
+    /// Seconds the episode may take per control step (its deadline: step limit + 1 times this;
+    /// None: [`crate::workers::watchdog::DEFAULT_STEP_BUDGET_S`]).
+    #[serde(default)]
+    pub step_budget_s: Option<f64>,
+}
+
+/// An outside policy's controller, with its `reset()`/`act()` marked as the policy's phase: a
+/// hang or a process exit there is the policy's failed trial ([`watchdog::classify`]).
+struct PolicyPhase<'py> {
+    inner: Box<dyn Controller<'py> + 'py>,
+    steps: u64,
+}
+
+impl<'py> Controller<'py> for PolicyPhase<'py> {
+    fn reset(&mut self, obs: &crate::sim::Observation<'py>, seed: u64) -> Result<()> {
+        watchdog::enter("policy reset()", Blame::Policy, 0);
+        let r = self.inner.reset(obs, seed);
+        watchdog::enter("the simulator", Blame::Infra, 0);
+        r
+    }
+
+    fn act(&mut self, obs: &crate::sim::Observation<'py>) -> Result<Bound<'py, PyAny>> {
+        watchdog::enter("policy act()", Blame::Policy, self.steps);
+        let r = self.inner.act(obs);
+        watchdog::enter("the simulator", Blame::Infra, self.steps);
+        self.steps += 1;
+        r
+    }
 }
 
 /// Where and under which identity an episode is recorded.
@@ -74,7 +103,8 @@ impl Job for EpisodeJob {
     type Output = EpisodeOutcome;
 
     fn run(self, ctx: &mut WorkerContext) -> anyhow::Result<EpisodeOutcome> {
-        Python::attach(|py| -> Result<EpisodeOutcome> {
+        watchdog::arm(watchdog::SETUP_DEADLINE, "setup", Blame::Infra);
+        Python::attach(|py| -> anyhow::Result<EpisodeOutcome> {
             let mut controller: Box<dyn Controller<'_>> = match &self.controller {
                 ControllerSpec::Expert { params } => {
                     let env = ctx.env(py, &self.env)?;
@@ -96,15 +126,21 @@ impl Job for EpisodeJob {
                         "outside:{}",
                         serde_json::to_string(policy).unwrap_or_else(|_| policy.spec.clone())
                     );
-                    let obj = ctx.object(py, &key, |py| {
-                        let m = crate::python::import(py, "policies.outside")?;
-                        let kw = pyo3::types::PyDict::new(py);
-                        kw.set_item("checkpoint", policy.checkpoint.as_deref())
-                            .and_then(|_| kw.set_item("search_path", &policy.search_path))
-                            .map_err(|e| py_err(py, "outside policy options", e))?;
-                        m.call_method("OutsideAdapter", (policy.spec.as_str(),), Some(&kw))
-                            .map_err(|e| py_err(py, &format!("load policy {}", policy.spec), e))
-                    })?;
+                    watchdog::enter("policy factory", Blame::Factory, 0);
+                    let obj = ctx
+                        .object(py, &key, |py| {
+                            let m = crate::python::import(py, "policies.outside")?;
+                            let kw = pyo3::types::PyDict::new(py);
+                            kw.set_item("checkpoint", policy.checkpoint.as_deref())
+                                .and_then(|_| kw.set_item("search_path", &policy.search_path))
+                                .map_err(|e| py_err(py, "outside policy options", e))?;
+                            m.call_method("OutsideAdapter", (policy.spec.as_str(),), Some(&kw))
+                                .map_err(|e| py_err(py, &format!("load policy {}", policy.spec), e))
+                        })
+                        .map_err(|e| {
+                            anyhow::anyhow!("{}{}: {e}", watchdog::FACTORY_TAG, policy.spec)
+                        })?;
+                    watchdog::enter("setup", Blame::Infra, 0);
                     let episode = obj
                         .call_method1(
                             "episode",
@@ -117,9 +153,22 @@ impl Job for EpisodeJob {
                             ),
                         )
                         .map_err(|e| py_err(py, "outside policy episode", e))?;
-                    Box::new(ExpertController::new(episode))
+                    Box::new(PolicyPhase {
+                        inner: Box::new(ExpertController::new(episode)),
+                        steps: 0,
+                    })
                 }
             };
+            // The episode's own deadline: its step limit (and the reset) times the budget.
+            let limit = self.max_steps.unwrap_or(ctx.env(py, &self.env)?.max_steps);
+            let budget = self
+                .step_budget_s
+                .unwrap_or(watchdog::DEFAULT_STEP_BUDGET_S);
+            watchdog::arm(
+                watchdog::trial_deadline(limit, budget),
+                "the simulator",
+                Blame::Infra,
+            );
             let opts = EpisodeOptions {
                 max_steps: self.max_steps,
                 check_actions: true,
@@ -215,6 +264,5 @@ impl Job for EpisodeJob {
             }
             Ok(out)
         })
-        .map_err(Into::into)
     }
 }

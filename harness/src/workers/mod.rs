@@ -9,6 +9,7 @@ mod context;
 mod pool;
 mod protocol;
 pub mod registry;
+pub mod watchdog;
 mod worker;
 
 pub use crate::executor::UnitResult;

@@ -166,6 +166,8 @@ fn spawn(slot: usize, opts: &PoolOptions) -> std::result::Result<Proc, String> {
         None => std::env::current_exe().map_err(|e| format!("cannot find own binary: {e}"))?,
     };
     let log = opts.log_dir.join(format!("worker-{slot}.log"));
+    // No phase of a previous worker of this slot is read as this one's.
+    let _ = std::fs::remove_file(phase_file(opts, slot));
     let err = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
@@ -184,6 +186,7 @@ fn spawn(slot: usize, opts: &PoolOptions) -> std::result::Result<Proc, String> {
             super::worker::PARENT_PID_ENV,
             std::process::id().to_string(),
         )
+        .env(super::watchdog::PHASE_FILE_ENV, phase_file(opts, slot))
         .spawn()
         .map_err(|e| format!("cannot start worker: {e}"))?;
     let stdin = child.stdin.take().ok_or("no worker stdin")?;
@@ -208,6 +211,61 @@ fn spawn(slot: usize, opts: &PoolOptions) -> std::result::Result<Proc, String> {
 
 fn read_reply(r: &mut BufReader<ChildStdout>) -> Option<Reply> {
     read_json_line(r)
+}
+
+/// Where worker `slot` writes its phase ([`super::watchdog`]).
+fn phase_file(opts: &PoolOptions, slot: usize) -> PathBuf {
+    opts.log_dir.join(format!("worker-{slot}.phase"))
+}
+
+/// The reply to a unit, waiting at most until the worker's armed deadline plus
+/// [`super::watchdog::POOL_GRACE`] (the worker ends itself at its deadline; this is the backstop
+/// for one that cannot). `Err(())`: overdue.
+fn read_reply_watched(
+    p: &mut Proc,
+    phase: &std::path::Path,
+) -> std::result::Result<Option<Reply>, ()> {
+    use std::io::BufRead;
+    use std::os::fd::AsRawFd;
+    loop {
+        if !p.stdout.buffer().is_empty() {
+            return Ok(read_reply(&mut p.stdout));
+        }
+        let mut fds = libc::pollfd {
+            fd: p.stdout.get_ref().as_raw_fd(),
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        // SAFETY: one valid pollfd for the duration of the call.
+        let n = unsafe { libc::poll(&mut fds, 1, 1000) };
+        if n > 0 {
+            // Readable or hung up: a whole reply line (the worker flushes each at once) or EOF.
+            let _ = p.stdout.fill_buf();
+            return Ok(read_reply(&mut p.stdout));
+        }
+        if n < 0 && std::io::Error::last_os_error().kind() != std::io::ErrorKind::Interrupted {
+            return Ok(read_reply(&mut p.stdout));
+        }
+        if super::watchdog::read_phase(phase).is_some_and(|ph| super::watchdog::overdue(&ph)) {
+            return Err(());
+        }
+    }
+}
+
+/// The last meaningful line a worker wrote to its log after byte `from` (during one unit): its
+/// error, not a library's informational line.
+fn log_since(path: &std::path::Path, from: u64) -> String {
+    let bytes = std::fs::read(path).unwrap_or_default();
+    let start = (from as usize).min(bytes.len());
+    let text = String::from_utf8_lossy(&bytes[start..]);
+    text.lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && !l.contains("WARNING") && !l.contains(" INFO"))
+        .unwrap_or("no output")
+        .chars()
+        .take(300)
+        .collect()
 }
 
 /// The next non-blank line of `r` parsed as JSON; None at end of stream, on a read error or on a
@@ -275,6 +333,9 @@ fn drive(
             }
         }
         let Some(p) = proc.as_mut() else { continue };
+        let log = opts.log_dir.join(format!("worker-{slot}.log"));
+        let log_from = std::fs::metadata(&log).map(|m| m.len()).unwrap_or(0);
+        let phase = phase_file(opts, slot);
         let req = Request::Run {
             id: idx as u64,
             kind: payloads[idx].kind.clone(),
@@ -287,10 +348,13 @@ fn drive(
                     .and_then(|_| p.stdin.flush())
                     .map_err(|e| e.to_string())
             });
-        let reply = if sent.is_ok() {
-            read_reply(&mut p.stdout)
+        let (reply, overdue) = if sent.is_ok() {
+            match read_reply_watched(p, &phase) {
+                Ok(r) => (r, false),
+                Err(()) => (None, true),
+            }
         } else {
-            None
+            (None, false)
         };
         match reply {
             Some(Reply::Done { output, .. }) => {
@@ -300,19 +364,28 @@ fn drive(
                 let _ = tx.send(Event::Result(idx, Err(reason)));
             }
             Some(Reply::Ready { .. }) | None => {
-                // The worker died (or spoke nonsense): replace it, retry the unit once.
+                // The worker died, spoke nonsense or passed its deadline: replace it; retry
+                // the unit once unless the death was the outside policy's or a deadline's.
                 let mut dead = proc.take().expect("worker present");
                 let _ = dead.child.kill();
                 let status = dead.child.wait().ok();
                 if let Ok(mut v) = pids.lock() {
                     v[slot] = None;
                 }
-                let why = format!(
-                    "worker died ({}): {}",
-                    status.map(|s| s.to_string()).unwrap_or_default(),
-                    log_tail(&opts.log_dir.join(format!("worker-{slot}.log")))
+                let mut ph = super::watchdog::read_phase(&phase);
+                if overdue {
+                    if let Some(ph) = ph.as_mut() {
+                        ph.expired = true;
+                    }
+                }
+                let (why, retry) = super::watchdog::classify(
+                    ph.as_ref(),
+                    &status.map(|s| s.to_string()).unwrap_or_default(),
+                    &log_since(&log, log_from),
                 );
-                if attempts < opts.retries {
+                if !retry {
+                    let _ = tx.send(Event::Result(idx, Err(why)));
+                } else if attempts < opts.retries {
                     if let Ok(mut q) = queue.lock() {
                         q.push_front((idx, attempts + 1));
                     }

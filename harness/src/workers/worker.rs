@@ -63,6 +63,7 @@ pub fn worker_main(root: PathBuf, index: usize) -> Result<()> {
         fd
     };
     exit_with_parent(index);
+    super::watchdog::start(index);
     // SAFETY: proto_fd is a fresh descriptor owned by this File from here on.
     let mut out = std::io::BufWriter::new(unsafe { std::fs::File::from_raw_fd(proto_fd) });
     let send = |out: &mut std::io::BufWriter<std::fs::File>, r: &Reply| -> Result<()> {
@@ -105,6 +106,7 @@ pub fn worker_main(root: PathBuf, index: usize) -> Result<()> {
                     Ok(output) => Reply::Done { id, output },
                     Err(reason) => Reply::Failed { id, reason },
                 };
+                super::watchdog::disarm();
                 send(&mut out, &reply)?;
             }
         }
