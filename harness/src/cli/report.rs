@@ -42,6 +42,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Completeness::Complete => {}
         }
     }
+    if let Some(note) = eval_seed_note(&report::primary_runs(&runs)) {
+        eprintln!("note: {note}");
+    }
     if let Some(note) = report::fingerprint_note(&report::primary_runs(&runs)) {
         eprintln!("warning: {note}");
     }
@@ -55,6 +58,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         r.figures.len()
     );
     Ok(())
+}
+
+/// Runs of different evaluation seeds met different episodes under the same trial keys: their
+/// trials are pooled as more episodes of each cell (a trial is its key and its trial seed), and
+/// this says so.
+pub fn eval_seed_note(runs: &[&RunFolder]) -> Option<String> {
+    let seeds: std::collections::BTreeSet<u64> =
+        runs.iter().filter_map(|r| r.meta.eval_seed).collect();
+    if seeds.len() < 2 {
+        return None;
+    }
+    let list: Vec<String> = seeds.iter().map(u64::to_string).collect();
+    let n: usize = runs.iter().map(|r| r.trials.len()).sum();
+    Some(format!(
+        "the runs have evaluation seeds {}: different episodes, pooled as more episodes of each cell ({n} trials)",
+        list.join(", ")
+    ))
 }
 
 #[derive(Debug, PartialEq)]

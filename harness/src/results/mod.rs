@@ -14,6 +14,7 @@
 //! [`TrialRecord`] per finished trial and call [`append_trial`]; before (re)starting, read
 //! [`read_trials`] and skip every [`TrialKey`] already present (resume); at the end call
 //! [`write_summary`]. Nothing counts twice: [`build_summary`] keeps the first record of each key.
+pub mod admit;
 pub mod baseline;
 pub mod fingerprint;
 
@@ -378,6 +379,14 @@ pub fn append_lines(path: &Path, bytes: &[u8]) -> Result<()> {
 /// Reads `trials.jsonl`. A last line cut short by a kill (no trailing newline, not valid JSON) is
 /// ignored; any other bad line is an error naming its line number.
 pub fn read_trials(run_dir: &Path) -> Result<Vec<TrialRecord>> {
+    Ok(read_trials_numbered(run_dir)?
+        .into_iter()
+        .map(|(_, r)| r)
+        .collect())
+}
+
+/// [`read_trials`] with each record's line number (1-based).
+pub fn read_trials_numbered(run_dir: &Path) -> Result<Vec<(usize, TrialRecord)>> {
     let path = run_dir.join(TRIALS_FILE);
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,
@@ -392,7 +401,7 @@ pub fn read_trials(run_dir: &Path) -> Result<Vec<TrialRecord>> {
             continue;
         }
         match serde_json::from_str::<TrialRecord>(line) {
-            Ok(r) => out.push(r),
+            Ok(r) => out.push((i + 1, r)),
             Err(_) if i + 1 == lines.len() && !complete_last => {}
             Err(e) => {
                 return Err(BenchError::Config {
@@ -444,8 +453,10 @@ pub struct Counts {
     pub errors: u64,
 }
 
-/// The one pass that pools trial outcomes: every trial key counted once (its first outcome
-/// record; faulted records are not outcomes), into each of the groups `groups(record)` names.
+/// The one pass that pools trial outcomes: every trial counted once (its first outcome record;
+/// faulted records are not outcomes), into each of the groups `groups(record)` names. A trial
+/// is its key and its episode (the trial seed): runs of other evaluation seeds met other
+/// episodes under the same keys, and pool as more episodes.
 pub fn pool_trials<K: Ord>(
     trials: &[TrialRecord],
     mut groups: impl FnMut(&TrialRecord) -> Vec<K>,
@@ -454,7 +465,7 @@ pub fn pool_trials<K: Ord>(
     let mut seen = HashSet::new();
     for t in trials
         .iter()
-        .filter(|t| t.fault.is_none() && seen.insert(t.key()))
+        .filter(|t| t.fault.is_none() && seen.insert((t.key(), t.trial_seed)))
     {
         for k in groups(t) {
             let c = out.entry(k).or_default();
@@ -519,7 +530,7 @@ pub struct TrialLog {
 impl TrialLog {
     /// The log of `run_dir` (empty when there is none yet).
     pub fn open(run_dir: &Path) -> Result<TrialLog> {
-        let records = read_trials(run_dir)?;
+        let records = admit::read_admitted(run_dir)?;
         Ok(TrialLog {
             dir: run_dir.to_path_buf(),
             done: done_keys(&records),
@@ -673,7 +684,7 @@ impl RunFolder {
                 format!("{} has no {TRIALS_FILE}", dir.display()),
             ));
         }
-        let all = read_trials(dir)?;
+        let all = admit::admit(dir, &meta, read_trials_numbered(dir)?)?;
         let trials = dedup_trials(&all);
         let faults = open_faults(&all);
         let q = dir.join(QUALITY_FILE);
