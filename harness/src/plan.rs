@@ -43,6 +43,10 @@ pub struct Rates {
     /// When and under what load the rates were measured.
     pub measured_at: String,
     pub load_average: String,
+    /// The key of the calibration ([`rates_key`]): a file copied over another preset's entry
+    /// is not used.
+    #[serde(default)]
+    pub key: String,
 }
 
 /// One stage of the plan.
@@ -185,6 +189,15 @@ fn mean(xs: impl Iterator<Item = f64>) -> f64 {
 
 /// Where a preset's calibration is cached: keyed by everything the rates depend on.
 pub fn rates_path(root: &Path, preset: &Preset) -> PathBuf {
+    crate::paths::cache_dir(root).join("plan").join(format!(
+        "{}-{}.json",
+        preset.name,
+        rates_key(preset)
+    ))
+}
+
+/// The key of a preset's calibration: a hash of everything the rates depend on.
+pub fn rates_key(preset: &Preset) -> String {
     let key = serde_json::json!({
         "policy": preset.policy_json(),
         "batch": preset.train.batch,
@@ -200,15 +213,53 @@ pub fn rates_path(root: &Path, preset: &Preset) -> PathBuf {
     })
     .to_string();
     let hash = crate::seed::derive(&["plan-rates".into(), key.as_str().into()]);
-    crate::paths::cache_dir(root)
-        .join("plan")
-        .join(format!("{}-{hash:016x}.json", preset.name))
+    format!("{hash:016x}")
 }
 
-/// The cached rates of `preset`, if measured before.
-pub fn cached_rates(root: &Path, preset: &Preset) -> Option<Rates> {
-    let bytes = std::fs::read(rates_path(root, preset)).ok()?;
-    serde_json::from_slice(&bytes).ok()
+/// The cached rates of `preset`, if measured before and usable: its own key and every rate a
+/// positive finite number. A bad entry is named in one line (`warn`), moved aside
+/// (`<file>.bad-<pid>`) and not used, so the rates are measured again.
+pub fn cached_rates(root: &Path, preset: &Preset, warn: &mut dyn FnMut(String)) -> Option<Rates> {
+    let path = rates_path(root, preset);
+    let bytes = std::fs::read(&path).ok()?;
+    let why = match serde_json::from_slice::<Rates>(&bytes) {
+        Err(e) => format!("unreadable ({e})"),
+        Ok(r) => match rates_problem(&r, &rates_key(preset)) {
+            None => return Some(r),
+            Some(why) => why,
+        },
+    };
+    let aside = path.with_extension(format!("json.bad-{}", std::process::id()));
+    let moved = match std::fs::rename(&path, &aside) {
+        Ok(()) => format!("moved aside to {}", aside.display()),
+        Err(e) => format!("not moved aside ({e})"),
+    };
+    warn(format!(
+        "plan rates {} are not usable: {why}; {moved}, measuring again",
+        path.display()
+    ));
+    None
+}
+
+/// Why cached rates are not the calibration of `key`, or not plausible.
+fn rates_problem(r: &Rates, key: &str) -> Option<String> {
+    if r.key != key {
+        return Some(format!("their key is '{}', not {key}", r.key));
+    }
+    let mut values = vec![
+        ("train_step_s", r.train_step_s),
+        ("proxy_step_s", r.proxy_step_s),
+        ("control_step_s", r.control_step_s),
+        ("collect_episode_s", r.collect_episode_s),
+    ];
+    values.extend(r.steps_per_trial.iter().map(|(k, v)| (k.as_str(), *v)));
+    if let Some((k, v)) = values.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+        return Some(format!("{k} = {v} is not a positive finite number"));
+    }
+    if !(r.proxy_fixed_s.is_finite() && r.proxy_fixed_s >= 0.0) {
+        return Some(format!("proxy_fixed_s = {} is negative", r.proxy_fixed_s));
+    }
+    None
 }
 
 /// Measures the rates on `cx.exec` (give it one worker: the rates are per core) and caches them.
@@ -362,6 +413,7 @@ pub fn calibrate(cx: &Context, preset: &Preset, eval: &EvalPlan) -> Result<Rates
             collect_dataset: c.name.clone(),
             measured_at: engine::now_rfc3339(),
             load_average: format!("{load_before} -> {}", load_average()),
+            key: rates_key(preset),
         })
     })();
     let _ = std::fs::remove_dir_all(&scratch);
@@ -423,6 +475,7 @@ mod tests {
             collect_dataset: String::new(),
             measured_at: String::new(),
             load_average: String::new(),
+            key: String::new(),
         }
     }
 

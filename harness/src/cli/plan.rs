@@ -61,7 +61,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     let cached = (!args.recalibrate)
-        .then(|| crate::plan::cached_rates(&root, &preset))
+        .then(|| crate::plan::cached_rates(&root, &preset, &mut |w| eprintln!("warning: {w}")))
         .flatten();
     let rates = match cached {
         Some(r) => r,

@@ -164,7 +164,8 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
     for j in jobs {
         if let Some(k) = keyer.as_ref().filter(|_| req.baselines.contains(&j.method)) {
             let parts = k.parts(&j);
-            if let Some(e) = reuse::load(cx.root, &reuse::key_of(&parts), expected)? {
+            let mut warn = |w: String| cx.reporter.report(Event::Warning(w));
+            if let Some(e) = reuse::load_checked(cx.root, &parts, &j.method, j.seed, &mut warn)? {
                 hits.push(e);
                 continue;
             }
@@ -271,11 +272,9 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalPlan) -> anyhow::Result<Ru
     ));
     // Baselines trained and fully evaluated here go into the cache for the next run.
     for (m, s, parts) in &fresh {
-        let mine: Vec<TrialRecord> = log
-            .records()
-            .iter()
-            .filter(|t| &t.method == m && t.seed == *s && t.fault.is_none())
-            .cloned()
+        let mine: Vec<TrialRecord> = results::dedup_trials(log.records())
+            .into_iter()
+            .filter(|t| &t.method == m && t.seed == *s)
             .collect();
         let Some(o) = outs.iter().find(|o| &o.method == m && o.seed == *s) else {
             continue;

@@ -38,9 +38,13 @@ fn hex(d: &[u8]) -> String {
     d.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// The corpus fingerprint: SHA-256 over each dataset folder's name and
+/// The files a policy's normaliser reads (`policies/normalize.py`).
+pub const NORMALISER_FILES: [&str; 2] = ["meta/stats.json", "meta/stats_by_embodiment.json"];
+
+/// The corpus fingerprint: SHA-256 over each dataset folder's name,
 /// `meta/pyramidbench.json` (a folder without one, e.g. an imported dataset, enters with its
-/// `meta/info.json`), training datasets then held-out ones.
+/// `meta/info.json`) and the normaliser's files ([`NORMALISER_FILES`]), training datasets then
+/// held-out ones.
 pub fn corpus_fingerprint(datasets: &[String], heldout: &[String]) -> Result<String> {
     let mut h = Sha256::new();
     for (kind, paths) in [("train", datasets), ("heldout", heldout)] {
@@ -64,6 +68,15 @@ pub fn corpus_fingerprint(datasets: &[String], heldout: &[String]) -> Result<Str
                 h.update(std::fs::read(&m).map_err(|e| BenchError::io(&m, e))?);
             }
             h.update([0u8]);
+            // The normaliser's statistics: training reads them, an edit changes the policy.
+            for f in NORMALISER_FILES {
+                let m = dir.join(f);
+                if m.is_file() {
+                    h.update(f.as_bytes());
+                    h.update(std::fs::read(&m).map_err(|e| BenchError::io(&m, e))?);
+                }
+                h.update([0u8]);
+            }
         }
     }
     Ok(hex(&h.finalize()))
@@ -212,22 +225,157 @@ const ENTRY_FILE: &str = "entry.json";
 const TRAIN_FILE: &str = "train.json";
 const WEIGHTS_FILE: &str = "weights.csv";
 
-/// The entry of `key` when there is a whole one holding `expected` trials.
-pub fn load(root: &Path, key: &str, expected: usize) -> Result<Option<Entry>> {
-    let dir = cache_root(root).join(key);
-    if !dir.join(ENTRY_FILE).is_file() {
+const CHECKSUM_FILE: &str = "checksum.json";
+
+/// `checksum.json`: whose entry this is and a hash of its content, written before `entry.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Checksum {
+    key: String,
+    method: String,
+    seed: u64,
+    eval_seed: u64,
+    /// SHA-256 over `trials.jsonl`, `weights.csv` and `train.json`.
+    content: String,
+}
+
+fn content_sha(dir: &Path) -> Result<String> {
+    let mut h = Sha256::new();
+    for f in [results::TRIALS_FILE, WEIGHTS_FILE, TRAIN_FILE] {
+        let p = dir.join(f);
+        let bytes = std::fs::read(&p).map_err(|e| BenchError::io(&p, e))?;
+        h.update((bytes.len() as u64).to_le_bytes());
+        h.update(bytes);
+    }
+    Ok(hex(&h.finalize()))
+}
+
+/// The entry of `parts` (for `method`, `seed`) when there is one and it is whole and its own:
+/// `entry.json` is these key parts, `checksum.json` names this key, method, seed and evaluation
+/// seed and matches the content, and `trials.jsonl` holds exactly the planned trials (each
+/// (cell, trial) once, no fault, every trial seed the episode of (eval seed, task, robot,
+/// trial)). An entry that fails any of these is named in one line (`warn`), moved aside
+/// (`<key>.bad-<time>`) and not used, so the baseline is trained again and stored anew.
+pub fn load_checked(
+    root: &Path,
+    parts: &KeyParts,
+    method: &str,
+    seed: u64,
+    warn: &mut dyn FnMut(String),
+) -> Result<Option<Entry>> {
+    let key = key_of(parts);
+    let dir = cache_root(root).join(&key);
+    if !dir.exists() {
         return Ok(None);
     }
-    let trials = results::read_trials(&dir)?;
-    if trials.len() != expected || trials.iter().any(|t| t.fault.is_some()) {
-        return Ok(None);
+    match check_entry(&dir, &key, parts, method, seed) {
+        Ok(e) => Ok(Some(e)),
+        Err(why) => {
+            let stamp = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_nanos())
+                .unwrap_or(0);
+            let aside = cache_root(root).join(format!("{key}.bad-{stamp}"));
+            let moved = match std::fs::rename(&dir, &aside) {
+                Ok(()) => format!("moved aside to {}", aside.display()),
+                Err(e) => format!("not moved aside ({e})"),
+            };
+            warn(format!(
+                "baseline cache entry {} is not usable: {why}; {moved}, training {method} seed {seed} again",
+                dir.display()
+            ));
+            Ok(None)
+        }
     }
-    Ok(Some(Entry {
+}
+
+fn check_entry(
+    dir: &Path,
+    key: &str,
+    parts: &KeyParts,
+    method: &str,
+    seed: u64,
+) -> std::result::Result<Entry, String> {
+    let stored: KeyParts = results::read_json(&dir.join(ENTRY_FILE)).map_err(|e| e.to_string())?;
+    // (Compared by the fields without floats: a JSON round trip need not keep a float's bits.)
+    if (
+        stored.format,
+        &stored.cells,
+        stored.trials,
+        stored.max_steps,
+        stored.eval_seed,
+    ) != (
+        parts.format,
+        &parts.cells,
+        parts.trials,
+        parts.max_steps,
+        parts.eval_seed,
+    ) || (&stored.corpus, &stored.code, &stored.control)
+        != (&parts.corpus, &parts.code, &parts.control)
+    {
+        return Err(format!("{ENTRY_FILE} is another key's"));
+    }
+    let sum: Checksum = results::read_json(&dir.join(CHECKSUM_FILE)).map_err(|e| e.to_string())?;
+    if sum.key != key
+        || sum.method != method
+        || sum.seed != seed
+        || sum.eval_seed != parts.eval_seed
+    {
+        return Err(format!(
+            "{CHECKSUM_FILE} is of {} seed {} (eval seed {}, key {:.12})",
+            sum.method, sum.seed, sum.eval_seed, sum.key
+        ));
+    }
+    if content_sha(dir).map_err(|e| e.to_string())? != sum.content {
+        return Err("its content does not match its checksum (edited or torn)".into());
+    }
+    let trials = results::read_trials(dir).map_err(|e| e.to_string())?;
+    let mut want: std::collections::BTreeSet<(String, String, u64)> = parts
+        .cells
+        .iter()
+        .flat_map(|(_, task, robot)| {
+            (0..parts.trials).map(move |t| (task.clone(), robot.clone(), t))
+        })
+        .collect();
+    let planned = want.len();
+    for t in &trials {
+        let here = format!("{} {} trial {}", t.task, t.embodiment, t.trial);
+        if t.method != method || t.seed != seed || t.fault.is_some() {
+            return Err(format!(
+                "trial {here} is of {} seed {} or a fault",
+                t.method, t.seed
+            ));
+        }
+        if t.trial_seed != crate::seed::trial_seed(parts.eval_seed, &t.task, &t.embodiment, t.trial)
+        {
+            return Err(format!(
+                "trial {here} is not an episode of eval seed {}",
+                parts.eval_seed
+            ));
+        }
+        if !want.remove(&(t.task.clone(), t.embodiment.clone(), t.trial)) {
+            return Err(format!("trial {here} is not planned or logged twice"));
+        }
+    }
+    if !want.is_empty() {
+        return Err(format!(
+            "{} of {planned} planned trials missing",
+            want.len()
+        ));
+    }
+    let train: TrainOutput =
+        results::read_json(&dir.join(TRAIN_FILE)).map_err(|e| e.to_string())?;
+    if train.method != method || train.seed != seed {
+        return Err(format!(
+            "{TRAIN_FILE} is of {} seed {}",
+            train.method, train.seed
+        ));
+    }
+    Ok(Entry {
         key: key.to_string(),
         trials,
-        weights: results::read_weights(&dir.join(WEIGHTS_FILE))?,
-        train: results::read_json(&dir.join(TRAIN_FILE))?,
-    }))
+        weights: results::read_weights(&dir.join(WEIGHTS_FILE)).map_err(|e| e.to_string())?,
+        train,
+    })
 }
 
 /// Stores an entry (unless one is there already): a temporary folder, then a rename, under an
@@ -255,6 +403,14 @@ pub fn store(
     results::append_trials(&tmp, trials)?;
     results::write_weights(&tmp.join(WEIGHTS_FILE), weights)?;
     results::write_json(&tmp.join(TRAIN_FILE), train)?;
+    let sum = Checksum {
+        key: key.clone(),
+        method: train.method.clone(),
+        seed: train.seed,
+        eval_seed: parts.eval_seed,
+        content: content_sha(&tmp)?,
+    };
+    results::write_json(&tmp.join(CHECKSUM_FILE), &sum)?;
     // entry.json last: its presence marks a whole entry.
     results::write_json(&tmp.join(ENTRY_FILE), parts)?;
     if dest.exists() {
