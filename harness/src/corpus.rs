@@ -734,3 +734,39 @@ mod tests {
         assert_eq!(manifest_arg(root, "/abs/b.toml"), "/abs/b.toml");
     }
 }
+
+/// Refuses an import that is a copy (same content hash) or a near-copy (any episode with the same
+/// states and actions) of a dataset the benchmark holds: every held-out and corpus dataset under
+/// `<cache>/corpus/` (`envs/collect/importing/leak.py`). A held-out
+/// dataset imported under a new name would be scored by a proxy trained on its own episodes.
+pub fn check_not_a_copy(root: &Path, path: &Path) -> Result<()> {
+    let mut known = std::collections::BTreeMap::new();
+    let corpus = crate::paths::cache_dir(root).join("corpus");
+    for group in std::fs::read_dir(&corpus).into_iter().flatten().flatten() {
+        for ds in std::fs::read_dir(group.path())
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            let p = ds.path();
+            if p.join("meta/info.json").is_file() {
+                let name = ds.file_name().to_string_lossy().into_owned();
+                let kind = if group.file_name().to_string_lossy().starts_with("heldout") {
+                    "held-out dataset"
+                } else {
+                    "corpus dataset"
+                };
+                known.insert(format!("{kind} {name}"), p.to_string_lossy().into_owned());
+            }
+        }
+    }
+    Python::attach(|py| {
+        pycall(
+            py,
+            "envs.collect.importing.leak",
+            "check_not_a_copy",
+            &serde_json::json!({"path": path.to_string_lossy(), "known": known}),
+        )
+    })
+    .map(|_| ())
+}

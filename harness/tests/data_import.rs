@@ -264,3 +264,31 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
     }
     out
 }
+
+/// Issue 33, case 2: a byte-identical copy of a held-out dataset, or a dataset holding one of its
+/// episodes, is refused by content, whatever its name.
+#[test]
+fn a_copy_of_a_heldout_dataset_is_refused_by_content() {
+    let t = tempfile::tempdir().unwrap();
+    let cache = t.path().join("cache");
+    let held = dataset(
+        &cache.join("corpus/heldout-smoke/heldout-smoke-panda"),
+        "Panda",
+        7,
+        false,
+    );
+    let copy = t.path().join("x");
+    let st = Command::new("cp")
+        .args(["-a"])
+        .arg(&held)
+        .arg(&copy)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    refused(
+        &cache,
+        &["data", "import", &copy.to_string_lossy(), "--name", "hx"],
+        "copy of held-out dataset heldout-smoke-panda",
+    );
+    assert!(!cache.join("imports.json").exists());
+}

@@ -417,6 +417,7 @@ fn import(path: &Path, name: Option<String>) -> anyhow::Result<()> {
     let info = corpus::check_import(&abs, &name)?;
     let hash = crate::engine::content_hash(&corpus::inspect(&abs, false)?)?;
     let _lock = crate::paths::FileLock::wait(&corpus::imports_lock_path(&root))?;
+    corpus::check_not_a_copy(&root, &abs)?;
     let mut imports = corpus::read_imports(&root)?;
     let abs_s = abs.to_string_lossy().into_owned();
     if let Some(p) = imports.get(&name) {
