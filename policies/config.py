@@ -117,3 +117,10 @@ class TrainConfig:
         d = asdict(self)
         d["betas"] = list(self.betas)
         return d
+
+
+def check_config(config: dict[str, Any]) -> bool:
+    """Raises ``PolicyError`` (one line naming the key) when ``config`` is no valid training
+    config; ``bench`` calls it when a preset loads, before any stage runs."""
+    TrainConfig.from_dict(config)
+    return True

@@ -1,7 +1,5 @@
-use clap::Parser;
-
 fn main() -> std::process::ExitCode {
-    let cli = match pyramidbench::cli::Cli::try_parse() {
+    let cli = match pyramidbench::cli::parse_args() {
         Ok(c) => c,
         // Help and version go to stdout as clap prints them; bad arguments get one line.
         Err(e) if !e.use_stderr() => e.exit(),

@@ -11,12 +11,27 @@ pub const SETUP_COMMAND: &str = "scripts/setup";
 /// which checkout it belongs to, whatever folder it is started from). Anything else is refused
 /// with a line naming `PYRAMIDBENCH_ROOT`: never a silent fall-back to some other checkout.
 pub fn project_root() -> Result<PathBuf> {
-    let exe = std::env::current_exe().ok();
+    let exe = invoked_exe().or_else(|| std::env::current_exe().ok());
     find_root(
         std::env::var_os("PYRAMIDBENCH_ROOT").map(PathBuf::from),
         std::env::current_dir().ok(),
         exe,
     )
+}
+
+/// The binary by the path it was started with (`argv[0]`, made absolute, symlinks kept), when
+/// that is a path: a checkout whose `target/` is a symlink into another checkout is still the
+/// checkout the user named (`current_exe` resolves symlinks, so it would be the other one).
+fn invoked_exe() -> Option<PathBuf> {
+    let arg0 = PathBuf::from(std::env::args_os().next()?);
+    if arg0.components().count() < 2 {
+        return None; // found on PATH
+    }
+    if arg0.is_absolute() {
+        Some(arg0)
+    } else {
+        Some(std::env::current_dir().ok()?.join(arg0))
+    }
 }
 
 fn find_root(env: Option<PathBuf>, cwd: Option<PathBuf>, exe: Option<PathBuf>) -> Result<PathBuf> {

@@ -144,6 +144,25 @@ pub fn load(name_or_path: &str) -> Result<Preset> {
     Ok(preset)
 }
 
+/// The trainer config of `preset` checked by `policies.config.TrainConfig` (known keys, every
+/// value in range), with the interpreter started, before any stage runs.
+pub fn check_policy(preset: &Preset) -> Result<()> {
+    use pyo3::prelude::*;
+    Python::attach(|py| {
+        crate::jobs::pycall(
+            py,
+            "policies.config",
+            "check_config",
+            &serde_json::json!({"config": preset.policy_json()}),
+        )
+    })
+    .map(|_| ())
+    .map_err(|e| BenchError::Config {
+        path: format!("preset '{}'", preset.name).into(),
+        reason: format!("[train] policy: {e}"),
+    })
+}
+
 /// Proxy models of the quality step (`policies/quality.py`).
 pub const QUALITY_MODELS: [&str; 2] = ["transformer", "mlp"];
 
@@ -221,12 +240,76 @@ impl Preset {
                 });
             }
         }
+        self.check_ranges(origin)?;
         if let Some(c) = self.strategy.anchor_factor {
             if !c.is_finite() || c < 1.0 {
                 return Err(BenchError::Config {
                     path: origin.into(),
                     reason: format!("strategy.anchor_factor = {c}; must be finite and >= 1"),
                 });
+            }
+        }
+        Ok(())
+    }
+
+    /// The preset's name (it names `runs/<name>` and cache files) and every number range-checked
+    /// here, when the preset loads, so a bad value is one line before any stage runs.
+    fn check_ranges(&self, origin: &str) -> Result<()> {
+        let bad = |reason: String| BenchError::Config {
+            path: origin.into(),
+            reason,
+        };
+        if self.name.is_empty()
+            || self.name.starts_with('.')
+            || !self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'))
+        {
+            return Err(bad(format!(
+                "name = {:?}: letters, digits, '.', '_' or '-', not starting with '.' (it names runs/<name>)",
+                self.name
+            )));
+        }
+        let s = &self.strategy;
+        if s.k == 0 {
+            return Err(bad("strategy.k = 0; must be at least 1".into()));
+        }
+        if !(s.eta.is_finite() && s.eta >= 0.0) {
+            return Err(bad(format!(
+                "strategy.eta = {}; must be finite and >= 0",
+                s.eta
+            )));
+        }
+        if let Some(m) = s.min_coverage {
+            if !(0.0..=1.0).contains(&m) {
+                return Err(bad(format!(
+                    "strategy.min_coverage = {m}; must be in [0, 1]"
+                )));
+            }
+        }
+        if let Some(b) = s.beta {
+            if !(b > 0.0 && b < 1.0) {
+                return Err(bad(format!("strategy.beta = {b}; must be in (0, 1)")));
+            }
+        }
+        let t = &self.train;
+        for (key, v) in [
+            ("train.alignment_batch", t.alignment_batch as u64),
+            ("train.checkpoint_every", t.checkpoint_every),
+            ("train.log_every", t.log_every),
+            ("scaling_seeds", self.scaling_seeds),
+        ] {
+            if v == 0 {
+                return Err(bad(format!("{key} = 0; must be at least 1")));
+            }
+        }
+        // Every number of the trainer config is finite (its ranges: `check_policy`).
+        for (k, v) in &t.policy {
+            if let Some(f) = v.as_float() {
+                if !f.is_finite() {
+                    return Err(bad(format!("train.policy.{k} = {f}; must be finite")));
+                }
             }
         }
         Ok(())

@@ -136,12 +136,27 @@ pub fn at_least_one<T>(s: &str) -> std::result::Result<T, String>
 where
     T: std::str::FromStr + PartialOrd + From<u8>,
 {
-    let v: T = s
-        .trim()
-        .parse()
-        .map_err(|_| format!("'{s}' is not a whole number"))?;
+    let v: T = s.trim().parse().map_err(|_| {
+        if s.trim().parse::<i128>().is_ok_and(|n| n < 1) {
+            format!("{} is out of range (must be at least 1)", s.trim())
+        } else {
+            format!("'{s}' is not a whole number")
+        }
+    })?;
     if v < T::from(1) {
         return Err("must be at least 1".into());
+    }
+    Ok(v)
+}
+
+/// clap value parser of a finite number of seconds above 0.
+pub fn positive_seconds(s: &str) -> std::result::Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a number"))?;
+    if !(v.is_finite() && v > 0.0) {
+        return Err(format!("{v} s: must be a finite number above 0"));
     }
     Ok(v)
 }

@@ -81,6 +81,48 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
 pub use crate::errors::one_line;
 
 /// A clap error on one line: its message and details, without the usage and help hints.
+/// Parses the command line: negative numbers are values (so `--trials -3` is refused by the
+/// flag's range, not as an "unexpected argument"), and a negative value a flag does not take is
+/// a range error naming the flag.
+pub fn parse_args() -> Result<Cli, clap::Error> {
+    use clap::{CommandFactory, FromArgMatches};
+    fn negatives(c: clap::Command) -> clap::Command {
+        c.allow_negative_numbers(true).mut_subcommands(negatives)
+    }
+    let matches = negatives(Cli::command())
+        .try_get_matches()
+        .map_err(negative_value)?;
+    Cli::from_arg_matches(&matches)
+}
+
+/// A refused negative value said as a range error.
+fn negative_value(e: clap::Error) -> clap::Error {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    if !matches!(
+        e.kind(),
+        ErrorKind::ValueValidation | ErrorKind::InvalidValue
+    ) {
+        return e;
+    }
+    let value = match e.get(ContextKind::InvalidValue) {
+        Some(ContextValue::String(v)) => v.clone(),
+        _ => return e,
+    };
+    let arg = match e.get(ContextKind::InvalidArg) {
+        Some(ContextValue::String(a)) => a.clone(),
+        _ => return e,
+    };
+    if value.starts_with('-') && value.parse::<f64>().is_ok() {
+        return clap::Error::raw(
+            ErrorKind::ValueValidation,
+            format!(
+                "invalid value '{value}' for '{arg}': out of range (it must not be negative)\n"
+            ),
+        );
+    }
+    e
+}
+
 pub fn clap_one_line(e: &clap::Error) -> String {
     let text = e.render().to_string();
     let lines: Vec<&str> = text

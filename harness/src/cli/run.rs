@@ -152,6 +152,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // Refused before anything starts or is written; again once the cells are known.
     common::check_plan_size(n_methods, seeds, trials, None, args.yes)?;
     let root = common::root_with_python()?;
+    crate::presets::check_policy(&preset)?;
     let out = args.exec.place(
         args.out
             .clone()
@@ -197,7 +198,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         t_all.elapsed().as_secs_f64(),
         exec.describe()
     );
-    Ok(())
+    super::eval::all_errored(&outcome.trials)
 }
 
 /// The (task, robot) cells a run of `preset` evaluates (`--tasks`, `--embodiments` override the

@@ -41,7 +41,7 @@ pub struct OnlineArgs {
     #[arg(long, default_value_t = 0.1)]
     pub eta: f64,
     /// Number of updates (the default preset makes 99: every 1% of 5,000 steps).
-    #[arg(long, default_value_t = 99)]
+    #[arg(long, default_value_t = 99, value_parser = updates_in_range)]
     pub updates: usize,
     /// mixture (Eq. 7), heldout or loo.
     #[arg(long, default_value = "mixture")]
@@ -571,4 +571,20 @@ fn run_online(a: OnlineArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The most updates `bench theory online` simulates: its trajectory keeps K weights per update,
+/// so a larger count is refused before anything is allocated.
+pub const MAX_UPDATES: usize = 10_000_000;
+
+/// clap value parser of `--updates`: a whole number in 1..=[`MAX_UPDATES`].
+fn updates_in_range(s: &str) -> std::result::Result<usize, String> {
+    let v: i128 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a whole number"))?;
+    if !(1..=MAX_UPDATES as i128).contains(&v) {
+        return Err(format!("{v} is out of range 1..={MAX_UPDATES}"));
+    }
+    Ok(v as usize)
 }

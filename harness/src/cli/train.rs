@@ -37,6 +37,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         preset.train.steps = s;
     }
     let root = common::root_with_python()?;
+    crate::presets::check_policy(&preset)?;
     let default_parent = root.join("runs").join(&preset.name).join("policies");
     let out = args.out.clone().map(|o| args.exec.place(o)).transpose()?;
     let parent = args.exec.place(default_parent)?;
