@@ -114,7 +114,11 @@ fn the_trial_log_admits_only_its_own_trials_and_eval_seeds_pool_as_episodes() {
         stderr(&r)
     );
     let md = std::fs::read_to_string(rep.join("report.md")).unwrap();
-    assert!(md.contains("0/8 ("), "both runs' 8 trials counted:\n{md}");
+    // Per split, 2 trials of each of the two runs: 0 / 4 (one run's would be 0 / 2).
+    assert!(
+        md.contains("| still | Drawer | 1 | 0 / 4 |") && !md.contains("| 0 / 2 |"),
+        "both runs' trials counted:\n{md}"
+    );
 
     // Case 6: a line of a method that never ran.
     let mut foreign = first.clone();
