@@ -559,9 +559,13 @@ pub fn check_import(path: &Path, name: &str) -> Result<serde_json::Value> {
     })
 }
 
-/// The corpus fingerprint: SHA-256 over each dataset folder's name and
+/// The files a policy's normaliser reads (`policies/normalize.py`).
+pub const NORMALISER_FILES: [&str; 2] = ["meta/stats.json", "meta/stats_by_embodiment.json"];
+
+/// The corpus fingerprint: SHA-256 over each dataset folder's name,
 /// `meta/pyramidbench.json` (a folder without one, e.g. an imported dataset, enters with its
-/// `meta/info.json`), training datasets then held-out ones.
+/// `meta/info.json`) and the normaliser's files ([`NORMALISER_FILES`]), training datasets then
+/// held-out ones.
 pub fn corpus_fingerprint(datasets: &[String], heldout: &[String]) -> Result<String> {
     let mut h = Sha256::new();
     for (kind, paths) in [("train", datasets), ("heldout", heldout)] {
@@ -585,9 +589,54 @@ pub fn corpus_fingerprint(datasets: &[String], heldout: &[String]) -> Result<Str
                 h.update(std::fs::read(&m).map_err(|e| BenchError::io(&m, e))?);
             }
             h.update([0u8]);
+            // The normaliser's statistics: training reads them, an edit changes the policy.
+            for f in NORMALISER_FILES {
+                let m = dir.join(f);
+                if m.is_file() {
+                    h.update(f.as_bytes());
+                    h.update(std::fs::read(&m).map_err(|e| BenchError::io(&m, e))?);
+                }
+                h.update([0u8]);
+            }
         }
     }
     Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// Refuses an import that is a copy (same content hash) or a near-copy (any episode with the same
+/// states and actions) of a dataset the benchmark holds: every held-out and corpus dataset under
+/// `<cache>/corpus/` (`envs/collect/importing/leak.py`). A held-out
+/// dataset imported under a new name would be scored by a proxy trained on its own episodes.
+pub fn check_not_a_copy(root: &Path, path: &Path) -> Result<()> {
+    let mut known = std::collections::BTreeMap::new();
+    let corpus = crate::paths::cache_dir(root).join("corpus");
+    for group in std::fs::read_dir(&corpus).into_iter().flatten().flatten() {
+        for ds in std::fs::read_dir(group.path())
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            let p = ds.path();
+            if p.join("meta/info.json").is_file() {
+                let name = ds.file_name().to_string_lossy().into_owned();
+                let kind = if group.file_name().to_string_lossy().starts_with("heldout") {
+                    "held-out dataset"
+                } else {
+                    "corpus dataset"
+                };
+                known.insert(format!("{kind} {name}"), p.to_string_lossy().into_owned());
+            }
+        }
+    }
+    Python::attach(|py| {
+        pycall(
+            py,
+            "envs.collect.importing.leak",
+            "check_not_a_copy",
+            &serde_json::json!({"path": path.to_string_lossy(), "known": known}),
+        )
+    })
+    .map(|_| ())
 }
 
 #[cfg(test)]

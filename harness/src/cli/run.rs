@@ -116,6 +116,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // Refused before anything starts or is written; again once the cells are known.
     request::check_run_size(n_methods, seeds, trials, None, args.yes)?;
     let root = common::root_with_python()?;
+    crate::presets::check_policy(&preset)?;
     let out = args.exec.place(args.out.clone().unwrap_or_else(|| {
         let name = if args.tuning {
             format!("{}-tuning", preset.name)
@@ -169,5 +170,5 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         t_all.elapsed().as_secs_f64(),
         exec.describe()
     );
-    Ok(())
+    super::eval::all_errored(&outcome.trials)
 }

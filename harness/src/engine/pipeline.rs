@@ -250,7 +250,6 @@ fn from_cache(
     table: &QualityTable,
     jobs: Vec<TrainJob>,
 ) -> anyhow::Result<Cached> {
-    let expected = plan.pairs.len() * req.trials as usize;
     let keyer = if req.baselines.is_empty() {
         None
     } else {
@@ -277,7 +276,10 @@ fn from_cache(
     for j in jobs {
         if let Some(k) = keyer.as_ref().filter(|_| req.baselines.contains(&j.method)) {
             let parts = k.parts(&j);
-            if let Some(e) = policy_cache::load(cx.root, &policy_cache::key_of(&parts), expected)? {
+            let mut warn = |w: String| cx.reporter.report(Event::Warning(w));
+            if let Some(e) =
+                policy_cache::load_checked(cx.root, &parts, &j.method, j.seed, &mut warn)?
+            {
                 cached.hits.push(e);
                 continue;
             }
@@ -451,11 +453,9 @@ fn store_baselines(
 ) -> anyhow::Result<()> {
     let expected = plan.pairs.len() * req.trials as usize;
     for (m, s, parts) in fresh {
-        let mine: Vec<TrialRecord> = log
-            .records()
-            .iter()
-            .filter(|t| &t.method == m && t.seed == *s && t.fault.is_none())
-            .cloned()
+        let mine: Vec<TrialRecord> = results::dedup_trials(log.records())
+            .into_iter()
+            .filter(|t| &t.method == m && t.seed == *s)
             .collect();
         let Some(o) = outs.iter().find(|o| &o.method == m && o.seed == *s) else {
             continue;

@@ -8,6 +8,7 @@
 mod pool;
 mod probe;
 mod protocol;
+pub mod watchdog;
 mod worker;
 
 pub use crate::executor::{Job, UnitResult, WorkerContext};

@@ -66,6 +66,7 @@ pub fn worker_main(root: PathBuf, index: usize, registry: Registry) -> Result<()
         fd
     };
     exit_with_parent(index);
+    super::watchdog::start(index);
     // SAFETY: proto_fd is a fresh descriptor owned by this File from here on.
     let mut out = std::io::BufWriter::new(unsafe { std::fs::File::from_raw_fd(proto_fd) });
     let send = |out: &mut std::io::BufWriter<std::fs::File>, r: &Reply| -> Result<()> {
@@ -108,6 +109,7 @@ pub fn worker_main(root: PathBuf, index: usize, registry: Registry) -> Result<()
                     Ok(output) => Reply::Done { id, output },
                     Err(reason) => Reply::Failed { id, reason },
                 };
+                super::watchdog::disarm();
                 send(&mut out, &reply)?;
             }
         }

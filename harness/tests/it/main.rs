@@ -3,13 +3,16 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod cache_entries;
 mod cli_errors;
 mod cli_mixture;
 mod data_build_lock;
 mod data_import;
+mod input_guards;
 mod layering;
 mod mixture;
 mod outside_eval;
+mod policy_faults;
 mod project_root;
 mod ray_cluster;
 mod recording_verify;
@@ -20,5 +23,6 @@ mod theory;
 mod theory_online;
 mod theory_scaling;
 mod training;
+mod trial_log_trust;
 mod worker_orphan;
 mod workers;
