@@ -113,7 +113,7 @@ def test_gym_episode_equals_the_task_env_episode(suite: str, task: str, robot: s
     assert terminated == bool(ref["info"]["success"]), "terminated = success here (no errors)"
     if truncated:
         assert n == (horizon or registry.make(suite, task, robot).max_steps)
-    if (suite, robot) == ("robosuite", "Panda"):  # the clean Panda expert solves Stack (docs/tasks.md)
+    if (suite, robot) == ("robosuite", "Panda"):  # the clean Panda expert solves Stack (docs)
         assert terminated and info["success"]
     if horizon == 25:  # Jaco needs far more than 25 steps to pick: the limit truncates
         assert truncated and not terminated and not info["success"]
