@@ -81,15 +81,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         preset.controller = c;
     }
     let seeds = args.seeds.unwrap_or(preset.seeds);
-    if !args.tuning && seeds > preset.tuning.seed_base {
-        anyhow::bail!(BenchError::invalid(
-            "--seeds",
-            format!(
-                "{seeds} training seeds reach the preset's tuning seeds (from {}); a reported run stays below them",
-                preset.tuning.seed_base
-            )
-        ));
-    }
     let trials = args.trials.unwrap_or(preset.trials);
     let record = match args.record.as_deref() {
         None => preset.record,
@@ -115,6 +106,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let n_methods = methods.len() as u64;
     // Refused before anything starts or is written; again once the cells are known.
     request::check_run_size(n_methods, seeds, trials, None, args.yes)?;
+    if !args.tuning && seeds > preset.tuning.seed_base {
+        anyhow::bail!(BenchError::invalid(
+            "--seeds",
+            format!(
+                "{seeds} training seeds reach the preset's tuning seeds (from {}); a reported run stays below them",
+                preset.tuning.seed_base
+            )
+        ));
+    }
     let root = common::root_with_python()?;
     crate::presets::check_policy(&preset)?;
     let out = args.exec.place(args.out.clone().unwrap_or_else(|| {

@@ -202,7 +202,7 @@ pub fn evaluate_outside(
     progress::finished(cx.reporter, Stage::Trials, "");
     let all = log.into_records();
     let errored: Vec<_> = all.iter().filter(|t| t.error.is_some()).collect();
-    let summary = crate::stats::verdict::write_summary_of(&req.out, &all)?;
+    let summary = crate::stats::summary::write_summary_of(&req.out, &all)?;
     Ok(OutsideReport {
         planned: units.len() + already,
         ran,

@@ -485,7 +485,7 @@ fn summary_stage(
             first.error.as_deref().unwrap_or("")
         )));
     }
-    crate::stats::verdict::write_summary_of(&req.out, &all)?;
+    crate::stats::summary::write_summary_of(&req.out, &all)?;
     fault_summary(&all)?;
     Ok(all)
 }

@@ -184,7 +184,7 @@ pub struct SummaryCell {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Summary {
     pub cells: Vec<SummaryCell>,
-    /// The test behind `verdict` and `best` (written by `stats::verdict::summary`).
+    /// The test behind `verdict` and `best` (written by `stats::summary::summary`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub verdict_test: Option<String>,
     /// The seed-level verdict of every method against Uniform, per task and split and on the

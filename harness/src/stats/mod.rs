@@ -23,6 +23,7 @@ pub mod rank;
 pub mod regression;
 pub mod sequential;
 pub mod special;
+pub mod summary;
 pub mod verdict;
 pub mod welch;
 pub mod wilson;
