@@ -54,6 +54,10 @@ fn make_run(
                 {
                     let prob = (p + dp - 0.03 * ti as f64).clamp(0.0, 1.0);
                     for trial in 0..trials {
+                        // The episode of (eval seed 0, task, robot, trial), as a real run's
+                        // (a run folder admits no other); the draw keeps the outcomes' stream.
+                        let _: u64 = rng.gen();
+                        let trial_seed = pyramidbench::seed::trial_seed(0, task, emb, trial);
                         batch.push(TrialRecord {
                             method: m.to_string(),
                             seed,
@@ -61,7 +65,7 @@ fn make_run(
                             embodiment: emb.into(),
                             split,
                             trial,
-                            trial_seed: rng.gen(),
+                            trial_seed,
                             success: rng.gen_bool(prob),
                             steps: 100,
                             ret: 1.0,
