@@ -44,7 +44,12 @@ def node_args(cpus: int, temp_dir: str | None) -> dict:
 def start(nodes: int, cpus_per_node: int, temp_dir: str | None = None):  # noqa: ANN201 (ray.cluster_utils.Cluster)
     """Starts the cluster and waits until every node is alive."""
     loopback_env()
+    from ray._private.utils import get_ray_address_file
     from ray.cluster_utils import Cluster
+
+    # Ray's test cluster writes its address to the default temp dir (/tmp/ray) whatever temp_dir
+    # the nodes get, and fails if that folder does not exist (a fresh machine, a cleaned /tmp).
+    os.makedirs(os.path.dirname(get_ray_address_file(None)), exist_ok=True)
 
     head = node_args(cpus_per_node, temp_dir)
     head["dashboard_host"] = LOOPBACK
