@@ -172,21 +172,6 @@ pub fn open_unit_interval(s: &str) -> std::result::Result<f64, String> {
 
 pub use crate::report::table::markdown_table;
 
-/// Median of a non-empty slice.
-pub fn median(xs: &[f64]) -> f64 {
-    let mut v: Vec<f64> = xs.iter().copied().filter(|x| x.is_finite()).collect();
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(|a, b| a.total_cmp(b));
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        (v[n / 2 - 1] + v[n / 2]) / 2.0
-    }
-}
-
 /// Table 1 (seen / unseen) for what ran; `reused` rows were taken from the baseline cache.
 pub fn print_table(
     trials: &[crate::results::TrialRecord],
