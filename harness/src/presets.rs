@@ -25,6 +25,10 @@ pub struct Preset {
     pub oracle: Option<String>,
     pub suite: String,
     pub seeds: u64,
+    /// First training seed of the reported run: it trains seeds `seed_base..seed_base + seeds`
+    /// (absent = 0). Below the tuning seeds, so no reported training run was ever tuned on.
+    #[serde(default)]
+    pub seed_base: u64,
     /// Evaluation seed: every trial's episode derives from (eval_seed, task, robot, trial), the
     /// same for every method and training seed; another value gives a disjoint set of episodes
     /// (absent = 0; `--eval-seed` overrides it).
@@ -74,7 +78,7 @@ pub struct Preset {
 }
 
 /// The tuning runs' seeds, disjoint from the reported ones: training seeds `seed_base..` (the
-/// reported run trains `0..seeds`) and evaluation episodes of `eval_seed` (the reported run's
+/// reported run trains the preset's `seed_base..seed_base + seeds`, below them) and evaluation episodes of `eval_seed` (the reported run's
 /// is the preset's `eval_seed`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -234,12 +238,26 @@ impl Preset {
         if self.seeds == 0 {
             return Err(bad("seeds"));
         }
-        if self.tuning.eval_seed == self.eval_seed || self.tuning.seed_base < self.seeds {
+        let reported_end =
+            self.seed_base
+                .checked_add(self.seeds)
+                .ok_or_else(|| BenchError::Config {
+                    path: origin.into(),
+                    reason: format!(
+                        "seed_base {} + seeds {} overflows",
+                        self.seed_base, self.seeds
+                    ),
+                })?;
+        if self.tuning.eval_seed == self.eval_seed || self.tuning.seed_base < reported_end {
             return Err(BenchError::Config {
                 path: origin.into(),
                 reason: format!(
-                    "tuning (seed_base {}, eval_seed {}) must be disjoint from the reported run (training seeds 0..{}, eval_seed {})",
-                    self.tuning.seed_base, self.tuning.eval_seed, self.seeds, self.eval_seed
+                    "tuning (seed_base {}, eval_seed {}) must be disjoint from the reported run (training seeds {}..{}, eval_seed {})",
+                    self.tuning.seed_base,
+                    self.tuning.eval_seed,
+                    self.seed_base,
+                    reported_end,
+                    self.eval_seed
                 ),
             });
         }
@@ -483,9 +501,27 @@ mod tests {
     fn tuning_seeds_are_disjoint_from_the_reported_ones() {
         for n in names() {
             let p = load(n).unwrap();
-            assert!(p.tuning.seed_base >= p.seeds, "{n}");
+            assert!(p.tuning.seed_base >= p.seed_base + p.seeds, "{n}");
             assert_ne!(p.tuning.eval_seed, p.eval_seed, "{n}");
         }
+        // Reported seeds 99..101 reach the tuning seeds from 100: refused, naming both ranges.
+        let d0 = tempfile::tempdir().unwrap();
+        let reaching = d0.path().join("r.toml");
+        let text = include_str!("../presets/smoke.toml").replacen(
+            "\nseeds =",
+            "\nseed_base = 99\nseeds = 2 #",
+            1,
+        );
+        assert!(
+            text.contains("seed_base = 99"),
+            "smoke.toml has no `seeds =` line"
+        );
+        std::fs::write(&reaching, text).unwrap();
+        let e = load(reaching.to_str().unwrap()).unwrap_err().to_string();
+        assert!(
+            e.contains("training seeds 99..101") && e.contains("disjoint"),
+            "{e}"
+        );
         let d = tempfile::tempdir().unwrap();
         let path = d.path().join("p.toml");
         let text = format!(

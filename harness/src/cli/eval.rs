@@ -25,7 +25,7 @@ pub struct Args {
     /// smoke | default | paper, or a preset TOML file: the cells, trials, step limit, recordings.
     #[arg(long, default_value = "default")]
     pub preset: String,
-    /// Training-seed label of the trials (a `bench run` has seeds 0..N); it does not change the
+    /// Training-seed label of the trials (a `bench run` has seeds `seed_base..seed_base + seeds`); it does not change the
     /// episodes.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,

@@ -106,12 +106,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let n_methods = methods.len() as u64;
     // Refused before anything starts or is written; again once the cells are known.
     request::check_run_size(n_methods, seeds, trials, None, args.yes)?;
-    if !args.tuning && seeds > preset.tuning.seed_base {
+    if !args.tuning && preset.seed_base.saturating_add(seeds) > preset.tuning.seed_base {
         anyhow::bail!(BenchError::invalid(
             "--seeds",
             format!(
-                "{seeds} training seeds reach the preset's tuning seeds (from {}); a reported run stays below them",
-                preset.tuning.seed_base
+                "{seeds} training seeds from {} reach the preset's tuning seeds (from {}); a reported run stays below them",
+                preset.seed_base, preset.tuning.seed_base
             )
         ));
     }
@@ -139,7 +139,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let (seed_base, preset_eval_seed) = if args.tuning {
         (preset.tuning.seed_base, preset.tuning.eval_seed)
     } else {
-        (0, preset.eval_seed)
+        (preset.seed_base, preset.eval_seed)
     };
     let req = RunRequest {
         preset,
