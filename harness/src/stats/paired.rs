@@ -52,32 +52,39 @@ pub fn sign_test(b: u64, c: u64) -> f64 {
     (2.0 * tail).min(1.0)
 }
 
-/// The identity of a trial within a comparison: (training seed, embodiment, trial index); the
-/// group it is pooled in is the caller's (task and split, or split alone).
-type PairKey = (u64, String, u64);
+/// The identity of a trial within a comparison: (training seed, task, embodiment, trial index,
+/// trial seed). The trial seed is the episode of (eval seed, task, robot, trial), so it stands
+/// for the evaluation seed: a report that pools runs of different eval seeds holds one trial of
+/// each per (seed, task, robot, trial), and each pairs only with its own episode. The group it
+/// is pooled in is the caller's (task and split, or split alone).
+type PairKey = (u64, String, String, u64, u64);
 
-/// The true pairs of two sets of trials: same training seed, embodiment and trial index, **and
-/// the same trial seed** (the same episode; folders made with the old method-dependent seeding
-/// have none). Faulted records are no outcome. Returned in (seed, embodiment, trial) order.
+/// The true pairs of two sets of trials: same training seed, task, embodiment and trial index,
+/// **and the same trial seed** (the same episode, hence the same eval seed; folders made with
+/// the old method-dependent seeding have none). Faulted records are no outcome. Returned in
+/// (seed, task, embodiment, trial, trial seed) order.
 pub fn pairs<'t>(
     a: impl IntoIterator<Item = &'t TrialRecord>,
     b: impl IntoIterator<Item = &'t TrialRecord>,
 ) -> Vec<(bool, bool)> {
     let index = |it: &mut dyn Iterator<Item = &'t TrialRecord>| {
-        let mut m: BTreeMap<PairKey, (u64, bool)> = BTreeMap::new();
+        let mut m: BTreeMap<PairKey, bool> = BTreeMap::new();
         for t in it.filter(|t| t.fault.is_none()) {
-            m.entry((t.seed, t.embodiment.clone(), t.trial))
-                .or_insert((t.trial_seed, t.success));
+            m.entry((
+                t.seed,
+                t.task.clone(),
+                t.embodiment.clone(),
+                t.trial,
+                t.trial_seed,
+            ))
+            .or_insert(t.success);
         }
         m
     };
     let ia = index(&mut a.into_iter());
     let ib = index(&mut b.into_iter());
     ia.iter()
-        .filter_map(|(k, &(sa, xa))| match ib.get(k) {
-            Some(&(sb, xb)) if sa == sb => Some((xa, xb)),
-            _ => None,
-        })
+        .filter_map(|(k, &xa)| ib.get(k).map(|&xb| (xa, xb)))
         .collect()
 }
 
@@ -151,5 +158,24 @@ mod tests {
         let c = count(&a, &b);
         assert_eq!((c.a_wins, c.b_wins, c.ties, c.pairs()), (1, 1, 0, 2));
         assert_eq!(c.p(), 1.0);
+    }
+
+    #[test]
+    fn runs_of_two_eval_seeds_pair_each_episode_with_its_own() {
+        // The same (seed, robot, trial) ran under eval seeds 0 and 1: trial seeds 10 and 20.
+        // A lists eval seed 0 first, B eval seed 1 first; by hand the pairs are
+        // (ep 10: A ok, B fail) and (ep 20: A fail, B fail): one A win, one tie.
+        let a = vec![rec(0, 0, 10, true), rec(0, 0, 20, false)];
+        let b = vec![rec(0, 0, 20, false), rec(0, 0, 10, false)];
+        assert_eq!(pairs(&a, &b), vec![(true, false), (false, false)]);
+        let c = count(&a, &b);
+        assert_eq!((c.a_wins, c.b_wins, c.ties), (1, 0, 1));
+        // Same order on both sides: still both episodes, not just the first one listed.
+        let b2 = vec![rec(0, 0, 10, false), rec(0, 0, 20, true)];
+        assert_eq!(pairs(&a, &b2), vec![(true, false), (false, true)]);
+        // Trials of another task with the same (seed, robot, trial, trial seed) are apart.
+        let mut other = rec(0, 0, 10, true);
+        other.task = "drawer".into();
+        assert_eq!(pairs(&a, &[other]), vec![]);
     }
 }
