@@ -83,15 +83,20 @@ impl fmt::Display for BetaSource {
 
 /// The β̂ the strategies use: the preset's, else a measured one, else the paper's. With
 /// `fingerprint` (the corpus's [`crate::corpus::corpus_fingerprint`]) a cached fit of another
-/// corpus is stale and not used.
-pub fn beta_for(root: &Path, preset: &Preset, fingerprint: Option<&str>) -> Beta {
+/// corpus is stale and not used; a bad cached fit is named by `warn` and not used.
+pub fn beta_for(
+    root: &Path,
+    preset: &Preset,
+    fingerprint: Option<&str>,
+    warn: &mut dyn FnMut(String),
+) -> Beta {
     if let Some(b) = preset.strategy.beta {
         return Beta {
             value: b,
             source: BetaSource::Preset,
         };
     }
-    if let Some(s) = measured_scaling(root, preset, fingerprint) {
+    if let Some(s) = measured_scaling(root, preset, fingerprint, warn) {
         return Beta {
             value: s.beta,
             source: BetaSource::Measured {
@@ -106,9 +111,14 @@ pub fn beta_for(root: &Path, preset: &Preset, fingerprint: Option<&str>) -> Beta
 /// usable fit cached for this corpus; the paper's value when the preset does not measure it or
 /// this corpus and design were measured before and gave an unusable fit (the source says
 /// which). `None`: nothing known, the corpus is to be measured (`bench run` does it,
-/// `bench train` says the fallback, [`for_training`]).
-pub fn known_beta(root: &Path, preset: &Preset, fp: &str) -> Option<Beta> {
-    let found = beta_for(root, preset, Some(fp));
+/// `bench train` says the fallback, [`for_training`]). Bad cache files are named by `warn`.
+pub fn known_beta(
+    root: &Path,
+    preset: &Preset,
+    fp: &str,
+    warn: &mut dyn FnMut(String),
+) -> Option<Beta> {
+    let found = beta_for(root, preset, Some(fp), warn);
     if !found.is_fallback() {
         return Some(found);
     }
@@ -116,20 +126,24 @@ pub fn known_beta(root: &Path, preset: &Preset, fp: &str) -> Option<Beta> {
         return Some(Beta::fallback(Fallback::PresetDoesNotMeasure));
     }
     // Measured before on this very corpus and design, and unusable (a usable fit would have
-    // been found above): its verdict stands; measuring again would give the same numbers.
-    super::scaling::cached_report(root, preset, fp).map(|r| unusable(&r))
+    // been found above): its verdict stands; measuring again would give the same numbers. A
+    // usable report whose fit file was bad or missing is measured again (the fit file rebuilt).
+    super::scaling::cached_report(root, preset, fp, warn)
+        .filter(|r| !r.usable)
+        .map(|r| unusable(&r))
 }
 
 /// `bench train`'s β̂: what is known of the corpus of fingerprint `fp`, else the paper's value
 /// (it does not run the scaling stage itself).
-pub fn for_training(root: &Path, preset: &Preset, fp: &str) -> Beta {
-    known_beta(root, preset, fp).unwrap_or_else(|| Beta::fallback(Fallback::NoFitYet))
+pub fn for_training(root: &Path, preset: &Preset, fp: &str, warn: &mut dyn FnMut(String)) -> Beta {
+    known_beta(root, preset, fp, warn).unwrap_or_else(|| Beta::fallback(Fallback::NoFitYet))
 }
 
 /// `bench run`'s β̂: [`known_beta`]; else, the preset saying `measure_beta`, the scaling stage
 /// measures it (and caches it by fingerprint); an unusable fit falls back to the paper's value.
 pub fn resolve(cx: &Context, preset: &Preset, fp: &str, vocab: &[String]) -> anyhow::Result<Beta> {
-    if let Some(known) = known_beta(cx.root, preset, fp) {
+    let mut warn = |w: String| cx.reporter.report(Event::Warning(w));
+    if let Some(known) = known_beta(cx.root, preset, fp, &mut warn) {
         return Ok(known);
     }
     // One process measures it; another one waiting here then finds its fit (or its verdict).
@@ -138,7 +152,7 @@ pub fn resolve(cx: &Context, preset: &Preset, fp: &str, vocab: &[String]) -> any
             "scaling: waiting for another bench process measuring beta-hat on this corpus ({holder})"
         )))
     })?;
-    if let Some(known) = known_beta(cx.root, preset, fp) {
+    if let Some(known) = known_beta(cx.root, preset, fp, &mut warn) {
         return Ok(known);
     }
     cx.reporter.report(Event::Info(format!(
@@ -165,7 +179,7 @@ pub fn resolve(cx: &Context, preset: &Preset, fp: &str, vocab: &[String]) -> any
         if r.usable { "" } else { ", unusable" }
     )));
     if r.usable {
-        return Ok(beta_for(cx.root, preset, Some(fp)));
+        return Ok(beta_for(cx.root, preset, Some(fp), &mut warn));
     }
     Ok(unusable(&r))
 }

@@ -138,21 +138,20 @@ pub struct RunRequest {
 }
 
 /// The scaling fit `bench theory scaling` measured on the preset's corpus, if there is a usable
-/// one (0 < β̂ < 1) and, given a corpus `fingerprint`, one measured on that very corpus.
+/// one (0 < β̂ < 1) that is whole and its own ([`scaling::read_checked`]: a bad one is named
+/// by `warn`, moved aside and not used) and, given a corpus `fingerprint`, one measured on that
+/// very corpus.
 pub fn measured_scaling(
     root: &Path,
     preset: &Preset,
     fingerprint: Option<&str>,
+    warn: &mut dyn FnMut(String),
 ) -> Option<results::Scaling> {
-    let bytes = std::fs::read(scaling_path(root, preset)).ok()?;
-    if let Some(fp) = fingerprint {
-        let v: serde_json::Value = serde_json::from_slice(&bytes).ok()?;
-        if v.get("corpus_fingerprint").and_then(|f| f.as_str()) != Some(fp) {
-            return None;
-        }
+    let r = scaling::read_checked(&scaling_path(root, preset), root, preset, true, warn)?;
+    if fingerprint.is_some_and(|fp| r.corpus_fingerprint != fp) {
+        return None;
     }
-    let s = serde_json::from_slice::<results::Scaling>(&bytes).ok()?;
-    (s.beta.is_finite() && s.beta > 0.0 && s.beta < 1.0).then_some(s)
+    Some(r.scaling)
 }
 
 /// Where `bench theory scaling` leaves the measured scaling law of the preset's corpus:

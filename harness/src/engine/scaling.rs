@@ -83,6 +83,10 @@ pub struct ScalingReport {
     pub usable: bool,
     /// Where the usable fit was written, if it was.
     pub written: Option<String>,
+    /// SHA-256 of this report written without this field ([`report_checksum`]): an entry
+    /// edited or torn after it was written does not match it and is not used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checksum: Option<String>,
 }
 
 /// Splits `n` episodes over datasets holding `episodes[k]` each: at least one and at most
@@ -282,14 +286,16 @@ pub fn lock(
 
 /// The last scaling report of the preset's corpus, if it measured this very corpus
 /// (`fingerprint`) with the preset's policy design and training steps: a run that finds one
-/// takes its verdict (usable or not) instead of measuring again.
-pub fn cached_report(root: &Path, preset: &Preset, fingerprint: &str) -> Option<ScalingReport> {
-    let bytes = std::fs::read(run_dir(root, preset).join("report.json")).ok()?;
-    let r: ScalingReport = serde_json::from_slice(&bytes).ok()?;
-    (r.corpus_fingerprint == fingerprint
-        && r.policy == preset.policy_json()
-        && r.steps == preset.train.steps)
-        .then_some(r)
+/// takes its verdict (usable or not) instead of measuring again. A bad report is named
+/// (`warn`) and moved aside ([`read_checked`]).
+pub fn cached_report(
+    root: &Path,
+    preset: &Preset,
+    fingerprint: &str,
+    warn: &mut dyn FnMut(String),
+) -> Option<ScalingReport> {
+    let path = run_dir(root, preset).join("report.json");
+    read_checked(&path, root, preset, false, warn).filter(|r| same_design(r, preset, fingerprint))
 }
 
 /// Builds the corpus if needed, trains one policy per size, fits, writes the result; under the
@@ -376,26 +382,45 @@ pub fn run_scaling_locked(
             steps_per_s: o.steps_per_s,
         });
     }
-    let points: Vec<(f64, f64)> = results_
+    let report = assemble(
+        preset,
+        spec,
+        datasets.iter().map(|d| d.name.clone()).collect(),
+        prepared.heldout.clone(),
+        results_,
+        corpus_fingerprint,
+    )?;
+    store_report(root, preset, report)
+}
+
+/// The fit of `sizes` and its report: A·N^(−β) + L∞ with residual-bootstrap intervals, the
+/// reservations, and whether it is usable ([`is_usable`]).
+pub fn assemble(
+    preset: &Preset,
+    spec: &ScalingSpec,
+    datasets: Vec<String>,
+    heldout: Vec<String>,
+    sizes: Vec<SizeResult>,
+    corpus_fingerprint: String,
+) -> Result<ScalingReport> {
+    let points: Vec<(f64, f64)> = sizes.iter().map(|r| (r.n as f64, r.heldout_loss)).collect();
+    let distinct = sizes
         .iter()
-        .map(|r| (r.n as f64, r.heldout_loss))
-        .collect();
+        .map(|r| r.n)
+        .collect::<std::collections::BTreeSet<_>>()
+        .len();
     let fit = fit_with_bootstrap(&points, spec.bootstrap, spec.seed)?;
-    let warnings = diagnose(&fit, sizes.len());
+    let mut warnings = diagnose(&fit, distinct);
     let f = fit.fit;
-    let mut warnings = warnings;
-    let in_assumption = crate::theory::closed_form::check_beta(f.beta).is_ok();
-    if !in_assumption {
+    if crate::theory::closed_form::check_beta(f.beta).is_err() {
         warnings.push(format!(
             "beta-hat = {:.3} is outside (0, 1), the range of Assumption 1 where Eq. (3) is defined",
             f.beta
         ));
     }
-    let usable =
-        f.a > 0.0 && f.beta > BETA_MIN * 10.0 && f.beta < BETA_MAX * 0.999 && in_assumption;
-    let mut report = ScalingReport {
+    Ok(ScalingReport {
         scaling: results::Scaling {
-            points: results_
+            points: sizes
                 .iter()
                 .map(|r| ScalingPoint {
                     n: r.n,
@@ -419,28 +444,205 @@ pub fn run_scaling_locked(
         steps: spec.steps,
         seed: spec.seed,
         seeds: spec.seeds,
-        datasets: datasets.iter().map(|d| d.name.clone()).collect(),
-        heldout: prepared.heldout.clone(),
-        sizes: results_,
+        datasets,
+        heldout,
+        sizes,
         corpus_fingerprint,
         warnings,
-        usable,
+        usable: is_usable(f.a, f.beta),
         written: None,
-    };
-    if usable {
+        checksum: None,
+    })
+}
+
+/// A fit the strategies may use: A > 0 and β̂ clear of the fit's bounds and inside (0, 1),
+/// Assumption 1's range.
+pub fn is_usable(a: f64, beta: f64) -> bool {
+    a > 0.0
+        && beta > BETA_MIN * 10.0
+        && beta < BETA_MAX * 0.999
+        && crate::theory::closed_form::check_beta(beta).is_ok()
+}
+
+/// Writes `report` with its checksum: a usable fit to [`scaling_path`], and always the full
+/// report to `cache/scaling/<corpus>/report.json`.
+pub fn store_report(
+    root: &Path,
+    preset: &Preset,
+    mut report: ScalingReport,
+) -> Result<ScalingReport> {
+    if report.usable {
         let p = scaling_path(root, preset);
-        write_json(&p, &report)?;
         report.written = Some(p.to_string_lossy().into_owned());
+        write_json(&p, &report)?;
     }
     write_json(&run_dir(root, preset).join("report.json"), &report)?;
     Ok(report)
+}
+
+/// The SHA-256 (hex) of `report` serialised without its checksum.
+pub fn report_checksum(report: &ScalingReport) -> String {
+    use sha2::{Digest, Sha256};
+    let mut r = report.clone();
+    r.checksum = None;
+    let bytes = serde_json::to_vec(&r).unwrap_or_default();
+    Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Why a β̂ cache file read from `path` is not a whole, plausible fit of the preset's corpus
+/// (`None`: it is). `fit_file`: the usable fit ([`scaling_path`]), not the full report.
+/// Checked: the checksum over its content; its key (the corpus its file is named after);
+/// every number finite; sizes, losses and points the same measurements, each N the sum of
+/// its per-dataset episodes and at least 3 distinct N; A, β̂ and L∞ the fit of those points
+/// (refitted here); β̂ inside the fit's bounds; `usable` what those values make it, and true
+/// for the fit file.
+pub fn report_problem(
+    r: &ScalingReport,
+    root: &Path,
+    preset: &Preset,
+    fit_file: bool,
+) -> Option<String> {
+    match &r.checksum {
+        None => return Some("it has no checksum (written before entries were checked)".into()),
+        Some(c) if *c != report_checksum(r) => {
+            return Some("its content does not match its checksum (edited or torn)".into())
+        }
+        Some(_) => {}
+    }
+    let name = |corpus: &str| {
+        crate::corpus::dest_for(root, corpus)
+            .file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+    };
+    if name(&r.corpus) != name(&preset.corpus) {
+        return Some(format!(
+            "it is the fit of corpus '{}', not '{}'",
+            r.corpus, preset.corpus
+        ));
+    }
+    let s = &r.scaling;
+    let mut numbers = vec![
+        ("A", s.a),
+        ("beta", s.beta),
+        ("L_inf", s.l_inf),
+        ("sse", r.sse),
+    ];
+    numbers.extend(r.beta_ci.iter().map(|v| ("beta_ci", *v)));
+    numbers.extend(r.a_ci.iter().map(|v| ("A_ci", *v)));
+    numbers.extend(r.l_inf_ci.iter().map(|v| ("L_inf_ci", *v)));
+    if let Some((k, v)) = numbers.iter().find(|(_, v)| !v.is_finite()) {
+        return Some(format!("{k} = {v} is not a finite number"));
+    }
+    if !(BETA_MIN..=BETA_MAX).contains(&s.beta) {
+        return Some(format!(
+            "beta = {} is outside the fit's range [{BETA_MIN}, {BETA_MAX}]",
+            s.beta
+        ));
+    }
+    if s.points.len() != r.sizes.len() {
+        return Some(format!(
+            "{} points for {} measured sizes",
+            s.points.len(),
+            r.sizes.len()
+        ));
+    }
+    for (p, z) in s.points.iter().zip(&r.sizes) {
+        if !(z.heldout_loss.is_finite() && z.heldout_loss > 0.0) {
+            return Some(format!(
+                "size N = {}: held-out loss {} is not a positive finite number",
+                z.n, z.heldout_loss
+            ));
+        }
+        if p.n != z.n || p.loss.to_bits() != z.heldout_loss.to_bits() {
+            return Some(format!(
+                "point (N = {}, L = {}) is not the measured size (N = {}, L = {})",
+                p.n, p.loss, z.n, z.heldout_loss
+            ));
+        }
+        if z.n == 0
+            || z.episodes_per_dataset.iter().sum::<u64>() != z.n
+            || z.episodes_per_dataset.len() != r.datasets.len()
+        {
+            return Some(format!(
+                "size N = {} is not the sum of its episodes per dataset {:?} over {} datasets",
+                z.n,
+                z.episodes_per_dataset,
+                r.datasets.len()
+            ));
+        }
+    }
+    let points: Vec<(f64, f64)> = s.points.iter().map(|p| (p.n as f64, p.loss)).collect();
+    let refit = match crate::theory::fit_power_law(&points) {
+        Ok(f) => f,
+        Err(e) => return Some(format!("its points cannot be fitted ({e})")),
+    };
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1e-12);
+    if !(close(refit.a, s.a) && close(refit.beta, s.beta) && close(refit.l_inf, s.l_inf)) {
+        return Some(format!(
+            "A = {}, beta = {}, L_inf = {} are not the fit of its points (A = {}, beta = {}, L_inf = {})",
+            s.a, s.beta, s.l_inf, refit.a, refit.beta, refit.l_inf
+        ));
+    }
+    if r.usable != is_usable(s.a, s.beta) {
+        return Some(format!(
+            "it says usable = {} for A = {}, beta = {}",
+            r.usable, s.a, s.beta
+        ));
+    }
+    if fit_file && !r.usable {
+        return Some("it is an unusable fit in the place of the usable one".into());
+    }
+    None
+}
+
+/// The β̂ cache file at `path`, if there is one and it is whole and its own
+/// ([`report_problem`]). A bad one is named in one line (`warn`), moved aside
+/// (`<file>.bad-<pid>`) and not used, so the fit is measured again.
+pub fn read_checked(
+    path: &Path,
+    root: &Path,
+    preset: &Preset,
+    fit_file: bool,
+    warn: &mut dyn FnMut(String),
+) -> Option<ScalingReport> {
+    let bytes = std::fs::read(path).ok()?;
+    let why = match serde_json::from_slice::<ScalingReport>(&bytes) {
+        Err(e) => format!("unreadable ({e})"),
+        Ok(r) => match report_problem(&r, root, preset, fit_file) {
+            None => return Some(r),
+            Some(why) => why,
+        },
+    };
+    let aside = path.with_extension(format!("json.bad-{}", std::process::id()));
+    let moved = match std::fs::rename(path, &aside) {
+        Ok(()) => format!("moved aside to {}", aside.display()),
+        Err(e) => format!("not moved aside ({e})"),
+    };
+    warn(format!(
+        "beta-hat fit {} is not usable: {why}; {moved}, measuring again",
+        path.display()
+    ));
+    None
+}
+
+/// Whether a whole fit is of this very corpus (`fingerprint`) and design (policy, training
+/// steps); another one is stale: not used, and replaced when this one is measured.
+pub fn same_design(r: &ScalingReport, preset: &Preset, fingerprint: &str) -> bool {
+    r.corpus_fingerprint == fingerprint
+        && r.policy == preset.policy_json()
+        && r.steps == preset.train.steps
 }
 
 fn write_json(path: &Path, report: &ScalingReport) -> Result<()> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).map_err(|e| BenchError::io(dir, e))?;
     }
-    let bytes = serde_json::to_vec_pretty(report)
+    let mut report = report.clone();
+    report.checksum = Some(report_checksum(&report));
+    let bytes = serde_json::to_vec_pretty(&report)
         .map_err(|e| BenchError::invalid("scaling report", e.to_string()))?;
     crate::paths::write_atomic(path, &bytes)
 }
@@ -541,35 +743,36 @@ mod tests {
         assert_eq!(run_dir(root, &p), cache.join("scaling").join("big"));
     }
 
+    /// The report of sizes 10, 30, 100, 300 on L = 2·N^(−beta) + 0.1 exactly.
     fn report(beta: f64, fingerprint: &str, preset: &Preset) -> ScalingReport {
-        ScalingReport {
-            scaling: results::Scaling {
-                points: vec![ScalingPoint { n: 3, loss: 1.5 }],
-                a: 2.0,
-                beta,
-                l_inf: 0.1,
-            },
-            a_ci: [1.0, 3.0],
-            beta_ci: [0.2, 0.4],
-            l_inf_ci: [0.0, 0.2],
-            ci_level: 0.95,
-            sse: 0.0,
-            bootstrap: 10,
-            preset: preset.name.clone(),
-            corpus: preset.corpus.clone(),
-            method: "uniform".into(),
-            policy: preset.policy_json(),
+        let spec = ScalingSpec {
+            sizes: None,
+            points: 4,
             steps: preset.train.steps,
             seed: 0,
             seeds: 1,
-            datasets: vec![],
-            heldout: vec![],
-            sizes: vec![],
-            corpus_fingerprint: fingerprint.into(),
-            warnings: vec![],
-            usable: false,
-            written: None,
-        }
+            bootstrap: 10,
+        };
+        let sizes = [10u64, 30, 100, 300]
+            .iter()
+            .map(|&n| SizeResult {
+                n,
+                seed: 0,
+                episodes_per_dataset: vec![n],
+                heldout_loss: 2.0 * (n as f64).powf(-beta) + 0.1,
+                final_train_loss: 0.1,
+                steps_per_s: 1.0,
+            })
+            .collect();
+        assemble(
+            preset,
+            &spec,
+            vec!["d".into()],
+            vec![],
+            sizes,
+            fingerprint.into(),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -577,22 +780,24 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let root = tmp.path();
         let preset = crate::presets::load("smoke").unwrap();
+        let mut warn = |w: String| panic!("{w}");
         assert!(
-            cached_report(root, &preset, "fp").is_none(),
+            cached_report(root, &preset, "fp", &mut warn).is_none(),
             "nothing measured yet"
         );
         let path = run_dir(root, &preset).join("report.json");
         write_json(&path, &report(1.977, "fp", &preset)).unwrap();
-        let r = cached_report(root, &preset, "fp").expect("same corpus and design");
-        assert_eq!(r.scaling.beta, 1.977);
+        let r = cached_report(root, &preset, "fp", &mut warn).expect("same corpus and design");
+        assert!((r.scaling.beta - 1.977).abs() < 1e-3, "{}", r.scaling.beta);
+        assert!(!r.usable);
         assert!(
-            cached_report(root, &preset, "other").is_none(),
+            cached_report(root, &preset, "other", &mut warn).is_none(),
             "another corpus"
         );
         let mut longer = preset.clone();
         longer.train.steps += 1;
         assert!(
-            cached_report(root, &longer, "fp").is_none(),
+            cached_report(root, &longer, "fp", &mut warn).is_none(),
             "other training steps"
         );
         let mut wider = preset.clone();
@@ -601,7 +806,7 @@ mod tests {
             .policy
             .insert("lr".into(), toml::Value::Float(0.5));
         assert!(
-            cached_report(root, &wider, "fp").is_none(),
+            cached_report(root, &wider, "fp", &mut warn).is_none(),
             "another policy design"
         );
     }

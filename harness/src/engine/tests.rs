@@ -545,6 +545,37 @@ fn a_second_run_with_another_method_reuses_the_baselines_and_evaluates_only_that
     assert!(third.reused.is_empty());
 }
 
+/// A whole, usable β̂ fit of `preset`'s corpus of fingerprint `fp` in the cache's fit file
+/// (sizes 10..300 on L = 2·N^(−0.42) + 0.1; no full report); its β̂.
+fn cache_fit(root: &Path, preset: &crate::presets::Preset, fp: &str) -> f64 {
+    let spec = super::scaling::ScalingSpec {
+        sizes: None,
+        points: 4,
+        steps: preset.train.steps,
+        seed: 0,
+        seeds: 1,
+        bootstrap: 20,
+    };
+    let sizes = [10u64, 30, 100, 300]
+        .iter()
+        .map(|&n| super::scaling::SizeResult {
+            n,
+            seed: 0,
+            episodes_per_dataset: vec![n],
+            heldout_loss: 2.0 * (n as f64).powf(-0.42) + 0.1,
+            final_train_loss: 0.1,
+            steps_per_s: 1.0,
+        })
+        .collect();
+    let r = super::scaling::assemble(preset, &spec, vec!["d".into()], vec![], sizes, fp.into())
+        .unwrap();
+    assert!(r.usable, "{:?}", r.warnings);
+    let r = super::scaling::store_report(root, preset, r).unwrap();
+    let full = super::scaling_path(root, preset).with_extension("").join("report.json");
+    std::fs::remove_file(full).unwrap();
+    r.scaling.beta
+}
+
 #[test]
 fn beta_hat_is_a_fit_of_this_corpus_or_a_fallback_said_in_run_json_and_the_table_header() {
     let mut f = fixture(&["uniform"], 1);
@@ -572,25 +603,18 @@ fn beta_hat_is_a_fit_of_this_corpus_or_a_fallback_said_in_run_json_and_the_table
 
     // A usable fit cached for this corpus's fingerprint is used ...
     let fp = meta.corpus_fingerprint.clone().unwrap();
-    let fit = serde_json::json!({
-        "points": [{"n": 3, "loss": 1.0}], "A": 1.0, "beta": 0.42, "L_inf": 0.1,
-        "corpus_fingerprint": fp,
-    });
-    let path = super::scaling_path(&f.root, &f.req.preset);
-    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-    std::fs::write(&path, serde_json::to_vec(&fit).unwrap()).unwrap();
+    let beta = cache_fit(&f.root, &f.req.preset, &fp);
+    assert!((beta - 0.42).abs() < 1e-3, "{beta}");
     f.req.out = f.root.join("run2");
     let out = run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
     assert!(out.beta_fallback.is_none());
     let meta: results::RunMeta = results::read_json(&f.req.out.join(results::RUN_FILE)).unwrap();
-    assert_eq!(meta.beta, Some(0.42));
+    assert_eq!(meta.beta, Some(beta));
     assert!(meta.beta_source.unwrap().starts_with("measured"));
     assert!(f.req.out.join(results::SCALING_FILE).is_file());
 
     // ... and one of another corpus is stale.
-    let mut stale = fit.clone();
-    stale["corpus_fingerprint"] = "another corpus".into();
-    std::fs::write(&path, serde_json::to_vec(&stale).unwrap()).unwrap();
+    cache_fit(&f.root, &f.req.preset, "another corpus");
     f.req.out = f.root.join("run3");
     let out = run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();
     assert!(out.beta_fallback.is_some());
@@ -723,16 +747,14 @@ fn a_beta_hat_that_changed_since_the_folder_was_made_is_refused_and_the_report_f
     let meta: results::RunMeta = results::read_json(&f.req.out.join(results::RUN_FILE)).unwrap();
     // A fit of this corpus appears in the cache after the run: a resume would train with
     // another β̂ than the folder's policies were trained with.
-    let fit = serde_json::json!({
-        "points": [{"n": 3, "loss": 1.0}], "A": 1.0, "beta": 0.42, "L_inf": 0.1,
-        "corpus_fingerprint": meta.corpus_fingerprint.clone().unwrap(),
-    });
-    let path = super::scaling_path(&f.root, &f.req.preset);
-    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-    std::fs::write(&path, serde_json::to_vec(&fit).unwrap()).unwrap();
+    let beta = cache_fit(
+        &f.root,
+        &f.req.preset,
+        &meta.corpus_fingerprint.clone().unwrap(),
+    );
     let exec = FakeExecutor::new();
     let e = crate::errors::one_line(&run_with(&f, &exec, &Recorder::default()).unwrap_err());
-    assert!(e.contains("beta is 0.38 there, 0.42 now"), "{e}");
+    assert!(e.contains(&format!("beta is 0.38 there, {beta} now")), "{e}");
     assert_eq!(exec.count("train"), 0);
 
     // A new folder with that β̂ and another step count: the report of both says its Table 1
@@ -747,7 +769,7 @@ fn a_beta_hat_that_changed_since_the_folder_was_made_is_refused_and_the_report_f
         rep.markdown
             .contains("Table 1 combines runs made with other inputs")
             && rep.markdown.contains(&format!(
-                "beta is 0.38 in {}, 0.42 in {}",
+                "beta is 0.38 in {}, {beta} in {}",
                 run1.display(),
                 f.req.out.display()
             )),

@@ -177,7 +177,8 @@ pub fn train(cx: &Context, req: &TrainRequest) -> Result<Trained> {
     let table = super::quality_table(cx, preset, &prepared)?;
     let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
     let fp = crate::corpus::corpus_fingerprint(&paths, &prepared.heldout)?;
-    let beta = super::beta::for_training(cx.root, preset, &fp);
+    let mut warn = |w: String| cx.reporter.report(crate::progress::Event::Warning(w));
+    let beta = super::beta::for_training(cx.root, preset, &fp, &mut warn);
     let strategy = super::strategy_config(preset, beta.value);
     let vocab: Vec<String> = super::task_texts()?.into_values().collect();
     let jobs = train_jobs(

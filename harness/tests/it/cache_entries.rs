@@ -3,6 +3,8 @@
 //! its content, and exactly the planned trials. A duplicated, flipped, torn or foreign entry is
 //! named in one warning, moved aside and not used, and the next store replaces it. Plan rates
 //! likewise: their own key and positive finite rates, else named, moved aside, measured again.
+//! β̂ fits likewise: a checksum over their content, their corpus, and values that are the fit of
+//! their own measured points, else named, moved aside, measured again.
 use pyramidbench::engine::policy_cache::{self as reuse, KeyParts};
 use pyramidbench::results::{Split, TrialRecord, TRIALS_FILE};
 use pyramidbench::training::TrainOutput;
@@ -177,4 +179,178 @@ fn plan_rates_with_another_key_or_a_negative_rate_are_not_used() {
         assert!(w[0].contains(&path.display().to_string()), "{w:?}");
         assert!(!path.exists(), "moved aside");
     }
+}
+
+/// A whole, usable β̂ fit of the smoke preset's corpus: sizes 10, 30, 100, 300 on
+/// L = 2·N^(−0.4) + 0.1 exactly.
+fn beta_fit(preset: &pyramidbench::presets::Preset) -> scaling::ScalingReport {
+    let spec = scaling::ScalingSpec {
+        sizes: None,
+        points: 4,
+        steps: preset.train.steps,
+        seed: 0,
+        seeds: 1,
+        bootstrap: 20,
+    };
+    let sizes = [10u64, 30, 100, 300]
+        .iter()
+        .map(|&n| scaling::SizeResult {
+            n,
+            seed: 0,
+            episodes_per_dataset: vec![n - n / 2, n / 2],
+            heldout_loss: 2.0 * (n as f64).powf(-0.4) + 0.1,
+            final_train_loss: 0.1,
+            steps_per_s: 1.0,
+        })
+        .collect();
+    let r = scaling::assemble(
+        preset,
+        &spec,
+        vec!["a".into(), "b".into()],
+        vec!["h".into()],
+        sizes,
+        "fp".into(),
+    )
+    .unwrap();
+    assert!(r.usable, "{:?}", r.warnings);
+    r
+}
+
+use pyramidbench::engine::scaling;
+
+#[test]
+fn a_bad_beta_fit_is_named_moved_aside_and_rebuilt() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    let preset = pyramidbench::presets::load("smoke").unwrap();
+    let good = scaling::store_report(root, &preset, beta_fit(&preset)).unwrap();
+    let path = pyramidbench::engine::scaling_path(root, &preset);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let load = || {
+        let mut w = Vec::new();
+        let s = pyramidbench::engine::measured_scaling(root, &preset, Some("fp"), &mut |x| {
+            w.push(x)
+        });
+        (s, w)
+    };
+    let (s, w) = load();
+    let s = s.expect("a whole fit is used");
+    assert!((s.beta - 0.4).abs() < 1e-3 && w.is_empty(), "{} {w:?}", s.beta);
+    // Another corpus's fingerprint: stale, not used, but no fault and left in place.
+    let mut w = Vec::new();
+    let other = pyramidbench::engine::measured_scaling(root, &preset, Some("x"), &mut |x| {
+        w.push(x)
+    });
+    assert!(other.is_none() && w.is_empty() && path.exists());
+
+    // A changed report with its checksum recomputed: only the value checks can refuse it.
+    let resum = |edit: &dyn Fn(&mut scaling::ScalingReport)| {
+        let mut r = good.clone();
+        edit(&mut r);
+        r.checksum = Some(scaling::report_checksum(&r));
+        serde_json::to_string_pretty(&r).unwrap()
+    };
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let beta = v["beta"].as_f64().unwrap();
+    let cases: Vec<(&str, String, &str)> = vec![
+        ("torn", text[..text.len() / 2].to_string(), "unreadable"),
+        (
+            "NaN (as Python writes it)",
+            text.replacen(&format!("\"beta\": {beta}"), "\"beta\": NaN", 1),
+            "unreadable",
+        ),
+        (
+            "edited, old checksum",
+            text.replacen(&format!("\"beta\": {beta}"), "\"beta\": 0.9", 1),
+            "checksum",
+        ),
+        (
+            "no checksum",
+            {
+                let mut r = good.clone();
+                r.checksum = None;
+                serde_json::to_string(&r).unwrap()
+            },
+            "no checksum",
+        ),
+        (
+            "another corpus's entry copied in",
+            resum(&|r| r.corpus = "default".into()),
+            "corpus 'default'",
+        ),
+        (
+            "beta not the fit of its points",
+            resum(&|r| r.scaling.beta = 0.9),
+            "not the fit of its points",
+        ),
+        (
+            "beta out of range",
+            resum(&|r| r.scaling.beta = 7.0),
+            "outside the fit's range",
+        ),
+        (
+            "a loss not the measured one",
+            resum(&|r| r.sizes[1].heldout_loss *= 1.5),
+            "not the measured size",
+        ),
+        (
+            "a negative loss",
+            resum(&|r| {
+                r.sizes[2].heldout_loss = -1.0;
+                r.scaling.points[2].loss = -1.0;
+            }),
+            "not a positive finite number",
+        ),
+        (
+            "N not its episodes",
+            resum(&|r| r.sizes[0].episodes_per_dataset = vec![3, 3]),
+            "not the sum of its episodes",
+        ),
+        (
+            "an unusable fit in the fit file",
+            resum(&|r| r.usable = false),
+            "says usable = false",
+        ),
+    ];
+    for (what, bad, needle) in cases {
+        std::fs::write(&path, bad).unwrap();
+        let (s, w) = load();
+        assert!(s.is_none(), "{what}: a bad fit was used");
+        assert_eq!(w.len(), 1, "{what}: {w:?}");
+        assert!(
+            w[0].contains(&path.display().to_string()) && w[0].contains(needle),
+            "{what}: {w:?}"
+        );
+        assert!(!path.exists(), "{what}: moved aside");
+        // Rebuilt: the next store is used.
+        scaling::store_report(root, &preset, good.clone()).unwrap();
+        let (s, w) = load();
+        assert!(s.is_some() && w.is_empty(), "{what}: {w:?}");
+    }
+    let aside = std::fs::read_dir(path.parent().unwrap())
+        .unwrap()
+        .filter(|e| {
+            let n = e.as_ref().unwrap().file_name();
+            n.to_string_lossy().contains(".json.bad-")
+        })
+        .count();
+    assert!(aside >= 1, "the bad files are kept aside");
+
+    // The full report too: a torn one is named, moved aside, and not taken as the verdict.
+    let full = path.with_extension("").join("report.json");
+    let t = std::fs::read_to_string(&full).unwrap();
+    std::fs::write(&full, &t[..t.len() - 5]).unwrap();
+    let mut w = Vec::new();
+    let r = scaling::cached_report(root, &preset, "fp", &mut |x| w.push(x));
+    assert!(r.is_none() && w.len() == 1 && !full.exists(), "{w:?}");
+    assert!(w[0].contains(&full.display().to_string()), "{w:?}");
+    // A usable report without its fit file is no verdict: β̂ is measured again.
+    scaling::store_report(root, &preset, good.clone()).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    let mut measuring = preset.clone();
+    measuring.measure_beta = true;
+    let mut w = Vec::new();
+    let known =
+        pyramidbench::engine::beta::known_beta(root, &measuring, "fp", &mut |x| w.push(x));
+    assert!(known.is_none() && w.is_empty(), "{known:?} {w:?}");
 }
