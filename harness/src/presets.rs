@@ -60,6 +60,12 @@ pub struct Preset {
     pub max_steps: u64,
     /// Rerun recordings of the first N trials per cell.
     pub record: u64,
+    /// Seconds a trial may take per control step: a trial still running after its step limit
+    /// (plus the reset) times this is ended, as the outside policy's failed trial or as a fault
+    /// when the simulator or the harness hung (absent = [`DEFAULT_STEP_BUDGET_S`], in
+    /// [`STEP_BUDGET_RANGE_S`]); `--step-budget` of `bench run` and `bench eval` overrides it.
+    #[serde(default = "default_step_budget")]
+    pub step_budget_s: f64,
     /// Control path of the robosuite tasks (collection, held-out data, evaluation): `native`
     /// (default) or `robosuite`; `--controller` overrides it.
     #[serde(default)]
@@ -146,6 +152,16 @@ fn one() -> u64 {
 
 /// Sizes the default scaling ladder has (geometric from K to the whole corpus).
 pub const DEFAULT_POINTS: usize = 5;
+
+/// The per-step budget of a trial's deadline unless the preset or `--step-budget` says otherwise.
+pub const DEFAULT_STEP_BUDGET_S: f64 = crate::workers::watchdog::DEFAULT_STEP_BUDGET_S;
+/// The per-step budgets a preset may give: at least a millisecond (a trial must be able to
+/// take a step), at most an hour per step (beyond that no deadline is left).
+pub const STEP_BUDGET_RANGE_S: std::ops::RangeInclusive<f64> = 0.001..=3600.0;
+
+fn default_step_budget() -> f64 {
+    DEFAULT_STEP_BUDGET_S
+}
 
 fn default_scaling_sizes() -> usize {
     DEFAULT_POINTS
@@ -312,6 +328,14 @@ impl Preset {
             return Err(bad(format!(
                 "name = {:?}: letters, digits, '.', '_' or '-', not starting with '.' (it names runs/<name>)",
                 self.name
+            )));
+        }
+        if !STEP_BUDGET_RANGE_S.contains(&self.step_budget_s) {
+            return Err(bad(format!(
+                "step_budget_s = {}; must be in [{}, {}] seconds per step",
+                self.step_budget_s,
+                STEP_BUDGET_RANGE_S.start(),
+                STEP_BUDGET_RANGE_S.end()
             )));
         }
         let s = &self.strategy;

@@ -158,6 +158,21 @@ pub fn positive_seconds(s: &str) -> std::result::Result<f64, String> {
     Ok(v)
 }
 
+/// clap value parser of `--step-budget`: seconds per step in the range a preset's
+/// `step_budget_s` may take.
+pub fn step_budget(s: &str) -> std::result::Result<f64, String> {
+    let v = positive_seconds(s)?;
+    let r = crate::presets::STEP_BUDGET_RANGE_S;
+    if !r.contains(&v) {
+        return Err(format!(
+            "{v} s per step: must be in [{}, {}]",
+            r.start(),
+            r.end()
+        ));
+    }
+    Ok(v)
+}
+
 /// clap value parser of a level strictly between 0 and 1.
 pub fn open_unit_interval(s: &str) -> std::result::Result<f64, String> {
     let v: f64 = s

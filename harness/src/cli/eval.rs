@@ -57,8 +57,8 @@ pub struct Args {
     pub record: Option<String>,
     /// Seconds a trial may take per control step: a trial still running after its step limit
     /// (plus the reset) times this ends as the policy's failed trial, or as a fault when the
-    /// simulator hung (default 0.25).
-    #[arg(long, value_parser = common::positive_seconds)]
+    /// simulator hung (overrides the preset's `step_budget_s`, default 0.25).
+    #[arg(long, value_parser = common::step_budget)]
     pub step_budget: Option<f64>,
     /// Run a very large plan (over a million trials).
     #[arg(long)]
@@ -132,7 +132,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         eval_seed: args.eval_seed.unwrap_or(preset.eval_seed),
         trials,
         max_steps: (preset.max_steps > 0).then_some(preset.max_steps),
-        step_budget_s: args.step_budget,
+        step_budget_s: Some(args.step_budget.unwrap_or(preset.step_budget_s)),
         record,
         out: out.clone(),
         command: std::env::args().collect::<Vec<_>>().join(" "),

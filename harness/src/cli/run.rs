@@ -62,6 +62,11 @@ pub struct Args {
     /// Trial indices per cell in each --stop-early round.
     #[arg(long, default_value_t = 10, value_parser = common::at_least_one::<u64>)]
     pub stop_round: u64,
+    /// Seconds a trial may take per control step: a trial still running after its step limit
+    /// (plus the reset) times this ends as a fault (the simulator or the harness hung) and its
+    /// worker is replaced (overrides the preset's `step_budget_s`, default 0.25).
+    #[arg(long, value_parser = common::step_budget)]
+    pub step_budget: Option<f64>,
     /// Run a very large plan (over a million trials or a thousand trainings).
     #[arg(long)]
     pub yes: bool,
@@ -79,6 +84,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let methods = request::with_baselines(&requested, &baselines);
     if let Some(c) = args.controller {
         preset.controller = c;
+    }
+    if let Some(b) = args.step_budget {
+        preset.step_budget_s = b;
     }
     let seeds = args.seeds.unwrap_or(preset.seeds);
     let trials = args.trials.unwrap_or(preset.trials);

@@ -184,7 +184,8 @@ fn beta_stage(cx: &Context, req: &RunRequest, fp: &str, vocab: &[String]) -> any
     );
     fingerprint::check_and_record(&req.out, &fingerprint::beta_field(beta.value))?;
     if preset.strategy.beta.is_none() {
-        if let Some(fit) = measured_scaling(cx.root, preset, Some(fp)) {
+        let mut warn = |w: String| cx.reporter.report(Event::Warning(w));
+        if let Some(fit) = measured_scaling(cx.root, preset, Some(fp), &mut warn) {
             results::write_json(&req.out.join(results::SCALING_FILE), &fit)?;
         }
     }
@@ -405,6 +406,10 @@ fn evaluation_stage(
             req.record,
             &req.out.join("recordings"),
         ));
+    }
+    // Every trial's deadline: its step limit (and the reset) times the preset's per-step budget.
+    for u in &mut units {
+        u.job.step_budget_s = Some(req.preset.step_budget_s);
     }
     if req.record > 0 && !units.is_empty() {
         super::write_episode_blueprint(&req.out.join("recordings"))?;

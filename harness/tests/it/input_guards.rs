@@ -3,7 +3,9 @@
 //! heldout_fraction = 1.5, an unknown policy key), is one line naming the key and nothing is
 //! written; `--updates` too large is refused before allocating; a negative number is a range
 //! error, not clap's "unexpected argument"; the project root is the checkout the binary was
-//! started from even when that checkout's `target/` is a symlink into another one.
+//! started from even when that checkout's `target/` is a symlink into another one. The per-step
+//! budget of a trial's deadline (`step_budget_s`, `--step-budget` of `bench run` and `bench
+//! eval`) out of range is one line too.
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -39,6 +41,9 @@ fn bad_preset_values_are_one_line_before_any_stage() {
             "heldout_fraction",
         ),
         ("lr = 1e-3 }", "lr = 1e-3, no_such_key = 1 }", "no_such_key"),
+        ("record = 0", "record = 0\nstep_budget_s = 0.0", "step_budget_s"),
+        ("record = 0", "record = 0\nstep_budget_s = 1e9", "step_budget_s"),
+        ("record = 0", "record = 0\nstep_budget_s = nan", "step_budget_s"),
     ] {
         assert!(base.contains(from), "{from}");
         let preset = tmp.path().join("p.toml");
@@ -62,6 +67,22 @@ fn bad_preset_values_are_one_line_before_any_stage() {
             "{to}: {line}"
         );
         assert!(!out.exists(), "{to}: nothing written");
+    }
+}
+
+#[test]
+fn a_step_budget_out_of_range_is_one_line_on_run_and_eval() {
+    let tmp = tempfile::tempdir().unwrap();
+    for args in [
+        &["run", "--method", "uniform", "--preset", "smoke", "--step-budget", "0"][..],
+        &["run", "--method", "uniform", "--step-budget", "1e9"][..],
+        &["eval", "--policy", "m:f", "--step-budget", "0.0001"][..],
+    ] {
+        let line = one_error_line(&bench_in(tmp.path(), args));
+        assert!(
+            line.contains("--step-budget") && line.contains("must be"),
+            "{args:?}: {line}"
+        );
     }
 }
 
