@@ -1,7 +1,8 @@
 """A Ray cluster on this machine, on loopback only: a head plus N-1 more nodes.
 
 `python -m cluster.local --nodes 2 --cpus-per-node 1` starts it, prints one JSON line
-`{"address": "127.0.0.1:PORT", "nodes": N}` and keeps it up until its standard input closes
+`{"address": "127.0.0.1:PORT", "nodes": N, "raylets": [PID, ...]}` (the head's raylet first; the
+fault tests kill another node's) and keeps it up until its standard input closes
 (or SIGTERM/SIGINT), then shuts down exactly the processes it started. Tests and
 `bench perf eval --executor ray` use it; nothing listens on any address but 127.0.0.1, there is
 no dashboard and no usage report.
@@ -60,6 +61,17 @@ def start(nodes: int, cpus_per_node: int, temp_dir: str | None = None):  # noqa:
     return cluster
 
 
+def raylet_pids(cluster) -> list[int]:  # noqa: ANN001 (ray.cluster_utils.Cluster)
+    """The raylet process of each node, the head's first."""
+    from ray._private import ray_constants
+
+    pids = []
+    for node in cluster.list_all_nodes():
+        procs = node.all_processes.get(ray_constants.PROCESS_TYPE_RAYLET, [])
+        pids.extend(p.process.pid for p in procs[:1])
+    return pids
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m cluster.local")
     ap.add_argument("--nodes", type=int, default=2)
@@ -79,7 +91,8 @@ def main(argv: list[str] | None = None) -> int:
         done.set()
 
     threading.Thread(target=wait_stdin, daemon=True).start()
-    print(json.dumps({"address": cluster.address, "nodes": a.nodes}), flush=True)
+    line = {"address": cluster.address, "nodes": a.nodes, "raylets": raylet_pids(cluster)}
+    print(json.dumps(line), flush=True)
     done.wait()
     cluster.shutdown()
     return 0

@@ -14,7 +14,11 @@ passes it the same request lines the local pool sends, so the Rust episode loop 
 control step run on the cluster exactly as locally. Faults use Ray's own mechanisms: a `bench
 worker` that dies takes its actor down with it (`os._exit`); Ray restarts the actor
 (`max_restarts=-1`) and retries the unit once on it (`max_task_retries=1`); a unit whose actor
-died twice is reported failed with the reason. Every unit gets exactly one outcome.
+died twice is reported failed with the reason. A slot whose node is lost (its raylet killed, the
+machine gone) cannot come back: Ray would keep its actor restarting, waiting for a CPU, and the
+unit with it, forever. The relay notices (it polls the actors of units in flight): such a slot
+is dropped (its actor killed for good, so a late restart cannot run the unit a second time) and
+its unit goes to another slot, not counted as a try. Every unit gets exactly one outcome.
 """
 
 from __future__ import annotations
@@ -45,6 +49,10 @@ def is_loopback(address: str) -> bool:
 import ray  # noqa: E402
 
 PR_SET_PDEATHSIG = 1
+# Seconds between looks at the actors of units in flight while none finishes.
+POLL_S = 2.0
+# An actor not alive for this long is taken as lost even if its node looks alive.
+LOST_AFTER_S = 180.0
 # Environment that makes a worker behave as the driver's `bench` does (cache, venv, root).
 FORWARDED_ENV = ("PYRAMIDBENCH_CACHE", "PYRAMIDBENCH_VENV", "PYRAMIDBENCH_ROOT", "RUST_BACKTRACE")
 
@@ -103,7 +111,11 @@ class Host:
                 return line
 
     def pids(self) -> dict:
-        return {"actor_pid": os.getpid(), "worker_pid": self.proc.pid}
+        return {
+            "actor_pid": os.getpid(),
+            "worker_pid": self.proc.pid,
+            "node": ray.get_runtime_context().get_node_id(),
+        }
 
     def run(self, request: str) -> str:
         """Sends one request line to the worker and returns its reply line."""
@@ -155,30 +167,95 @@ def tail(path: Path) -> str:
     return "no output"
 
 
+def actor_state(actor: object) -> str:
+    """Ray's state of an actor (ALIVE, RESTARTING, DEAD, ...), from the GCS (no dashboard)."""
+    from ray._private.state import state
+
+    try:
+        info = state.actor_table(actor._actor_id.hex())  # type: ignore[attr-defined]
+    except Exception:  # noqa: BLE001 (an unreadable state is no verdict)
+        return "UNKNOWN"
+    return str(info.get("State", "UNKNOWN")) if isinstance(info, dict) else "UNKNOWN"
+
+
+def alive_nodes() -> set[str]:
+    return {n["NodeID"] for n in ray.nodes() if n.get("Alive")}
+
+
 class Relay:
     """Holds the actors and runs batches of request lines on them."""
 
-    def __init__(self, out: IO[str], actors: list) -> None:
+    def __init__(self, out: IO[str], actors: list, nodes: list[str] | None = None) -> None:
         self.out = out
         self.actors = actors
+        # The node each slot's actor runs on (from `Host.pids`), and the slots still usable.
+        self.nodes = nodes or [""] * len(actors)
+        self.live = set(range(len(actors)))
 
     def send(self, obj: object) -> None:
         self.out.write((obj if isinstance(obj, str) else json.dumps(obj)) + "\n")
         self.out.flush()
 
+    def lost_slots(self, inflight: dict, down_since: dict) -> list[int]:
+        """Slots of units in flight whose actor cannot come back: not alive and its node
+        dead, or not alive for LOST_AFTER_S."""
+        now = time.monotonic()
+        nodes = None
+        lost = []
+        for slot, _uid in inflight.values():
+            state = actor_state(self.actors[slot])
+            if state == "ALIVE":
+                down_since.pop(slot, None)
+                continue
+            since = down_since.setdefault(slot, now)
+            if nodes is None:
+                nodes = alive_nodes()
+            if (self.nodes[slot] and self.nodes[slot] not in nodes) or now - since > LOST_AFTER_S:
+                lost.append(slot)
+        return lost
+
+    def drop_slot(self, slot: int) -> None:
+        self.live.discard(slot)
+        try:
+            ray.kill(self.actors[slot], no_restart=True)
+        except Exception:  # noqa: BLE001 (already gone)
+            pass
+        print(f"slot {slot}: its node is lost; its unit goes to another slot", file=sys.stderr)
+
     def run_batch(self, batch: list[tuple[int, str]]) -> None:
         queue = collections.deque(batch)
-        free = list(range(len(self.actors)))
+        free = sorted(self.live)
         inflight: dict = {}
+        down_since: dict = {}
+        answered: set[int] = set()
         while queue or inflight:
             while free and queue:
                 slot = free.pop()
                 uid, line = queue.popleft()
                 inflight[self.actors[slot].run.remote(line)] = (slot, uid)
-            ready, _ = ray.wait(list(inflight), num_returns=1)
+            if not inflight:
+                # Every slot lost with its node: no unit can run any more.
+                while queue:
+                    uid, _ = queue.popleft()
+                    reason = "every Ray actor was lost with its node; no slot left to run it"
+                    self.send({"failed": {"id": uid, "reason": reason}})
+                break
+            ready, _ = ray.wait(list(inflight), num_returns=1, timeout=POLL_S)
+            if not ready:
+                lines = {uid: line for uid, line in batch}
+                for slot in self.lost_slots(inflight, down_since):
+                    ref = next(r for r, (s, _) in inflight.items() if s == slot)
+                    _, uid = inflight.pop(ref)
+                    self.drop_slot(slot)
+                    queue.appendleft((uid, lines[uid]))
+                continue
             for ref in ready:
                 slot, uid = inflight.pop(ref)
                 free.append(slot)
+                down_since.pop(slot, None)
+                if uid in answered:
+                    continue
+                answered.add(uid)
                 try:
                     self.send(ray.get(ref))
                 except ray.exceptions.RayError as e:
@@ -233,17 +310,17 @@ def main(argv: list[str] | None = None) -> int:
     env = {k: os.environ[k] for k in FORWARDED_ENV if k in os.environ}
     actors = [Host.remote(a.exe, a.root, a.log_dir, i, env) for i in range(slots)]
     try:
-        ray.get([h.pids.remote() for h in actors])
+        pids = ray.get([h.pids.remote() for h in actors])
     except ray.exceptions.RayError as e:
         lines = [ln for ln in str(e).splitlines() if "failed to start" in ln]
         reason = lines[-1].strip() if lines else str(e).strip().splitlines()[0]
         relay.send({"fatal": {"reason": reason[:600]}})
         return 1
-    relay.actors = actors
+    relay = Relay(proto, actors, [p["node"] for p in pids])
     relay.send({"ready": {"slots": slots, "nodes": len(nodes)}})
     serve(sys.stdin, relay)
     try:
-        ray.get([h.close.remote() for h in actors], timeout=60)
+        ray.get([actors[i].close.remote() for i in sorted(relay.live)], timeout=60)
     except ray.exceptions.RayError:
         pass
     ray.shutdown()

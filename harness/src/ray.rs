@@ -431,6 +431,7 @@ pub struct LocalCluster {
     child: Child,
     address: String,
     tmp: PathBuf,
+    raylets: Vec<i32>,
 }
 
 impl LocalCluster {
@@ -459,14 +460,25 @@ impl LocalCluster {
             .take()
             .ok_or_else(|| fail("no stdout".into()))?;
         let _ = BufReader::new(stdout).read_line(&mut line);
-        let address = serde_json::from_str::<serde_json::Value>(&line)
-            .ok()
+        let v = serde_json::from_str::<serde_json::Value>(&line).ok();
+        let address = v
+            .as_ref()
             .and_then(|v| v["address"].as_str().map(str::to_string));
+        let raylets = v
+            .as_ref()
+            .and_then(|v| v["raylets"].as_array())
+            .map(|a| {
+                a.iter()
+                    .filter_map(|p| p.as_i64().and_then(|p| i32::try_from(p).ok()))
+                    .collect()
+            })
+            .unwrap_or_default();
         match address {
             Some(address) if is_loopback(&address) => Ok(LocalCluster {
                 child,
                 address,
                 tmp,
+                raylets,
             }),
             _ => {
                 let _ = child.kill();
@@ -482,6 +494,11 @@ impl LocalCluster {
 
     pub fn address(&self) -> &str {
         &self.address
+    }
+
+    /// The raylet process of each node, the head's first (what the fault tests kill).
+    pub fn raylet_pids(&self) -> &[i32] {
+        &self.raylets
     }
 }
 

@@ -14,7 +14,10 @@
 //!   files the units used (corpus, quality results, the policy, the actors' logs) in the shared
 //!   dir, under its mirror of the local paths;
 //! - a missing, non-folder or read-only `--shared-dir`, or one with the local executor: one line
-//!   naming the flag, exit 1, nothing written.
+//!   naming the flag, exit 1, nothing written;
+//! - issue 33: a `bench eval` on Ray whose actor is killed and then the second node's raylet
+//!   (the node lost for good): the run finishes on the head, every trial logged exactly once,
+//!   none a fault, and the driver says it moved the lost node's unit to another slot.
 use crate::common::{
     kill_when_logged, lines, resume_preset, resume_run, small_preset, trial_keys, RESUME_TRIALS,
 };
@@ -332,6 +335,116 @@ fn on_a_two_node_ray_cluster_outcomes_equal_the_local_executor_and_a_killed_work
     assert!(
         !lines(&shared.join("logs/ray-pids.jsonl")).is_empty(),
         "the actors log into the shared dir"
+    );
+    drop(cluster);
+}
+
+/// Polls `trials` until it holds at least `n` lines or `child` ends; the count seen.
+fn wait_logged(child: &mut std::process::Child, trials: &Path, n: usize) -> usize {
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(400) {
+        let done = std::fs::read_to_string(trials)
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        if done >= n || matches!(child.try_wait(), Ok(Some(_))) {
+            return done;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    0
+}
+
+#[test]
+fn a_killed_actor_then_a_killed_raylet_lose_no_trial_and_double_none() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cluster = LocalCluster::start(&root(), 2, 1).expect("a two-node loopback cluster");
+    let addr = cluster.address().to_string();
+    let raylets = cluster.raylet_pids().to_vec();
+    assert_eq!(raylets.len(), 2, "the head's raylet and the second node's");
+    // Scripted-expert trials on Drawer (the smoke preset's task, 2 robots x 8 trials): no
+    // training, real episodes. Its own cache folder: the actors' logs are this run's alone.
+    let preset = tmp.path().join("fault.toml");
+    std::fs::write(
+        &preset,
+        small_preset("ray-fault-test", 8, r#"["drawer"]"#, 0),
+    )
+    .unwrap();
+    let cache = tmp.path().join("cache");
+    let out = tmp.path().join("eval-ray");
+    let mut c = bench(&[
+        "eval",
+        "--policy",
+        "policies.examples.scripted_expert:make",
+        "--name",
+        "expert",
+        "--workers",
+        "2",
+        "--executor",
+        "ray",
+        "--ray-address",
+        &addr,
+        "--preset",
+    ]);
+    c.arg(&preset)
+        .arg("--out")
+        .arg(&out)
+        .env("PYRAMIDBENCH_CACHE", &cache);
+    let mut child = c.spawn().unwrap();
+    let trials = out.join("trials.jsonl");
+    let pids_log = cache.join("logs/ray-pids.jsonl");
+    // 1. An actor killed once a trial is in.
+    let done = wait_logged(&mut child, &trials, 1);
+    assert!((1..16).contains(&done), "killed while trials still run ({done})");
+    let &(_, actor) = actors_since(&pids_log, 0.0)
+        .first()
+        .expect("the actors logged their pids");
+    // SAFETY: plain kill(2) of a process this test's run started (a Ray actor).
+    assert_eq!(unsafe { libc::kill(actor, libc::SIGKILL) }, 0);
+    // 2. The second node's raylet killed two trials later: that node is gone for good.
+    let done = wait_logged(&mut child, &trials, done + 2);
+    assert!(done < 16, "the raylet killed while trials still run ({done})");
+    // SAFETY: plain kill(2) of a raylet of the cluster this test started.
+    assert_eq!(unsafe { libc::kill(raylets[1], libc::SIGKILL) }, 0);
+    // Before the fix the lost node's actor stayed restarting, its unit with it, and the run
+    // hung: bounded here (a healthy run ends within about a minute of the kill).
+    let t = Instant::now();
+    let mut err_pipe = child.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = std::io::Read::read_to_string(&mut err_pipe, &mut s);
+        s
+    });
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break Some(st);
+        }
+        if t.elapsed() > Duration::from_secs(300) {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    let stderr = reader.join().unwrap();
+    let status = status.unwrap_or_else(|| {
+        panic!(
+            "the run hung after the raylet kill ({} of 16 trials logged)",
+            lines(&trials).len()
+        )
+    });
+    assert!(status.success(), "the run finishes: {stderr}");
+    let recs = lines(&trials);
+    let faults: Vec<_> = recs.iter().filter(|r| r.get("fault").is_some()).collect();
+    assert!(faults.is_empty(), "no trial is a fault: {faults:?}");
+    let got = outcomes(&trials); // asserts each key once
+    assert_eq!(got.len(), 16, "every trial exactly once (2 robots x 8)");
+    assert_eq!(recs.len(), 16, "no line doubled");
+    let driver = std::fs::read_to_string(cache.join("logs/ray-driver.log")).unwrap_or_default();
+    assert!(
+        driver.contains("its node is lost"),
+        "the lost node's unit went to another slot ({:.0} s after the raylet kill): {}",
+        t.elapsed().as_secs_f64(),
+        driver.lines().rev().take(5).collect::<Vec<_>>().join(" | ")
     );
     drop(cluster);
 }
