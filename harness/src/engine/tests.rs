@@ -571,7 +571,9 @@ fn cache_fit(root: &Path, preset: &crate::presets::Preset, fp: &str) -> f64 {
         .unwrap();
     assert!(r.usable, "{:?}", r.warnings);
     let r = super::scaling::store_report(root, preset, r).unwrap();
-    let full = super::scaling_path(root, preset).with_extension("").join("report.json");
+    let full = super::scaling_path(root, preset)
+        .with_extension("")
+        .join("report.json");
     std::fs::remove_file(full).unwrap();
     r.scaling.beta
 }
@@ -754,7 +756,10 @@ fn a_beta_hat_that_changed_since_the_folder_was_made_is_refused_and_the_report_f
     );
     let exec = FakeExecutor::new();
     let e = crate::errors::one_line(&run_with(&f, &exec, &Recorder::default()).unwrap_err());
-    assert!(e.contains(&format!("beta is 0.38 there, {beta} now")), "{e}");
+    assert!(
+        e.contains(&format!("beta is 0.38 there, {beta} now")),
+        "{e}"
+    );
     assert_eq!(exec.count("train"), 0);
 
     // A new folder with that β̂ and another step count: the report of both says its Table 1

@@ -228,19 +228,21 @@ fn a_bad_beta_fit_is_named_moved_aside_and_rebuilt() {
     let text = std::fs::read_to_string(&path).unwrap();
     let load = || {
         let mut w = Vec::new();
-        let s = pyramidbench::engine::measured_scaling(root, &preset, Some("fp"), &mut |x| {
-            w.push(x)
-        });
+        let s =
+            pyramidbench::engine::measured_scaling(root, &preset, Some("fp"), &mut |x| w.push(x));
         (s, w)
     };
     let (s, w) = load();
     let s = s.expect("a whole fit is used");
-    assert!((s.beta - 0.4).abs() < 1e-3 && w.is_empty(), "{} {w:?}", s.beta);
+    assert!(
+        (s.beta - 0.4).abs() < 1e-3 && w.is_empty(),
+        "{} {w:?}",
+        s.beta
+    );
     // Another corpus's fingerprint: stale, not used, but no fault and left in place.
     let mut w = Vec::new();
-    let other = pyramidbench::engine::measured_scaling(root, &preset, Some("x"), &mut |x| {
-        w.push(x)
-    });
+    let other =
+        pyramidbench::engine::measured_scaling(root, &preset, Some("x"), &mut |x| w.push(x));
     assert!(other.is_none() && w.is_empty() && path.exists());
 
     // A changed report with its checksum recomputed: only the value checks can refuse it.
@@ -350,7 +352,6 @@ fn a_bad_beta_fit_is_named_moved_aside_and_rebuilt() {
     let mut measuring = preset.clone();
     measuring.measure_beta = true;
     let mut w = Vec::new();
-    let known =
-        pyramidbench::engine::beta::known_beta(root, &measuring, "fp", &mut |x| w.push(x));
+    let known = pyramidbench::engine::beta::known_beta(root, &measuring, "fp", &mut |x| w.push(x));
     assert!(known.is_none() && w.is_empty(), "{known:?} {w:?}");
 }

@@ -41,9 +41,21 @@ fn bad_preset_values_are_one_line_before_any_stage() {
             "heldout_fraction",
         ),
         ("lr = 1e-3 }", "lr = 1e-3, no_such_key = 1 }", "no_such_key"),
-        ("record = 0", "record = 0\nstep_budget_s = 0.0", "step_budget_s"),
-        ("record = 0", "record = 0\nstep_budget_s = 1e9", "step_budget_s"),
-        ("record = 0", "record = 0\nstep_budget_s = nan", "step_budget_s"),
+        (
+            "record = 0",
+            "record = 0\nstep_budget_s = 0.0",
+            "step_budget_s",
+        ),
+        (
+            "record = 0",
+            "record = 0\nstep_budget_s = 1e9",
+            "step_budget_s",
+        ),
+        (
+            "record = 0",
+            "record = 0\nstep_budget_s = nan",
+            "step_budget_s",
+        ),
     ] {
         assert!(base.contains(from), "{from}");
         let preset = tmp.path().join("p.toml");
@@ -74,7 +86,15 @@ fn bad_preset_values_are_one_line_before_any_stage() {
 fn a_step_budget_out_of_range_is_one_line_on_run_and_eval() {
     let tmp = tempfile::tempdir().unwrap();
     for args in [
-        &["run", "--method", "uniform", "--preset", "smoke", "--step-budget", "0"][..],
+        &[
+            "run",
+            "--method",
+            "uniform",
+            "--preset",
+            "smoke",
+            "--step-budget",
+            "0",
+        ][..],
         &["run", "--method", "uniform", "--step-budget", "1e9"][..],
         &["eval", "--policy", "m:f", "--step-budget", "0.0001"][..],
     ] {

@@ -394,7 +394,10 @@ fn a_killed_actor_then_a_killed_raylet_lose_no_trial_and_double_none() {
     let pids_log = cache.join("logs/ray-pids.jsonl");
     // 1. An actor killed once a trial is in.
     let done = wait_logged(&mut child, &trials, 1);
-    assert!((1..16).contains(&done), "killed while trials still run ({done})");
+    assert!(
+        (1..16).contains(&done),
+        "killed while trials still run ({done})"
+    );
     let &(_, actor) = actors_since(&pids_log, 0.0)
         .first()
         .expect("the actors logged their pids");
@@ -402,7 +405,10 @@ fn a_killed_actor_then_a_killed_raylet_lose_no_trial_and_double_none() {
     assert_eq!(unsafe { libc::kill(actor, libc::SIGKILL) }, 0);
     // 2. The second node's raylet killed two trials later: that node is gone for good.
     let done = wait_logged(&mut child, &trials, done + 2);
-    assert!(done < 16, "the raylet killed while trials still run ({done})");
+    assert!(
+        done < 16,
+        "the raylet killed while trials still run ({done})"
+    );
     // SAFETY: plain kill(2) of a raylet of the cluster this test started.
     assert_eq!(unsafe { libc::kill(raylets[1], libc::SIGKILL) }, 0);
     // Before the fix the lost node's actor stayed restarting, its unit with it, and the run
