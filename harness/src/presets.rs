@@ -128,8 +128,13 @@ pub struct TrainPreset {
 pub struct StrategyPreset {
     pub k: usize,
     pub eta: f64,
+    /// D_min of Eq. (2)'s coverage floor Σ w_k D_k ≥ D_min, a number of embodiments.
     #[serde(default)]
     pub min_coverage: Option<f64>,
+    /// The rule deriving D_min from the corpus instead ("equal-tiers": the coverage of
+    /// equal tier weights, mean_k D_k; docs/theory.md); exclusive with `min_coverage`.
+    #[serde(default)]
+    pub coverage: Option<crate::mixture::CoverageRule>,
     /// Fixed β̂; absent = measured by `bench theory scaling` if cached, else the paper's
     /// ([`crate::theory::check::PAPER_BETA`]).
     #[serde(default)]
@@ -325,9 +330,15 @@ impl Preset {
             )));
         }
         if let Some(m) = s.min_coverage {
-            if !(0.0..=1.0).contains(&m) {
+            if !(m.is_finite() && m >= 0.0) {
                 return Err(bad(format!(
-                    "strategy.min_coverage = {m}; must be in [0, 1]"
+                    "strategy.min_coverage = {m}; must be finite and >= 0 (a number of embodiments)"
+                )));
+            }
+            if let Some(r) = s.coverage {
+                return Err(bad(format!(
+                    "strategy.min_coverage = {m} and strategy.coverage = \"{}\" both set; name one",
+                    r.name()
                 )));
             }
         }

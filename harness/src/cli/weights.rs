@@ -33,8 +33,13 @@ pub struct Args {
     #[arg(long)]
     pub sizes: Option<String>,
     /// Embodiment diversity D per entry (integers), comma-separated.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "embodiments")]
     pub diversity: Option<String>,
+    /// The embodiments per dataset by name, comma-separated entries of '+'-joined robots
+    /// (`Panda,Panda+Sawyer`): D_k then counts distinct names per tier, as training does
+    /// (datasets may share a robot). Implies --level dataset.
+    #[arg(long)]
+    pub embodiments: Option<String>,
     /// Names per entry (default t1.. per tier, d1.. per dataset).
     #[arg(long)]
     pub names: Option<String>,
@@ -44,8 +49,12 @@ pub struct Args {
     pub beta: f64,
     #[arg(long, default_value_t = 2.0)]
     pub temperature: f64,
-    #[arg(long)]
+    #[arg(long, conflicts_with = "coverage")]
     pub min_coverage: Option<f64>,
+    /// Derive D_min by a rule instead of --min-coverage: "equal-tiers" (the coverage of
+    /// equal tier weights, mean_k D_k; the default and paper presets' rule).
+    #[arg(long)]
+    pub coverage: Option<String>,
     /// Number of tiers K (per-tier input: must equal the number of entries).
     #[arg(long)]
     pub k: Option<usize>,
@@ -121,10 +130,29 @@ pub fn build_input(args: &Args) -> Result<(MixtureInput, StrategyConfig, bool), 
     if let Some(d) = &div {
         check_len("--diversity", d.len(), n)?;
     }
+    let robots: Option<Vec<Vec<String>>> = args.embodiments.as_deref().map(|s| {
+        s.split(',')
+            .map(|e| {
+                e.split('+')
+                    .map(|r| r.trim().to_string())
+                    .filter(|r| !r.is_empty())
+                    .collect()
+            })
+            .collect()
+    });
+    if let Some(r) = &robots {
+        check_len("--embodiments", r.len(), n)?;
+        if let Some(i) = r.iter().position(Vec::is_empty) {
+            return Err(BenchError::invalid(
+                "--embodiments",
+                format!("entry {} names no robot", i + 1),
+            ));
+        }
+    }
     let per_tier = match args.level {
         Level::Tier => true,
         Level::Dataset => false,
-        Level::Auto => args.sizes.is_none() && args.diversity.is_none(),
+        Level::Auto => args.sizes.is_none() && args.diversity.is_none() && robots.is_none(),
     };
     let names: Vec<String> = match &args.names {
         Some(s) => s.split(',').map(|x| x.trim().to_string()).collect(),
@@ -138,6 +166,11 @@ pub fn build_input(args: &Args) -> Result<(MixtureInput, StrategyConfig, bool), 
         temperature: args.temperature,
         eta: args.eta,
         min_coverage: args.min_coverage,
+        coverage_rule: args
+            .coverage
+            .as_deref()
+            .map(str::parse::<crate::mixture::CoverageRule>)
+            .transpose()?,
         max_epochs: args.max_epochs,
         split: args.split.parse::<SplitRule>()?,
         anchor_factor: args.anchor_factor,
@@ -186,7 +219,10 @@ pub fn build_input(args: &Args) -> Result<(MixtureInput, StrategyConfig, bool), 
                 name: names[i].clone(),
                 quality: q[i],
                 size: sizes[i],
-                embodiments: (1..=d).map(|j| format!("{}-e{j}", names[i])).collect(),
+                embodiments: match &robots {
+                    Some(r) => r[i].clone(),
+                    None => (1..=d).map(|j| format!("{}-e{j}", names[i])).collect(),
+                },
                 tier: per_tier.then_some(rank[i]),
             }
         })

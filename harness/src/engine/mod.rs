@@ -178,6 +178,7 @@ pub fn strategy_config(preset: &Preset, beta: f64) -> StrategyConfig {
         k: preset.strategy.k,
         eta: preset.strategy.eta,
         min_coverage: preset.strategy.min_coverage,
+        coverage_rule: preset.strategy.coverage,
         anchor_factor: preset
             .strategy
             .anchor_factor

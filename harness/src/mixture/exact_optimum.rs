@@ -24,6 +24,7 @@ pub(crate) const ENTRY: Entry = Entry {
             k: cfg.k,
             beta: cfg.beta,
             min_coverage: cfg.min_coverage,
+            coverage_rule: cfg.coverage_rule,
             max_epochs: cfg.max_epochs,
             split: cfg.split,
         }))
@@ -34,6 +35,7 @@ struct ExactOptimum {
     k: usize,
     beta: f64,
     min_coverage: Option<f64>,
+    coverage_rule: Option<super::CoverageRule>,
     max_epochs: Option<f64>,
     split: SplitRule,
 }
@@ -47,7 +49,10 @@ impl Strategy for ExactOptimum {
         let ne = tiering.nonempty();
         let q: Vec<f64> = ne.iter().map(|&t| tiering.quality[t]).collect();
         let mut cons = Constraints::default();
-        if let Some(dmin) = self.min_coverage {
+        let floor = self
+            .min_coverage
+            .or_else(|| self.coverage_rule.map(|r| r.floor(&tiering)));
+        if let Some(dmin) = floor {
             cons.coverage = Some((
                 ne.iter().map(|&t| tiering.diversity[t] as f64).collect(),
                 dmin,

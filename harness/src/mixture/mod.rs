@@ -39,16 +39,16 @@ pub(crate) const ENTRIES: &[Entry] = &[
         label: "PyramidMix (static)",
         about: "Eq. (6): w ∝ q^alpha* over tiers (mu = 0), no online update",
         table1: true,
-        table2: true,
+        table2: false,
         corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::NoCoverage, Override::Static]),
     },
     Entry {
         name: "pyramidmix-coverage",
-        label: "pyramidmix-coverage",
-        about: "Eq. (2): w ∝ (q + mu D)^alpha*, smallest mu >= 0 meeting D_min, no online update",
+        label: "Static w* only (Eq. 2)",
+        about: "Table 2's static w* only: the full method's Eq. (2) init w ∝ (q + mu D)^alpha*, smallest mu >= 0 meeting D_min, no online update",
         table1: true,
-        table2: false,
+        table2: true,
         corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::Static]),
     },
@@ -294,8 +294,13 @@ pub struct StrategyConfig {
     pub k: usize,
     /// Eq. (7) step size η.
     pub eta: f64,
-    /// Coverage floor D_min for Σ w_k D_k ≥ D_min (None: no floor, μ = 0).
+    /// Coverage floor D_min for Σ w_k D_k ≥ D_min (None: no floor, μ = 0, unless
+    /// `coverage_rule` derives one).
     pub min_coverage: Option<f64>,
+    /// A rule deriving D_min from the corpus's tiers (exclusive with `min_coverage`); old job
+    /// files lack it: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coverage_rule: Option<CoverageRule>,
     /// `octo-size-weighted` hand weights by dataset name (missing names: 1.0).
     pub hand_weights: BTreeMap<String, f64>,
     /// `exact-optimum`: no dataset drawn more than this many epochs (None: no cap).
@@ -310,6 +315,56 @@ pub struct StrategyConfig {
     /// w* (w*/c <= w <= c w*); c = 1 is the static method. Old job files lack it: the default.
     #[serde(default = "default_anchor_factor")]
     pub anchor_factor: f64,
+}
+
+/// How the coverage floor D_min of Eq. (2) is derived when no number is given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CoverageRule {
+    /// D_min = the coverage of equal tier weights, (1/K') Σ_k D_k over the K' non-empty tiers
+    /// (Eq. 2's own α = 0 point): reweighting toward quality may not lower the expected number
+    /// of embodiments seen below the quality-blind tier mixture's. Always reachable by Eq. (2):
+    /// as μ → ∞, w ∝ D^α and Σ D^(α+1) / Σ D^α ≥ mean D for α ≥ 0 (Chebyshev's sum inequality).
+    EqualTiers,
+}
+
+impl CoverageRule {
+    pub fn name(self) -> &'static str {
+        match self {
+            CoverageRule::EqualTiers => "equal-tiers",
+        }
+    }
+
+    /// D_min of this rule on `tiering` (0 with no non-empty tier).
+    pub fn floor(self, tiering: &Tiering) -> f64 {
+        match self {
+            CoverageRule::EqualTiers => {
+                let ne = tiering.nonempty();
+                if ne.is_empty() {
+                    return 0.0;
+                }
+                ne.iter().map(|&t| tiering.diversity[t] as f64).sum::<f64>() / ne.len() as f64
+            }
+        }
+    }
+}
+
+impl std::str::FromStr for CoverageRule {
+    type Err = BenchError;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "equal-tiers" => Ok(CoverageRule::EqualTiers),
+            _ => Err(BenchError::unknown("coverage rule", s, &["equal-tiers"])),
+        }
+    }
+}
+
+impl StrategyConfig {
+    /// The coverage floor D_min on `tiering`: the given number, else the rule's, else none.
+    pub fn coverage_floor(&self, tiering: &Tiering) -> Option<f64> {
+        self.min_coverage
+            .or_else(|| self.coverage_rule.map(|r| r.floor(tiering)))
+    }
 }
 
 /// The documented default of [`StrategyConfig::anchor_factor`].
@@ -327,6 +382,7 @@ impl Default for StrategyConfig {
             k: 3,
             eta: 0.1,
             min_coverage: None,
+            coverage_rule: None,
             hand_weights: BTreeMap::new(),
             max_epochs: None,
             split: SplitRule::Uniform,
@@ -363,6 +419,15 @@ impl StrategyConfig {
                     format!("{d}; must be finite and >= 0"),
                 ));
             }
+        }
+        if let (Some(d), Some(r)) = (self.min_coverage, self.coverage_rule) {
+            return Err(BenchError::invalid(
+                "min-coverage",
+                format!(
+                    "D_min = {d} and the coverage rule '{}' both given; name one",
+                    r.name()
+                ),
+            ));
         }
         if let Some(e) = self.max_epochs {
             if !e.is_finite() || e <= 0.0 {

@@ -74,6 +74,7 @@ pub(crate) struct PyramidMix {
     pub delta: Option<f64>,
     pub eta: f64,
     pub min_coverage: Option<f64>,
+    pub coverage_rule: Option<super::CoverageRule>,
     pub split: SplitRule,
     /// What G_k aligns each tier with (Eq. 7: the mixture gradient).
     pub target: AlignmentTarget,
@@ -94,6 +95,7 @@ impl PyramidMix {
             delta: Some(DELTA_DEFAULT),
             eta: cfg.eta,
             min_coverage: cfg.min_coverage,
+            coverage_rule: cfg.coverage_rule,
             split: cfg.split,
             target: AlignmentTarget::Mixture,
             anchor: None,
@@ -121,7 +123,10 @@ impl Strategy for PyramidMix {
         };
         // α = 0 makes μ irrelevant in Eq. (2): coverage is not enforced (reported mu = None).
         let (w, mu) = if self.coverage && alpha > 0.0 {
-            match self.min_coverage {
+            let floor = self
+                .min_coverage
+                .or_else(|| self.coverage_rule.map(|r| r.floor(&tiering)));
+            match floor {
                 Some(dmin) => {
                     let s = coverage_weights(&q, &d, alpha, dmin)?;
                     (s.weights, Some(s.mu))

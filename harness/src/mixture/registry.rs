@@ -73,7 +73,7 @@ mod tests {
         assert_eq!(
             ablations(),
             vec![
-                "pyramidmix-static",
+                "pyramidmix-coverage",
                 "alpha-1",
                 "alpha-0",
                 "no-coverage",

@@ -512,3 +512,130 @@ fn anchored_weights_stay_within_the_factor_under_random_alignments() {
         }
     }
 }
+
+/// A corpus where Eq. (6)'s weights favour the low-diversity Tier 1, so the equal-tiers floor
+/// binds: T1 {a, b} D = 1, T2 {c..f} D = 4, T3 {g, h} D = 2 (q25, q75 between the bands).
+fn binding_corpus() -> MixtureInput {
+    MixtureInput::new(vec![
+        ds("a", 2.0, 10, &["franka"]),
+        ds("b", 1.9, 10, &["franka"]),
+        ds("c", 1.0, 10, &["franka", "widowx"]),
+        ds("d", 0.95, 10, &["ur5"]),
+        ds("e", 0.9, 10, &["kuka"]),
+        ds("f", 0.85, 10, &["widowx"]),
+        ds("g", 0.5, 10, &["ur5"]),
+        ds("h", 0.45, 10, &["kuka"]),
+    ])
+}
+
+#[test]
+fn equal_tiers_floor_is_mean_diversity_and_binds() {
+    use pyramidbench::mixture::CoverageRule;
+    let input = binding_corpus();
+    let cfg = StrategyConfig {
+        coverage_rule: Some(CoverageRule::EqualTiers),
+        ..StrategyConfig::default()
+    };
+    let m = registry::build("pyramidmix", &cfg)
+        .unwrap()
+        .initial_weights(&input)
+        .unwrap();
+    assert_eq!(m.tiering.diversity, vec![1, 4, 2]);
+    // Hand-derived: D_min = (1 + 4 + 2) / 3.
+    let dmin = 7.0 / 3.0;
+    assert!((CoverageRule::EqualTiers.floor(&m.tiering) - dmin).abs() < 1e-12);
+    let cov = |w: &[f64]| w[0] + 4.0 * w[1] + 2.0 * w[2];
+    assert!(m.mu.unwrap() > 0.0, "the floor binds");
+    assert!(
+        (cov(&m.tier_weights) - dmin).abs() < 1e-9,
+        "active at D_min"
+    );
+    let free = registry::build("no-coverage", &cfg)
+        .unwrap()
+        .initial_weights(&input)
+        .unwrap();
+    assert!(
+        cov(&free.tier_weights) < dmin,
+        "Eq. (6) alone is below the floor"
+    );
+    // A number and a rule together are refused, naming the field.
+    let both = StrategyConfig {
+        min_coverage: Some(2.0),
+        ..cfg
+    };
+    let e = registry::build("pyramidmix", &both)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("min-coverage") && e.contains("equal-tiers"),
+        "{e}"
+    );
+}
+
+/// Tier weights after each update over a 10k-step run under a fixed sequence of alignments
+/// (tier 1 drifting up, the others down): the whole strategy, schedule included.
+fn trajectory(name: &str, cfg: &StrategyConfig, input: &MixtureInput) -> Vec<(u64, Vec<f64>)> {
+    let total = 10_000u64;
+    let mut s = registry::build(name, cfg).unwrap();
+    let mut m = s.initial_weights(input).unwrap();
+    let mut out = vec![(0, m.tier_weights.clone())];
+    if let Some(iv) = s.update_interval(total) {
+        let mut step = iv;
+        while step < total {
+            let k = m.tier_weights.len();
+            let g: Vec<f64> = (0..k)
+                .map(|t| {
+                    (0.9 - 0.3 * t as f64 + 0.01 * (step / iv) as f64 * (t as f64 - 1.0))
+                        .clamp(-1.0, 1.0)
+                })
+                .collect();
+            let signal = TrainingSignal {
+                step,
+                tier_alignment: Some(g),
+                ..TrainingSignal::default()
+            };
+            m = s.update(&m, &signal).unwrap();
+            out.push((step, m.tier_weights.clone()));
+            step += iv;
+        }
+    }
+    out
+}
+
+#[test]
+fn no_two_table_2_rows_are_the_same_strategy_where_the_floor_binds() {
+    use pyramidbench::mixture::CoverageRule;
+    let input = binding_corpus();
+    let cfg = StrategyConfig {
+        coverage_rule: Some(CoverageRule::EqualTiers),
+        ..StrategyConfig::default()
+    };
+    let mut rows = vec!["pyramidmix"];
+    rows.extend(registry::ablations());
+    let trajs: Vec<_> = rows.iter().map(|r| trajectory(r, &cfg, &input)).collect();
+    let same = |a: &[(u64, Vec<f64>)], b: &[(u64, Vec<f64>)]| {
+        a.len() == b.len()
+            && a.iter().zip(b).all(|((sa, wa), (sb, wb))| {
+                sa == sb
+                    && wa.len() == wb.len()
+                    && wa.iter().zip(wb).all(|(x, y)| (x - y).abs() < 1e-9)
+            })
+    };
+    for i in 0..rows.len() {
+        for j in i + 1..rows.len() {
+            assert!(
+                !same(&trajs[i], &trajs[j]),
+                "Table 2 rows {} and {} are the same strategy",
+                rows[i],
+                rows[j]
+            );
+        }
+    }
+    // The check can fail: without a floor Eq. 2 is Eq. 6 and the coverage rows coincide.
+    let free = StrategyConfig::default();
+    assert!(same(
+        &trajectory("pyramidmix", &free, &input),
+        &trajectory("no-coverage", &free, &input)
+    ));
+}
