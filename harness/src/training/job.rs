@@ -1,7 +1,7 @@
 //! One training run in a worker: the Rust scheduler drives `policies.trainer.Trainer` step by
 //! step under a mixture strategy, logs w(t), G_k(t) and the loss, checkpoints atomically and
 //! resumes exactly (batches depend only on (seed, step), never on earlier steps).
-use super::sampler::{batch_counts, draw_indices, step_rng};
+use super::sampler::{batch_counts, draw_indices, step_rng, tier_batch_indices};
 use crate::errors::{BenchError, Result};
 use crate::executor::{Job, WorkerContext};
 use crate::mixture::{
@@ -403,14 +403,32 @@ fn online_update(
     step: u64,
     rows: &mut Vec<WeightRow>,
 ) -> Result<Mixture> {
+    // Each tier's mini-batch with the training batches' within-tier proportions (each dataset
+    // its share of the tier), not frames by dataset size.
     let mut rng = step_rng(job.seed, "alignment", step);
     let groups = PyList::empty(py);
-    for &gsize in group_sizes {
+    for (j, &t) in nonempty.iter().enumerate() {
+        let members = &mixture.tiering.members[t];
+        let frames: usize = members.iter().map(|&i| sizes[i]).sum();
+        if group_sizes.get(j) != Some(&frames) {
+            return Err(BenchError::invalid(
+                "alignment batch",
+                format!(
+                    "tier {}: the trainer's group has {:?} frames, its datasets {frames}",
+                    t + 1,
+                    group_sizes.get(j)
+                ),
+            ));
+        }
+        let idx = tier_batch_indices(
+            members,
+            &mixture.within_tier,
+            sizes,
+            job.alignment_batch,
+            &mut rng,
+        )?;
         groups
-            .append(np_indices(
-                py,
-                draw_indices(gsize, job.alignment_batch, &mut rng),
-            ))
+            .append(np_indices(py, idx))
             .map_err(|e| py_err(py, "alignment indices", e))?;
     }
     // The clean held-out split's gradient, for the held-out target only (one more gradient).

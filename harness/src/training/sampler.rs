@@ -87,9 +87,127 @@ pub fn draw_indices(size: usize, count: usize, rng: &mut impl Rng) -> Vec<i64> {
     (0..count).map(|_| rng.gen_range(0..size) as i64).collect()
 }
 
+/// One tier's alignment mini-batch, drawn with the training sampler's own within-tier
+/// proportions: `members` (dataset indices, ascending: the tier's index space is their frames
+/// concatenated in that order, as `Trainer.group_sizes`), `shares[i]` each member's share of the
+/// tier (the mixture's `within_tier`, which is what the training batches give it: dataset weight
+/// = tier weight × share), `sizes[i]` its frames. The `batch` samples are split over the members
+/// by [`batch_counts`] on the shares (members without frames get none and the others' shares are
+/// renormalised, as training never draws from them), then uniform within each member; returns
+/// indices into the tier's concatenated space.
+pub fn tier_batch_indices(
+    members: &[usize],
+    shares: &[f64],
+    sizes: &[usize],
+    batch: usize,
+    rng: &mut impl Rng,
+) -> Result<Vec<i64>> {
+    let w: Vec<f64> = members
+        .iter()
+        .map(|&i| if sizes[i] == 0 { 0.0 } else { shares[i] })
+        .collect();
+    let total: f64 = w.iter().sum();
+    if !(total.is_finite() && total > 0.0) {
+        return Err(BenchError::invalid(
+            "alignment batch",
+            format!("tier of datasets {members:?} has no frames or no share"),
+        ));
+    }
+    let w: Vec<f64> = w.iter().map(|x| x / total).collect();
+    let counts = batch_counts(&w, batch, rng)?;
+    let mut out = Vec::with_capacity(batch);
+    let mut offset = 0i64;
+    for (j, &i) in members.iter().enumerate() {
+        out.extend(
+            draw_indices(sizes[i], counts[j], rng)
+                .into_iter()
+                .map(|x| x + offset),
+        );
+        offset += sizes[i] as i64;
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Which member a tier-space index falls in.
+    fn member_of(idx: i64, members: &[usize], sizes: &[usize]) -> usize {
+        let mut start = 0i64;
+        for (j, &i) in members.iter().enumerate() {
+            let end = start + sizes[i] as i64;
+            if idx < end {
+                return j;
+            }
+            start = end;
+        }
+        panic!("index {idx} outside the tier");
+    }
+
+    #[test]
+    fn alignment_batches_have_the_training_samplers_within_tier_proportions() {
+        // Tier {0, 2, 3} of unequal sizes; equal shares (the uniform split) and a tier weight.
+        let sizes = [500usize, 80, 2000, 150];
+        let members = [0usize, 2, 3];
+        let shares = [1.0 / 3.0, 1.0, 1.0 / 3.0, 1.0 / 3.0];
+        let dataset_w = [0.2, 0.4, 0.2, 0.2]; // tier weights 0.6 (the tier) and 0.4 (dataset 1)
+        let rounds = 3000;
+        // Training sampler: per-dataset counts of the B = 256 batches, restricted to the tier.
+        let mut train = [0f64; 3];
+        for step in 0..rounds {
+            let c = batch_counts(&dataset_w, 256, &mut step_rng(3, "counts", step)).unwrap();
+            for (j, &i) in members.iter().enumerate() {
+                train[j] += c[i] as f64;
+            }
+        }
+        // Alignment sampler: 128 samples per draw.
+        let mut align = [0f64; 3];
+        for step in 0..rounds {
+            let idx =
+                tier_batch_indices(&members, &shares, &sizes, 128, &mut step_rng(3, "a", step))
+                    .unwrap();
+            assert_eq!(idx.len(), 128);
+            for x in idx {
+                align[member_of(x, &members, &sizes)] += 1.0;
+            }
+        }
+        let (nt, na) = (train.iter().sum::<f64>(), align.iter().sum::<f64>());
+        // The old draw: frames uniform over the tier's concatenation (shares by size).
+        let tier_frames: usize = members.iter().map(|&i| sizes[i]).sum();
+        for j in 0..3 {
+            let (pt, pa) = (train[j] / nt, align[j] / na);
+            // Two-sample binomial interval (4 sigma; systematic rounding has less variance).
+            let p = (train[j] + align[j]) / (nt + na);
+            let half = 4.0 * (p * (1.0 - p) * (1.0 / nt + 1.0 / na)).sqrt();
+            assert!(
+                (pt - pa).abs() <= half,
+                "member {j}: train {pt}, align {pa}, ±{half}"
+            );
+            assert!(
+                (pt - 1.0 / 3.0).abs() < 1e-3,
+                "training gives each dataset its share"
+            );
+            // The check can fail: frames by size would be far outside the interval.
+            let by_size = sizes[members[j]] as f64 / tier_frames as f64;
+            assert!(
+                (pt - by_size).abs() > 10.0 * half,
+                "member {j}: {by_size} vs {pt}"
+            );
+        }
+    }
+
+    #[test]
+    fn an_empty_member_gets_no_alignment_samples() {
+        let sizes = [0usize, 40];
+        let idx =
+            tier_batch_indices(&[0, 1], &[0.5, 0.5], &sizes, 64, &mut step_rng(0, "a", 0)).unwrap();
+        assert_eq!(idx.len(), 64);
+        assert!(idx.iter().all(|&x| (0..40).contains(&x)));
+        assert!(
+            tier_batch_indices(&[0], &[1.0, 0.0], &sizes, 8, &mut step_rng(0, "a", 0)).is_err()
+        );
+    }
 
     #[test]
     fn counts_sum_to_batch_and_expectation_is_exact() {
