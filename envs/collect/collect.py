@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from envs.api import STATE_DIM, TaskEnv
+from envs.collect.ground_truth import EpisodeTruth, summary, write_clean_actions
 from envs.collect.lerobot_v3 import (
     INFO_PATH,
     PROVENANCE_PATH,
@@ -42,15 +43,26 @@ from envs.collect.manifest import DatasetEntry, estimate_steps, load_manifest
 from envs.collect.profiles import Profile, corrupt_labels
 
 FPS = 20  # robosuite control frequency (Hz)
-FORMAT_VERSION = 1  # bump when the collection loop changes what it records
+FORMAT_VERSION = 2  # bump when the collection loop changes what it records (2: ground truth)
 REPO_ROOT = Path(__file__).resolve().parents[2]
 # the code a dataset's fingerprint covers (relative to the repository root; not tests or docs)
-CODE_GLOBS = ("envs/*.py", "envs/tasks/*.py", "envs/collect/*.py", "embodiments/*.toml",
-              "envs/native/src/*.rs")
+CODE_GLOBS = (
+    "envs/*.py",
+    "envs/tasks/*.py",
+    "envs/collect/*.py",
+    "embodiments/*.toml",
+    "envs/native/src/*.rs",
+)
 # envs/ modules that never touch a demonstration (checks, perf helpers, the gymnasium wrapper,
 # recordings, the reference loop): editing them must not mark every cached corpus stale.
-CODE_EXCLUDE = ("envs/check.py", "envs/gym_env.py", "envs/loop.py", "envs/perf_control.py",
-                "envs/recording.py", "envs/recording_blueprint.py")
+CODE_EXCLUDE = (
+    "envs/check.py",
+    "envs/gym_env.py",
+    "envs/loop.py",
+    "envs/perf_control.py",
+    "envs/recording.py",
+    "envs/recording_blueprint.py",
+)
 CONTROLLERS = ("native", "robosuite")  # envs.native_control.CONTROLLERS (no simulator import here)
 TASK_TEXT = {
     "pick_place": "pick up the object and place it in the target bin",
@@ -119,8 +131,13 @@ def control_of(entry: DatasetEntry, controller: str) -> str | None:
 
 def fingerprint(entry: DatasetEntry, profile: Profile, controller: str = "native") -> str:
     blob = json.dumps(
-        {"format": FORMAT_VERSION, "entry": entry.fingerprint(), "profile": profile.fingerprint(),
-         "code": _code_hash_now(), "controller": control_of(entry, controller)},
+        {
+            "format": FORMAT_VERSION,
+            "entry": entry.fingerprint(),
+            "profile": profile.fingerprint(),
+            "code": _code_hash_now(),
+            "controller": control_of(entry, controller),
+        },
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()
@@ -183,14 +200,18 @@ def collect_dataset(
 
     t0 = time.perf_counter()
     episodes: list[EpisodeData] = []
-    attempts = steps = 0
+    truths: list[EpisodeTruth] = []
+    attempts = steps = truncated = failed = 0
     for robot, task, n_keep in entry.cells():
-        got, tried, used = _collect_cell(
+        cell = _collect_cell(
             entry, profile, robot, task, n_keep, make_env, len(episodes), progress, control
         )
-        episodes.extend(got)
-        attempts += tried
-        steps += used
+        episodes.extend(cell.kept)
+        truths.extend(cell.truths)
+        attempts += cell.attempts
+        steps += cell.steps
+        truncated += cell.truncated
+        failed += cell.failed
     if not episodes:
         raise CollectError(f"dataset '{entry.name}': no episode was kept in {attempts} attempts")
     successes = sum(bool(ep.success.any()) for ep in episodes)
@@ -205,7 +226,11 @@ def collect_dataset(
         "attempts": attempts,
         "successes": successes,
         "control_steps": steps,
-    }
+        "ground_truth": summary(
+            [ep.actions for ep in episodes], truths, attempts=attempts,
+            truncated_attempts=truncated, failed_attempts=failed,
+        ),
+    }  # fmt: skip
     tmp = dest_root / f"{entry.name}.tmp-{os.getpid()}"
     if tmp.exists():
         shutil.rmtree(tmp)
@@ -218,6 +243,7 @@ def collect_dataset(
         robot_type=",".join(entry.embodiments),
         provenance=provenance,
     )
+    write_clean_actions(tmp, truths)
     _replace_dir(tmp, final)
     return CollectResult(
         entry.name,
@@ -232,6 +258,16 @@ def collect_dataset(
     )
 
 
+@dataclass
+class _Cell:
+    kept: list[EpisodeData]
+    truths: list[EpisodeTruth]
+    attempts: int
+    steps: int
+    truncated: int  # attempts whose horizon the profile cut short
+    failed: int  # attempts that failed, broke or were truncated (kept or not)
+
+
 def _collect_cell(
     entry: DatasetEntry,
     profile: Profile,
@@ -242,56 +278,66 @@ def _collect_cell(
     already: int,
     progress: Progress | None,
     control: str | None = None,
-) -> tuple[list[EpisodeData], int, int]:
+) -> _Cell:
     options: dict[str, Any] = {}
     if profile.physics.env_options():
         options["physics"] = profile.physics.env_options()
     if control is not None:
         options["controller"] = control
     env = make_env(entry.suite, task, robot, **options)
-    kept: list[EpisodeData] = []
-    steps = 0
+    cell = _Cell([], [], 0, 0, 0, 0)
     max_attempts = n_keep if profile.keep_failures else 4 * n_keep + 4
-    attempt = 0
     try:
         expert = env.expert(dict(profile.expert) if profile.expert else None)
-        while len(kept) < n_keep and attempt < max_attempts:
-            seed = episode_seed(entry.seed, robot, task, attempt)
-            attempt += 1
-            ep, used, broke = run_episode(env, expert, profile, seed)
-            steps += used
+        clean = env.expert(None)
+        while len(cell.kept) < n_keep and cell.attempts < max_attempts:
+            seed = episode_seed(entry.seed, robot, task, cell.attempts)
+            cell.attempts += 1
+            ep, used, broke, truth = run_episode(env, expert, profile, seed, clean)
+            cell.steps += used
+            if broke or truth.truncated or not bool(ep.success.any()):
+                cell.failed += 1
+            cell.truncated += int(truth.truncated)
             if broke or ep.length == 0:
                 continue
             if not profile.keep_failures and not bool(ep.success.any()):
                 continue
             ep.task = TASK_TEXT[task]
             ep.embodiment = robot
-            kept.append(ep)
+            cell.kept.append(ep)
+            cell.truths.append(truth)
             if progress is not None:
-                progress(already + len(kept), entry.episodes)
+                progress(already + len(cell.kept), entry.episodes)
     finally:
         env.close()
-    return kept, attempt, steps
+    return cell
 
 
 def run_episode(
-    env: TaskEnv, expert: Any, profile: Profile, seed: int
-) -> tuple[EpisodeData, int, bool]:
-    """One attempt under ``profile``: returns (episode, control steps, simulator broke)."""
+    env: TaskEnv, expert: Any, profile: Profile, seed: int, clean: Any = None
+) -> tuple[EpisodeData, int, bool, EpisodeTruth]:
+    """One attempt under ``profile``: returns (episode, control steps, simulator broke, its
+    ground truth). ``clean`` (the clean expert, or None: no clean labels, zeros) is queried on
+    every observation but never acts, so the episode is the same with or without it."""
     rng = np.random.default_rng(seed)
     obs = env.reset(seed)
     expert.reset(obs, seed)
+    if clean is not None:
+        clean.reset(obs, seed)
     adim = int(env.action_dim)
     horizon = int(env.max_steps)
     ex = profile.explore
+    truncated = False
     if ex.truncate_prob > 0 and rng.random() < ex.truncate_prob:
         horizon = max(1, int(horizon * rng.uniform(0.2, 0.8)))
+        truncated = True
     latency = profile.physics.action_latency
     rest = np.zeros(adim)
     rest[-1] = -1.0  # gripper open
     queue = [rest.copy() for _ in range(latency)]
     states: list[np.ndarray] = []
     executed: list[np.ndarray] = []
+    clean_labels: list[np.ndarray] = []
     success: list[bool] = []
     walk_left = 0
     walk = rest.copy()
@@ -299,6 +345,8 @@ def run_episode(
     for _ in range(horizon):
         state = _state_vector(obs)
         command = np.asarray(expert.act(obs), dtype=np.float64)
+        if clean is not None:
+            clean_labels.append(np.clip(np.asarray(clean.act(obs), dtype=np.float64), -1, 1))
         if walk_left == 0 and ex.segment_prob > 0 and rng.random() < ex.segment_prob:
             walk_left = ex.segment_len
             walk = np.clip(command, -1, 1)
@@ -330,7 +378,10 @@ def run_episode(
         success=np.asarray(success, dtype=bool),
         seed=seed,
     )
-    return ep, n, broke
+    labels = np.asarray(clean_labels).reshape(n, adim) if clean is not None else np.zeros((n, adim))
+    won = bool(ep.success.any())
+    truth = EpisodeTruth(labels.astype(np.float32), won, truncated and not won)
+    return ep, n, broke, truth
 
 
 def _state_vector(obs: dict[str, np.ndarray]) -> np.ndarray:
