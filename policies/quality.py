@@ -18,6 +18,14 @@ all k, so the losses are in the same units; an embodiment of k absent from the h
 own statistics) and uses the task vocabulary of held-out + k; held-out tasks that k lacks count
 against k (coverage is part of usefulness).
 
+Per-cell losses (issue 28, the proxy variants): with ``cells=True`` the result also holds the
+held-out loss of every (task, embodiment) cell of the held-out split (``heldout_cells``:
+``"task|embodiment" -> {"loss", "frames"}``, same trained proxy, same normaliser) and the cells
+dataset k itself contains (``covers``). ``q`` and ``heldout_loss`` are the paper's either way;
+the variants that normalise per cell or keep k's covered cells are aggregated by the harness
+(``harness/src/quality.rs``) over all datasets' cells. A cached entry without them is recomputed
+when they are asked for.
+
 Training: ``total_steps`` AdamW steps (cosine schedule) on uniform random frames of k (with
 replacement, ``numpy.random.default_rng(seed)``), batch ``batch_size``; the model is initialised
 from ``seed``. Deterministic given (data, config, seed). Results are cached as JSON under
@@ -40,7 +48,7 @@ import numpy as np
 
 from envs.collect.lerobot_v3 import DatasetError, content_hash, read_frames
 from policies.config import TrainConfig
-from policies.data import task_vocab
+from policies.data import split_mask, task_vocab
 from policies.errors import PolicyError
 from policies.trainer import Trainer
 
@@ -109,16 +117,42 @@ def _write_json_atomic(path: Path, obj: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
+def cell_labels(raw: Any, keep: np.ndarray | None = None) -> list[str]:
+    """``"task|embodiment"`` of every frame of ``raw`` (a ``RawDataset``), in row order; with
+    ``keep``, of the kept rows only (the order ``load_frames`` stacks them in)."""
+    labels = [f"{raw.tasks[t]}|{e}" for t, e in zip(raw.task_index, raw.embodiment, strict=True)]
+    return labels if keep is None else [x for x, k in zip(labels, keep, strict=True) if k]
+
+
+def _cell_losses(trainer: Trainer, spec: dict[str, Any], held_raws: list[Any]) -> dict[str, Any]:
+    """Held-out loss per (task, embodiment) cell: ``{label: {"loss": l, "frames": n}}``."""
+    import torch
+
+    split = (spec["fraction"], spec["seed"]) if spec["mode"] == "pooled" else None
+    data = trainer.eval_data(spec["paths"], split)
+    keeps = [None if split is None else split_mask(r, *split) for r in held_raws]
+    pairs = zip(held_raws, keeps, strict=True)
+    labels = np.asarray([x for r, k in pairs for x in cell_labels(r, k)])
+    if labels.size != data.n_rows:
+        raise PolicyError(f"held-out cells: {labels.size} labels for {data.n_rows} rows")
+    out: dict[str, Any] = {}
+    for cell in sorted(set(labels.tolist())):
+        rows = torch.from_numpy(np.flatnonzero(labels == cell))
+        out[cell] = {"loss": trainer._mean_loss(rows, data), "frames": int(rows.numel())}
+    return out
+
+
 def quality_score(
     dataset: str,
     heldout: list[str] | dict[str, Any],
     config: dict[str, Any] | None = None,
     seed: int = 0,
     cache_dir: str | None = None,
+    cells: bool = False,
 ) -> dict[str, Any]:
     """Train the proxy on ``dataset`` alone and score it on the held-out split. Returns a dict:
     dataset, name, q, heldout_loss, train_loss (mean of the last 10% of steps), steps, seed,
-    key, seconds, cached."""
+    key, seconds, cached; with ``cells``, also heldout_cells and covers (module docstring)."""
     dataset = str(dataset)
     spec = heldout_spec(heldout)
     cfg = proxy_config(config)
@@ -126,7 +160,7 @@ def quality_score(
     cache_path = Path(cache_dir) / f"{key}.json" if cache_dir else None
     if cache_path is not None and cache_path.exists():
         cached = _verified_entry(cache_path, key, dataset)
-        if cached is not None:
+        if cached is not None and (not cells or "heldout_cells" in cached):
             return {**cached, "dataset": dataset, "cached": True}
 
     t0 = time.perf_counter()
@@ -151,6 +185,10 @@ def quality_score(
     if not np.isfinite(loss) or loss <= 0:
         raise PolicyError(f"{dataset}: held-out loss {loss} gives no quality score")
     tail = max(1, len(losses) // 10)
+    extra: dict[str, Any] = {}
+    if cells:
+        held = _cell_losses(trainer, spec, held_raws)
+        extra = {"heldout_cells": held, "covers": sorted(set(cell_labels(own)) & set(held))}
     result = {
         "dataset": dataset,
         "name": own.name,
@@ -163,6 +201,7 @@ def quality_score(
         "content_hash": content_hash(dataset),
         "seconds": time.perf_counter() - t0,
         "cached": False,
+        **extra,
     }
     if cache_path is not None:
         _write_json_atomic(cache_path, {**result, "checksum": _checksum(result)})

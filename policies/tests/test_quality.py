@@ -51,3 +51,27 @@ def test_bad_quality_input(corpus: dict[str, str]) -> None:
         quality_score(corpus["clean"], [corpus["heldout"]], {"seed": 3})
     with pytest.raises(PolicyError, match="mode"):
         quality_score(corpus["clean"], {"paths": [corpus["heldout"]], "mode": "x"})
+
+
+@pytest.mark.parametrize("pooled", [False, True])
+def test_cell_losses_average_back_to_the_heldout_loss(
+    corpus: dict[str, str], tmp_path: Path, pooled: bool
+) -> None:
+    # the frame-weighted mean of the per-cell losses is the paper's held-out loss (same proxy)
+    held: list[str] | dict[str, object] = [corpus["heldout"]]
+    if pooled:
+        held = {"paths": [corpus["clean"], corpus["noisy"]], "mode": "pooled", "fraction": 0.25}
+    cfg = {**FAST_MLP, "total_steps": 40}
+    cache = str(tmp_path / "c")
+    plain = quality_score(corpus["clean"], held, cfg, seed=1, cache_dir=cache)
+    assert "heldout_cells" not in plain
+    r = quality_score(corpus["clean"], held, cfg, seed=1, cache_dir=cache, cells=True)
+    assert not r["cached"], "an entry without cells is recomputed when cells are asked for"
+    cells = r["heldout_cells"]
+    n = sum(c["frames"] for c in cells.values())
+    mean = sum(c["loss"] * c["frames"] for c in cells.values()) / n
+    assert mean == pytest.approx(r["heldout_loss"], rel=1e-5)
+    assert r["q"] == plain["q"]
+    assert set(r["covers"]) <= set(cells) and r["covers"]
+    again = quality_score(corpus["clean"], held, cfg, seed=1, cache_dir=cache, cells=True)
+    assert again["cached"] and again["heldout_cells"] == cells
