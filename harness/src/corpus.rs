@@ -68,6 +68,44 @@ impl Dataset {
     }
 }
 
+/// What the collection knows about a dataset and the proxy does not (issue 28): from its
+/// `meta/pyramidbench.json` (`envs/collect/ground_truth.py`). Each field is None where the
+/// metadata lacks it (an imported dataset; `label_error` on a corpus built before ground truth
+/// was recorded).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct GroundTruth {
+    pub intended_tier: Option<u64>,
+    /// Mean over frames of the mean absolute difference to the clean expert's action.
+    pub label_error: Option<f64>,
+    /// Share of collection attempts that failed or were truncated (kept or discarded); from
+    /// `ground_truth.failed_share`, else 1 − successes / attempts of the provenance.
+    pub failed_share: Option<f64>,
+}
+
+impl GroundTruth {
+    /// The ground truth recorded in `<dir>/meta/pyramidbench.json`; all None when the file is
+    /// absent, an error naming the file when it is unreadable or not JSON.
+    pub fn read(dir: &Path) -> Result<GroundTruth> {
+        let p = dir.join("meta/pyramidbench.json");
+        if !p.is_file() {
+            return Ok(GroundTruth::default());
+        }
+        let text = std::fs::read_to_string(&p).map_err(|e| BenchError::io(&p, e))?;
+        let v: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| BenchError::invalid(p.display().to_string(), e.to_string()))?;
+        let gt = &v["ground_truth"];
+        let failed = gt["failed_share"].as_f64().or_else(|| {
+            let (a, s) = (v["attempts"].as_f64()?, v["successes"].as_f64()?);
+            (a > 0.0).then(|| 1.0 - s / a)
+        });
+        Ok(GroundTruth {
+            intended_tier: v["intended_tier"].as_u64(),
+            label_error: gt["label_error_mean"].as_f64(),
+            failed_share: failed,
+        })
+    }
+}
+
 /// One dataset of a manifest with its build status.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DatasetStatus {

@@ -109,6 +109,14 @@ pub struct QualityPreset {
     pub seeds: u64,
     /// Proxy model (`transformer` as in the paper, or `mlp`).
     pub model: String,
+    /// How a proxy's held-out losses become q ([`QUALITY_VARIANTS`]; `paper`, the default, is
+    /// §4.1 as written: 1 / mean loss over every held-out frame).
+    #[serde(default = "paper_variant")]
+    pub variant: String,
+}
+
+fn paper_variant() -> String {
+    "paper".into()
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -200,6 +208,12 @@ pub fn check_policy(preset: &Preset) -> Result<()> {
 /// Proxy models of the quality step (`policies/quality.py`).
 pub const QUALITY_MODELS: [&str; 2] = ["transformer", "mlp"];
 
+/// Proxy variants (`crate::quality::variant_q`): `paper` (1 / held-out loss, §4.1),
+/// `cell-norm` (each task x embodiment cell of the held-out split's loss divided by that cell's
+/// mean over datasets, then averaged over cells), `covered` (the same, only over the held-out
+/// cells the dataset itself contains).
+pub const QUALITY_VARIANTS: [&str; 3] = ["paper", "cell-norm", "covered"];
+
 /// A TOML error on one line: its line number and the line itself (which names the key), then
 /// the parser's message.
 fn toml_reason(text: &str, e: &toml::de::Error) -> String {
@@ -224,6 +238,16 @@ impl Preset {
                     "quality.model '{}' is unknown (known: {})",
                     self.quality.model,
                     QUALITY_MODELS.join(", ")
+                ),
+            });
+        }
+        if !QUALITY_VARIANTS.contains(&self.quality.variant.as_str()) {
+            return Err(BenchError::Config {
+                path: origin.into(),
+                reason: format!(
+                    "quality.variant '{}' is unknown (known: {})",
+                    self.quality.variant,
+                    QUALITY_VARIANTS.join(", ")
                 ),
             });
         }

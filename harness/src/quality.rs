@@ -1,7 +1,7 @@
 //! Proxy quality scores (paper §4.1): per dataset, a small policy trained on it alone, scored by
 //! BC loss on one shared held-out split; q = 1 / loss. One unit per (dataset, seed), fanned out
 //! to workers; results cached by `policies.quality` under (content hash, proxy config, seed).
-use crate::corpus::{Dataset, Scores};
+use crate::corpus::{Dataset, GroundTruth, Scores};
 use crate::errors::{BenchError, Result};
 use crate::executor::{self, Executor};
 use crate::jobs::PyCallJob;
@@ -9,7 +9,7 @@ use crate::mixture::tiers;
 use crate::presets::QualityPreset;
 use crate::results::QualityRow;
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -23,14 +23,75 @@ pub struct QualityTable {
     pub tier_diversity: Vec<usize>,
     pub proxy_seconds: f64,
     pub cached_units: u64,
+    /// The proxy variant that made q (`crate::presets::QUALITY_VARIANTS`).
+    #[serde(default = "paper")]
+    pub variant: String,
+    /// Each dataset's ground truth, in `datasets` order (issue 28).
+    #[serde(default)]
+    pub truth: Vec<GroundTruth>,
+}
+
+fn paper() -> String {
+    "paper".into()
+}
+
+#[derive(Debug, Clone, Deserialize)]
+struct CellLoss {
+    loss: f64,
 }
 
 #[derive(Debug, Deserialize)]
 struct ScoreOut {
-    q: f64,
     heldout_loss: f64,
     seconds: f64,
     cached: bool,
+    #[serde(default)]
+    heldout_cells: BTreeMap<String, CellLoss>,
+    #[serde(default)]
+    covers: Vec<String>,
+}
+
+/// One proxy seed's q of every dataset under `variant`, from each dataset's held-out loss
+/// (`paper`: q = 1 / loss) or its per-cell losses `cells[k][c]` (`cell-norm`: q_k = 1 /
+/// mean_c (l_kc / m_c), m_c the mean of l_jc over the datasets j; `covered`: the mean over the
+/// held-out cells dataset k contains, `covers[k]`, all cells where it contains none).
+pub fn variant_q(
+    variant: &str,
+    losses: &[f64],
+    cells: &[BTreeMap<String, f64>],
+    covers: &[Vec<String>],
+) -> Result<Vec<f64>> {
+    if variant == "paper" {
+        return Ok(losses.iter().map(|l| 1.0 / l).collect());
+    }
+    let names: BTreeSet<&String> = cells.iter().flat_map(|c| c.keys()).collect();
+    let mut mean = BTreeMap::new();
+    for c in &names {
+        let v: Vec<f64> = cells.iter().filter_map(|m| m.get(*c).copied()).collect();
+        if v.len() != cells.len() {
+            return Err(BenchError::invalid(
+                "quality cells",
+                format!("held-out cell '{c}' is missing from some datasets' losses"),
+            ));
+        }
+        mean.insert(c.as_str(), v.iter().sum::<f64>() / v.len() as f64);
+    }
+    if names.is_empty() {
+        return Err(BenchError::invalid("quality cells", "no per-cell losses"));
+    }
+    let mut out = Vec::with_capacity(cells.len());
+    for (k, m) in cells.iter().enumerate() {
+        let keep: Vec<&str> = match variant {
+            "covered" if covers[k].iter().any(|c| m.contains_key(c)) => {
+                covers[k].iter().map(String::as_str).filter(|c| m.contains_key(*c)).collect()
+            }
+            "covered" | "cell-norm" => m.keys().map(String::as_str).collect(),
+            other => return Err(BenchError::invalid("quality.variant", format!("'{other}' is unknown"))),
+        };
+        let norm: f64 = keep.iter().map(|c| m[*c] / mean[c]).sum::<f64>() / keep.len() as f64;
+        out.push(1.0 / norm);
+    }
+    Ok(out)
 }
 
 /// Proxy config overrides for the preset's model and step count.
@@ -88,17 +149,17 @@ pub fn score(
     let mut units = Vec::new();
     for d in datasets {
         for s in 0..seeds {
-            units.push(PyCallJob::new(
-                "policies.quality",
-                "quality_score",
-                serde_json::json!({
-                    "dataset": d.path,
-                    "heldout": heldout,
-                    "config": proxy_overrides(q),
-                    "seed": s,
-                    "cache_dir": cache.to_string_lossy(),
-                }),
-            ));
+            let mut args = serde_json::json!({
+                "dataset": d.path,
+                "heldout": heldout,
+                "config": proxy_overrides(q),
+                "seed": s,
+                "cache_dir": cache.to_string_lossy(),
+            });
+            if q.variant != "paper" {
+                args["cells"] = serde_json::json!(true);
+            }
+            units.push(PyCallJob::new("policies.quality", "quality_score", args));
         }
     }
     let mut outs: Vec<Option<std::result::Result<ScoreOut, String>>> =
@@ -108,13 +169,17 @@ pub fn score(
         on_done();
     })?;
     let (mut seconds, mut cached) = (0.0, 0u64);
-    let mut per_seed = vec![vec![0.0; datasets.len()]; seeds];
+    let mut raw_loss = vec![vec![0.0; datasets.len()]; seeds];
+    let mut cells = vec![vec![BTreeMap::new(); datasets.len()]; seeds];
+    let mut covers = vec![Vec::new(); datasets.len()];
     let mut losses = vec![0.0; datasets.len()];
     for (di, d) in datasets.iter().enumerate() {
-        for (s, row) in per_seed.iter_mut().enumerate() {
+        for (s, row) in raw_loss.iter_mut().enumerate() {
             match outs[di * seeds + s].take() {
                 Some(Ok(o)) => {
-                    row[di] = o.q;
+                    row[di] = o.heldout_loss;
+                    cells[s][di] = o.heldout_cells.iter().map(|(c, l)| (c.clone(), l.loss)).collect();
+                    covers[di] = o.covers;
                     losses[di] += o.heldout_loss / seeds as f64;
                     seconds += o.seconds;
                     cached += o.cached as u64;
@@ -134,6 +199,13 @@ pub fn score(
             }
         }
     }
+    let per_seed = (0..seeds)
+        .map(|s| variant_q(&q.variant, &raw_loss[s], &cells[s], &covers))
+        .collect::<Result<Vec<_>>>()?;
+    let truth = datasets
+        .iter()
+        .map(|d| GroundTruth::read(Path::new(&d.path)))
+        .collect::<Result<Vec<_>>>()?;
     let q_mean: Vec<f64> = (0..datasets.len())
         .map(|i| per_seed.iter().map(|r| r[i]).sum::<f64>() / seeds as f64)
         .collect();
@@ -168,6 +240,8 @@ pub fn score(
         tier_diversity,
         proxy_seconds: seconds,
         cached_units: cached,
+        variant: q.variant.clone(),
+        truth,
     })
 }
 
@@ -176,8 +250,10 @@ impl QualityTable {
     pub fn rows(&self) -> Vec<QualityRow> {
         self.datasets
             .iter()
-            .map(|d| {
+            .enumerate()
+            .map(|(i, d)| {
                 let (q, tier) = d.scores.as_ref().map_or((f64::NAN, 0), |s| (s.q, s.tier));
+                let truth = self.truth.get(i).cloned().unwrap_or_default();
                 QualityRow {
                     dataset: d.name.clone(),
                     profile: d.profile.clone(),
@@ -185,6 +261,11 @@ impl QualityTable {
                     size: d.episodes,
                     q,
                     tier: tier as u64,
+                    q_per_seed: d.scores.as_ref().map_or_else(Vec::new, |s| s.q_per_seed.clone()),
+                    intended_tier: truth.intended_tier,
+                    label_error: truth.label_error,
+                    failed_share: truth.failed_share,
+                    variant: Some(self.variant.clone()),
                 }
             })
             .collect()

@@ -100,6 +100,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ),
         None => println!("Kendall tau: needs at least 2 proxy seeds"),
     }
+    println!("proxy variant: {}", table.variant);
+    println!(
+        "\n{}",
+        crate::report::validity::section(&table.rows()).md.trim_end()
+    );
     println!(
         "{} units ({} from cache), {:.0} s proxy time, {:.0} s wall",
         table.datasets.len() as u64 * preset.quality.seeds,

@@ -14,6 +14,7 @@ pub mod sections;
 pub mod svg;
 pub mod table;
 pub mod template;
+pub mod validity;
 pub mod verdict_chart;
 
 use crate::errors::{BenchError, Result};

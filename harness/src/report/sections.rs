@@ -434,9 +434,19 @@ pub fn quality(rows: Option<(&str, &[QualityRow])>) -> Section {
     rows.sort_by(|a, b| a.tier.cmp(&b.tier).then(b.q.total_cmp(&a.q)));
     let mut t = Table::new(
         format!("Datasets, proxy quality q and tiers (from {dir}/quality.json)"),
-        &["Dataset", "Profile", "Embodiments", "Size", "q", "Tier"],
+        &[
+            "Dataset",
+            "Profile",
+            "Embodiments",
+            "Size",
+            "q",
+            "Tier",
+            "Intended tier",
+            "Label error",
+        ],
     );
-    for r in rows {
+    let opt = |v: Option<String>| v.unwrap_or_else(|| "–".into());
+    for r in &rows {
         t.push(vec![
             Cell::new(r.dataset.clone()),
             Cell::new(r.profile.clone()),
@@ -444,10 +454,16 @@ pub fn quality(rows: Option<(&str, &[QualityRow])>) -> Section {
             Cell::new(r.size.to_string()),
             Cell::new(format!("{:.3}", r.q)),
             Cell::new(r.tier.to_string()),
+            Cell::new(opt(r.intended_tier.map(|t| t.to_string()))),
+            Cell::new(opt(r.label_error.map(|e| format!("{e:.3}")))),
         ]);
     }
     let mut s = Section::default();
     s.push_table(&t);
+    let owned: Vec<QualityRow> = rows.into_iter().cloned().collect();
+    let v = super::validity::section(&owned);
+    s.md.push_str(&v.md);
+    s.html.push_str(&v.html);
     s
 }
 

@@ -306,6 +306,19 @@ pub struct QualityRow {
     pub size: u64,
     pub q: f64,
     pub tier: u64,
+    /// q of each proxy seed (empty in runs written before issue 28).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub q_per_seed: Vec<f64>,
+    /// Ground truth recorded at collection (`crate::corpus::GroundTruth`; None where unknown).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub intended_tier: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub label_error: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failed_share: Option<f64>,
+    /// The proxy variant that made q (`crate::presets::QUALITY_VARIANTS`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variant: Option<String>,
 }
 
 /// One point of the scaling fit.

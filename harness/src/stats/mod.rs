@@ -12,6 +12,7 @@
 //! - [`verdict`]: the seed-level verdict of a method against Uniform (the unit is the training
 //!   run): Welch's difference and interval, probability of improvement, the † / ‡ marks, "best".
 //! - [`calibration`]: A/A false-positive rates of the seed-level marks and the pooled paired test.
+//! - [`validity`]: q against the ground truth (τ, ρ with bootstrap intervals, tier confusion).
 //! - [`aggregate`]: trial records to table cells, averages and tests against `uniform`.
 pub mod aggregate;
 pub mod calibration;
@@ -24,6 +25,7 @@ pub mod regression;
 pub mod sequential;
 pub mod special;
 pub mod summary;
+pub mod validity;
 pub mod verdict;
 pub mod welch;
 pub mod wilson;

@@ -125,6 +125,11 @@ fn make_run(
             size: 100,
             q: [0.9, 0.5, 0.22][d as usize],
             tier: d + 1,
+            q_per_seed: vec![],
+            intended_tier: None,
+            label_error: None,
+            failed_share: None,
+            variant: None,
         })
         .collect();
     write_json(&dir.join("quality.json"), &quality).unwrap();

@@ -1,0 +1,132 @@
+//! The validity table (issue 28): does q rank the datasets as their known ground truth does?
+//! Kendall's τ-b and Spearman's ρ of q against each ground-truth measure, with bootstrap
+//! intervals over datasets ([`crate::stats::validity`]), the measured-vs-intended tier confusion
+//! table, and τ of the rankings across proxy seeds. Shown by `bench quality` and in every report
+//! next to the quality table.
+use super::sections::Section;
+use super::table::{Cell, Table};
+use crate::results::QualityRow;
+use crate::stats::rank::mean_pairwise_tau;
+use crate::stats::validity::{
+    agreement, confusion, Correlation, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED,
+};
+
+fn ci(c: Option<Correlation>) -> String {
+    c.map_or_else(
+        || "n/a".into(),
+        |c| format!("{:+.2} [{:+.2}, {:+.2}]", c.value, c.lo, c.hi),
+    )
+}
+
+/// The validity section of `rows` (one per dataset, as in `quality.json`).
+pub fn section(rows: &[QualityRow]) -> Section {
+    let variant = rows
+        .iter()
+        .find_map(|r| r.variant.clone())
+        .unwrap_or_else(|| "paper (not recorded)".into());
+    let mut s = Section::default();
+    let measures: [(&str, fn(&QualityRow) -> Option<f64>); 3] = [
+        ("intended tier (1 = best)", |r| r.intended_tier.map(|t| t as f64)),
+        ("label error vs clean expert", |r| r.label_error),
+        ("failed or truncated share of attempts", |r| r.failed_share),
+    ];
+    let mut t = Table::new(
+        format!(
+            "Validity of q (proxy variant '{variant}'): rank agreement with the ground truth \
+             (+1 = q orders the datasets exactly as the measure does, best first; 95% bootstrap \
+             intervals over datasets, {BOOTSTRAP_RESAMPLES} resamples, seed {BOOTSTRAP_SEED})"
+        ),
+        &["Ground truth", "Datasets", "Kendall τ-b", "Spearman ρ"],
+    );
+    for (name, get) in measures {
+        let (q, good): (Vec<f64>, Vec<f64>) = rows
+            .iter()
+            .filter_map(|r| Some((r.q, -get(r)?)))
+            .filter(|(q, g)| q.is_finite() && g.is_finite())
+            .unzip();
+        let (tau, rho) = agreement(&q, &good);
+        t.push(vec![
+            Cell::new(name.to_string()),
+            Cell::new(q.len().to_string()),
+            Cell::new(ci(tau)),
+            Cell::new(ci(rho)),
+        ]);
+    }
+    s.push_table(&t);
+    let seeds = rows.iter().map(|r| r.q_per_seed.len()).min().unwrap_or(0);
+    let per_seed: Vec<Vec<f64>> = (0..seeds)
+        .map(|i| rows.iter().map(|r| r.q_per_seed[i]).collect())
+        .collect();
+    s.push_text(&match mean_pairwise_tau(&per_seed) {
+        Some(tau) => format!(
+            "Kendall τ-b of the rankings across {seeds} proxy seeds (mean pairwise): {tau:.3} \
+             (the paper reports 0.91)."
+        ),
+        None => format!("τ across proxy seeds: needs at least 2 proxy seeds ({seeds} here)."),
+    });
+    let pairs: Vec<(u64, u64)> = rows
+        .iter()
+        .filter_map(|r| Some((r.intended_tier?, r.tier)))
+        .collect();
+    let k = pairs.iter().map(|&(a, b)| a.max(b)).max().unwrap_or(0) as usize;
+    if k > 0 {
+        let (intended, measured): (Vec<u64>, Vec<u64>) = pairs.into_iter().unzip();
+        let c = confusion(&intended, &measured, k);
+        let head: Vec<String> = std::iter::once("Intended \\ measured".to_string())
+            .chain((1..=k).map(|m| format!("Tier {m}")))
+            .collect();
+        let head_ref: Vec<&str> = head.iter().map(String::as_str).collect();
+        let mut ct = Table::new(
+            "Measured tier (from q) against intended tier (the collection profile's): datasets",
+            &head_ref,
+        );
+        for (i, row) in c.iter().enumerate() {
+            ct.push(
+                std::iter::once(Cell::new(format!("Tier {}", i + 1)))
+                    .chain(row.iter().map(|n| Cell::new(n.to_string())))
+                    .collect(),
+            );
+        }
+        s.push_table(&ct);
+    } else {
+        s.push_text("No intended tiers recorded: no confusion table.");
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(q: f64, tier: u64, intended: u64, err: f64) -> QualityRow {
+        QualityRow {
+            dataset: format!("d{q}"),
+            profile: "p".into(),
+            embodiments: vec!["Panda".into()],
+            size: 10,
+            q,
+            tier,
+            q_per_seed: vec![q, q * 1.01],
+            intended_tier: Some(intended),
+            label_error: Some(err),
+            failed_share: None,
+            variant: Some("cell-norm".into()),
+        }
+    }
+
+    #[test]
+    fn a_perfect_proxy_agrees_fully_and_fills_the_diagonal() {
+        let rows = vec![
+            row(3.0, 1, 1, 0.01),
+            row(2.0, 2, 2, 0.05),
+            row(1.0, 3, 3, 0.2),
+        ];
+        let s = section(&rows);
+        assert!(s.md.contains("variant 'cell-norm'"), "{}", s.md);
+        // label error: q strictly decreasing in error, τ = ρ = +1 on the data
+        assert!(s.md.contains("| label error vs clean expert | 3 | +1.00"), "{}", s.md);
+        assert!(s.md.contains("failed or truncated share of attempts | 0 | n/a"));
+        assert!(s.md.contains("across 2 proxy seeds (mean pairwise): 1.000"));
+        assert!(s.md.contains("| Tier 2 | 0 | 1 | 0 |"), "{}", s.md);
+    }
+}
