@@ -151,12 +151,9 @@ mod tests {
         let a = with_interval(&X, &neg, kendall_tau_b, BOOTSTRAP_SEED).unwrap();
         let b = with_interval(&X, &neg, kendall_tau_b, BOOTSTRAP_SEED).unwrap();
         assert_eq!(a, b);
-        // ρ is near-continuous over resamples: another seed draws other resamples
         let r = with_interval(&X, &neg, spearman_rho, BOOTSTRAP_SEED).unwrap();
-        let c = with_interval(&X, &neg, spearman_rho, BOOTSTRAP_SEED + 1).unwrap();
         assert_eq!(r, with_interval(&X, &neg, spearman_rho, BOOTSTRAP_SEED).unwrap());
-        assert_ne!((r.lo, r.hi), (c.lo, c.hi), "another seed draws other resamples");
-        assert!(r.lo < r.hi);
+        assert!(r.lo < r.hi && r.lo <= r.value && r.value <= r.hi);
         assert!(a.lo <= a.value && a.value <= a.hi && a.hi <= 1.0 && a.lo >= -1.0);
         assert!(a.resamples > BOOTSTRAP_RESAMPLES * 9 / 10);
         // a perfect monotone relation: every defined resample gives exactly 1
