@@ -349,7 +349,7 @@ pub fn record_training(
             WeightKind::WeightDataset => {
                 datasets.entry(r.index).or_insert_with(|| r.name.clone());
             }
-            WeightKind::Loss | WeightKind::GradNorm => {}
+            WeightKind::Loss | WeightKind::GradNorm | WeightKind::Gram | WeightKind::Collapse => {}
         }
     }
     let tier_pos: BTreeMap<u64, usize> = tiers.keys().enumerate().map(|(i, k)| (*k, i)).collect();
@@ -381,7 +381,7 @@ pub fn record_training(
                 WeightKind::WeightTier => wt[tier_pos[&r.index]] = r.value,
                 WeightKind::WeightDataset => wd[ds_pos[&r.index]] = r.value,
                 WeightKind::Alignment => g[tier_pos[&r.index]] = r.value,
-                WeightKind::GradNorm => {}
+                WeightKind::GradNorm | WeightKind::Gram | WeightKind::Collapse => {}
             }
         }
         if wt.iter().all(|x| x.is_finite()) {

@@ -60,6 +60,10 @@ pub enum Override {
     Static,
     /// G_k aligned with this target instead of Eq. (7)'s mixture gradient.
     Target(AlignmentTarget),
+    /// Eq. (7)'s step size η instead of the preset's.
+    Eta(f64),
+    /// Alignment mini-batches this many times the preset's `alignment_batch`.
+    AlignBatch(usize),
     /// After each Eq. (7) step, the KL projection onto w*/c <= w <= c w* (w* the
     /// initialisation, c = [`StrategyConfig::anchor_factor`]).
     Anchored,

@@ -162,6 +162,33 @@ pub(crate) const ENTRIES: &[Entry] = &[
         corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::Anchored]),
     },
+    Entry {
+        name: "eta-0.01",
+        label: "PyramidMix (eta = 0.01)",
+        about: "issue 29: pyramidmix with Eq. (7) step size eta = 0.01 (eta = 0.1 is pyramidmix)",
+        table1: false,
+        table2: false,
+        corpus: Corpus::Main,
+        build: Build::PyramidMix(&[Override::Eta(0.01)]),
+    },
+    Entry {
+        name: "eta-0.03",
+        label: "PyramidMix (eta = 0.03)",
+        about: "issue 29: pyramidmix with Eq. (7) step size eta = 0.03 (eta = 0.1 is pyramidmix)",
+        table1: false,
+        table2: false,
+        corpus: Corpus::Main,
+        build: Build::PyramidMix(&[Override::Eta(0.03)]),
+    },
+    Entry {
+        name: "align-8x",
+        label: "PyramidMix (8x alignment batch)",
+        about: "issue 29: pyramidmix with each tier's alignment mini-batch 8x the preset's alignment_batch (less noise in G_k)",
+        table1: false,
+        table2: false,
+        corpus: Corpus::Main,
+        build: Build::PyramidMix(&[Override::AlignBatch(8)]),
+    },
     exact_optimum::ENTRY,
     remix_dro::ENTRY,
     oracle::ENTRY,
@@ -176,6 +203,10 @@ pub const ALIGNMENT_COMPARISON: &[&str] = &[
     "pyramidmix-loo",
     "pyramidmix-anchored",
 ];
+
+/// Issue 29's controls and variants registered so far (the report and docs/theory.md name them;
+/// each runs on the same episodes and seeds as `pyramidmix`).
+pub const ISSUE29_VARIANTS: &[&str] = &["eta-0.01", "eta-0.03", "align-8x"];
 
 /// One source dataset.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -604,6 +635,11 @@ pub trait Strategy: Send {
     /// (Eq. 7's mixture gradient unless a strategy says otherwise).
     fn alignment_target(&self) -> AlignmentTarget {
         AlignmentTarget::Mixture
+    }
+    /// The alignment mini-batch per tier as a multiple of the job's `alignment_batch` (1 unless
+    /// a variant says otherwise).
+    fn alignment_batch_factor(&self) -> usize {
+        1
     }
 }
 

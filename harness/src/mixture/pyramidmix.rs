@@ -39,6 +39,8 @@ impl PyramidMix {
                 Override::Static => s.delta = None,
                 Override::Target(t) => s.target = t,
                 Override::Anchored => s.anchor = Some(cfg.anchor_factor),
+                Override::Eta(e) => s.eta = e,
+                Override::AlignBatch(f) => s.align_factor = f.max(1),
             }
         }
         s
@@ -80,6 +82,8 @@ pub(crate) struct PyramidMix {
     pub target: AlignmentTarget,
     /// Anchor factor c: weights kept within [w*/c, c w*] of the initialisation; None = free.
     pub anchor: Option<f64>,
+    /// The alignment mini-batch as a multiple of the preset's `alignment_batch`.
+    pub align_factor: usize,
 }
 
 impl PyramidMix {
@@ -99,6 +103,7 @@ impl PyramidMix {
             split: cfg.split,
             target: AlignmentTarget::Mixture,
             anchor: None,
+            align_factor: 1,
         }
     }
 }
@@ -177,5 +182,9 @@ impl Strategy for PyramidMix {
 
     fn alignment_target(&self) -> AlignmentTarget {
         self.target
+    }
+
+    fn alignment_batch_factor(&self) -> usize {
+        self.align_factor
     }
 }

@@ -566,7 +566,144 @@ pub fn weights(runs: &[&RunFolder], methods: &[String]) -> Section {
             .collect();
         s.push_list(&items);
     }
+    if let Some(t) = gram_table(runs) {
+        s.push_table(&t);
+    }
     s
+}
+
+/// The first step at which a tier's weight passed [`COLLAPSE`] (the logged `collapse` row, or
+/// found from the tier weights for logs written before it), as (step, tier); None if none did
+/// (a tier that started above it does not count).
+pub fn collapse_step(rows: &[WeightRow]) -> Option<(u64, u64)> {
+    if let Some(r) = rows.iter().find(|r| r.kind == WeightKind::Collapse) {
+        return Some((r.step, r.index));
+    }
+    let start = first_tier_weights(rows);
+    let started_above = |tier: u64| start.iter().any(|&(t, w)| t == tier && w > COLLAPSE);
+    rows.iter()
+        .filter(|r| {
+            r.kind == WeightKind::WeightTier && r.value > COLLAPSE && !started_above(r.index)
+        })
+        .map(|r| (r.step, r.index))
+        .min()
+}
+
+/// The tier-gradient cosines cos(g_i, g_j) = M_ij / √(M_ii M_jj), i < j, and the norms √M_ii, at
+/// one logged update, from its `gram` rows (tier ids 1-based).
+fn gram_at(rows: &[WeightRow], step: u64) -> (Vec<(u64, u64, f64)>, Vec<(u64, f64)>) {
+    let mut m: BTreeMap<(u64, u64), f64> = BTreeMap::new();
+    for r in rows
+        .iter()
+        .filter(|r| r.kind == WeightKind::Gram && r.step == step)
+    {
+        if let Some((a, b)) = r.name.split_once('.') {
+            let id = |x: &str| x.trim_start_matches("tier").parse::<u64>().ok();
+            if let (Some(a), Some(b)) = (id(a), id(b)) {
+                m.insert((a, b), r.value);
+            }
+        }
+    }
+    let diag: Vec<(u64, f64)> = m
+        .iter()
+        .filter(|((a, b), _)| a == b)
+        .map(|((a, _), v)| (*a, *v))
+        .collect();
+    let norm = |t: u64| diag.iter().find(|x| x.0 == t).map(|x| x.1);
+    let mut cos = Vec::new();
+    for (&(a, b), &v) in &m {
+        if a < b {
+            if let (Some(na), Some(nb)) = (norm(a), norm(b)) {
+                let d = (na * nb).sqrt();
+                cos.push((a, b, if d > 0.0 { v / d } else { 0.0 }));
+            }
+        }
+    }
+    (cos, diag.into_iter().map(|(t, v)| (t, v.sqrt())).collect())
+}
+
+/// Per training run with online updates: the collapse step and the tier-gradient Gram matrix
+/// (pairwise cosines and norms) at the first and last update; None when no log has updates.
+pub fn gram_table(runs: &[&RunFolder]) -> Option<Table> {
+    let mut t = Table::new(
+        format!(
+            "Tier gradients at the online updates (issue 29): the step at which a tier first passed {COLLAPSE}, and the Gram matrix of the per-tier gradients as pairwise cosines cos(g_i, g_j) and norms |g_k| at the first and last update (— where the log predates the Gram rows; the norms then come from its grad_norm rows)."
+        ),
+        &[
+            "Method",
+            "Seed",
+            "Updates",
+            "Collapse (step, tier)",
+            "Cosines, first update",
+            "Cosines, last update",
+            "|g_k|, first → last",
+        ],
+    );
+    let fmt_cos = |c: &[(u64, u64, f64)]| {
+        if c.is_empty() {
+            "—".to_string()
+        } else {
+            c.iter()
+                .map(|(a, b, v)| format!("{a}{b}: {v:+.3}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    };
+    let mut any = false;
+    for r in runs {
+        for ((m, seed), rows) in &r.weights {
+            let mut ups: Vec<u64> = rows
+                .iter()
+                .filter(|x| x.kind == WeightKind::Alignment)
+                .map(|x| x.step)
+                .collect();
+            ups.sort_unstable();
+            ups.dedup();
+            let (Some(&first), Some(&last)) = (ups.first(), ups.last()) else {
+                continue;
+            };
+            any = true;
+            let (c0, mut n0) = gram_at(rows, first);
+            let (c1, mut n1) = gram_at(rows, last);
+            // Logs written before the Gram rows still carry |g_k| (grad_norm).
+            let logged = |at: u64| -> Vec<(u64, f64)> {
+                rows.iter()
+                    .filter(|x| x.kind == WeightKind::GradNorm && x.step == at)
+                    .map(|x| (x.index, x.value))
+                    .collect()
+            };
+            if n0.is_empty() {
+                n0 = logged(first);
+            }
+            if n1.is_empty() {
+                n1 = logged(last);
+            }
+            let norms = if n0.is_empty() {
+                "—".to_string()
+            } else {
+                n0.iter()
+                    .map(|(t, a)| {
+                        let b = n1.iter().find(|x| x.0 == *t).map_or(f64::NAN, |x| x.1);
+                        format!("{t}: {a:.3} → {b:.3}")
+                    })
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            t.push(vec![
+                Cell::new(m.clone()),
+                Cell::new(seed.to_string()),
+                Cell::new(ups.len().to_string()),
+                Cell::new(match collapse_step(rows) {
+                    Some((step, tier)) => format!("{step}, Tier {tier}"),
+                    None => "none".into(),
+                }),
+                Cell::new(fmt_cos(&c0)),
+                Cell::new(fmt_cos(&c1)),
+                Cell::new(norms),
+            ]);
+        }
+    }
+    any.then_some(t)
 }
 
 /// The tier weights at the last logged step of one weights log, by tier index.
@@ -1068,6 +1205,52 @@ fn faults_note(faults: &[crate::results::TrialRecord]) -> String {
 mod tests {
     use super::*;
     use crate::results::TrialRecord;
+
+    fn wrow(step: u64, kind: WeightKind, index: u64, name: &str, value: f64) -> WeightRow {
+        WeightRow {
+            step,
+            kind,
+            index,
+            name: name.into(),
+            value,
+        }
+    }
+
+    #[test]
+    fn collapse_step_and_gram_cosines_by_hand() {
+        let t = WeightKind::WeightTier;
+        let mut rows = vec![
+            wrow(0, t, 1, "tier1", 0.4),
+            wrow(0, t, 2, "tier2", 0.6),
+            wrow(50, t, 1, "tier1", 0.9),
+            wrow(50, t, 2, "tier2", 0.1),
+            wrow(100, t, 1, "tier1", 0.96),
+            wrow(100, t, 2, "tier2", 0.04),
+            wrow(150, t, 1, "tier1", 0.99),
+            wrow(150, t, 2, "tier2", 0.01),
+        ];
+        // Found from the tier weights: the first step above 0.95.
+        assert_eq!(collapse_step(&rows), Some((100, 1)));
+        // A tier that starts above it (Quality-filter) is no collapse.
+        let qf = vec![wrow(0, t, 1, "tier1", 1.0), wrow(50, t, 1, "tier1", 1.0)];
+        assert_eq!(collapse_step(&qf), None);
+        // The logged row wins.
+        rows.push(wrow(150, WeightKind::Collapse, 2, "tier2", 0.97));
+        assert_eq!(collapse_step(&rows), Some((150, 2)));
+        // M = [[4, 2], [2, 9]]: cos = 2 / (2 · 3) = 1/3, norms 2 and 3.
+        let g = WeightKind::Gram;
+        let gram = vec![
+            wrow(50, g, 0, "tier1.tier1", 4.0),
+            wrow(50, g, 1, "tier1.tier2", 2.0),
+            wrow(50, g, 2, "tier2.tier1", 2.0),
+            wrow(50, g, 3, "tier2.tier2", 9.0),
+        ];
+        let (cos, norms) = gram_at(&gram, 50);
+        assert_eq!(cos.len(), 1);
+        assert_eq!((cos[0].0, cos[0].1), (1, 2));
+        assert!((cos[0].2 - 1.0 / 3.0).abs() < 1e-12);
+        assert_eq!(norms, vec![(1, 2.0), (2, 3.0)]);
+    }
 
     /// `n` trials of one seed on stack/Panda, episode i = trial i, success iff `win(i)`.
     fn seed_trials(m: &str, seed: u64, n: u64, win: impl Fn(u64) -> bool) -> Vec<TrialRecord> {

@@ -272,6 +272,13 @@ pub enum WeightKind {
     GradNorm,
     /// The training loss.
     Loss,
+    /// One entry <g_i, g_j> of the per-tier gradient Gram matrix at an online update: index
+    /// (i − 1)·K + (j − 1) over tier ids i, j (1-based), name `tier{i}.tier{j}`; all K×K entries.
+    Gram,
+    /// The step at which a tier's weight first passed [`crate::theory::online::COLLAPSE`] (one
+    /// row at most; index = name's tier, value = its weight; absent where none did, or where the
+    /// tier started above it).
+    Collapse,
 }
 
 impl WeightKind {
@@ -282,6 +289,8 @@ impl WeightKind {
             WeightKind::Alignment => "alignment",
             WeightKind::GradNorm => "grad_norm",
             WeightKind::Loss => "loss",
+            WeightKind::Gram => "gram",
+            WeightKind::Collapse => "collapse",
         }
     }
 
@@ -292,6 +301,8 @@ impl WeightKind {
             "alignment" => Some(WeightKind::Alignment),
             "grad_norm" => Some(WeightKind::GradNorm),
             "loss" => Some(WeightKind::Loss),
+            "gram" => Some(WeightKind::Gram),
+            "collapse" => Some(WeightKind::Collapse),
             _ => None,
         }
     }

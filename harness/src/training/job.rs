@@ -149,6 +149,36 @@ fn log_mixture(rows: &mut Vec<WeightRow>, step: u64, m: &Mixture, names: &[Strin
     }
 }
 
+/// A [`WeightKind::Collapse`] row the first time a tier's weight passes
+/// [`crate::theory::online::COLLAPSE`] (a tier that started above it, Quality-filter's Tier 1,
+/// does not count).
+fn mark_collapse(rows: &mut Vec<WeightRow>, step: u64, m: &Mixture) {
+    use crate::theory::online::COLLAPSE;
+    if rows.iter().any(|r| r.kind == WeightKind::Collapse) {
+        return;
+    }
+    let started_above = |t: u64| {
+        rows.iter().any(|r| {
+            r.kind == WeightKind::WeightTier && r.step == 0 && r.index == t && r.value > COLLAPSE
+        })
+    };
+    if let Some((t, &w)) = m
+        .tier_weights
+        .iter()
+        .enumerate()
+        .filter(|&(t, &w)| w > COLLAPSE && !started_above(t as u64 + 1))
+        .max_by(|a, b| a.1.total_cmp(b.1))
+    {
+        rows.push(WeightRow {
+            step,
+            kind: WeightKind::Collapse,
+            index: t as u64 + 1,
+            name: format!("tier{}", t + 1),
+            value: w,
+        });
+    }
+}
+
 fn np_indices<'py>(py: Python<'py>, v: Vec<i64>) -> Bound<'py, PyArray1<i64>> {
     PyArray1::from_vec(py, v)
 }
@@ -299,6 +329,7 @@ fn train(py: Python<'_>, job: &TrainJob) -> Result<TrainOutput> {
                 )?;
                 updates += 1;
                 log_mixture(&mut rows, done, &mixture, &names);
+                mark_collapse(&mut rows, done, &mixture);
             }
         }
         if done % job.checkpoint_every.max(1) == 0 && done < job.steps {
@@ -424,7 +455,7 @@ fn online_update(
             members,
             &mixture.within_tier,
             sizes,
-            job.alignment_batch,
+            job.alignment_batch * strategy.alignment_batch_factor(),
             &mut rng,
         )?;
         groups
@@ -462,6 +493,20 @@ fn online_update(
         })
         .map_err(|e| py_err(py, "trainer.gradient_gram", e))?;
     let gram = Gram::from_flat(nonempty.len(), &flat, with_heldout)?;
+    // The whole K×K Gram of the tier gradients (the held-out row, if any, left out).
+    let dim = nonempty.len() + usize::from(with_heldout);
+    let k = mixture.tier_weights.len();
+    for (a, &ta) in nonempty.iter().enumerate() {
+        for (b, &tb) in nonempty.iter().enumerate() {
+            rows.push(WeightRow {
+                step,
+                kind: WeightKind::Gram,
+                index: (ta * k + tb) as u64,
+                name: format!("tier{}.tier{}", ta + 1, tb + 1),
+                value: flat[a * dim + b],
+            });
+        }
+    }
     let w: Vec<f64> = nonempty.iter().map(|&t| mixture.tier_weights[t]).collect();
     let g = alignments(&gram, &w, target)?;
     let norms = gram.norms();
