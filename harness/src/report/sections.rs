@@ -591,7 +591,10 @@ pub fn collapse_step(rows: &[WeightRow]) -> Option<(u64, u64)> {
 
 /// The tier-gradient cosines cos(g_i, g_j) = M_ij / √(M_ii M_jj), i < j, and the norms √M_ii, at
 /// one logged update, from its `gram` rows (tier ids 1-based).
-fn gram_at(rows: &[WeightRow], step: u64) -> (Vec<(u64, u64, f64)>, Vec<(u64, f64)>) {
+/// Pairwise cosines (i, j, cos) and norms (k, |g_k|) of one update's Gram.
+type GramSummary = (Vec<(u64, u64, f64)>, Vec<(u64, f64)>);
+
+fn gram_at(rows: &[WeightRow], step: u64) -> GramSummary {
     let mut m: BTreeMap<(u64, u64), f64> = BTreeMap::new();
     for r in rows
         .iter()
