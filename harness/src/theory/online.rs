@@ -475,8 +475,110 @@ pub fn sweep(
     Ok(out)
 }
 
+/// G_k from two independent mini-batches per tier (issue 29): `m` is the 2K×2K Gram of the
+/// gradients g_1^A..g_K^A, g_1^B..g_K^B (row-major). With g^X = Σ_j w_j g_j^X, every term below
+/// is an unbiased estimate of its noise-free counterpart, because the two batches' noises are
+/// independent and have mean zero: ⟨g_k, g⟩ by (⟨g_k^A, g^B⟩ + ⟨g_k^B, g^A⟩)/2, |g_k|² by
+/// ⟨g_k^A, g_k^B⟩ and |g|² by ⟨g^A, g^B⟩ (a one-batch |g_k|² carries the noise variance, which
+/// shrinks a one-batch cosine toward 0). G_k = the first over √ of the other two (a ratio of
+/// unbiased terms: consistent, with a small bias where noise is large), clipped to
+/// [−1, 1]; 0 where an estimated squared norm is ≤ 0 (noise dominates).
+pub fn two_batch_cosines(m: &[f64], w: &[f64]) -> Result<Vec<f64>> {
+    let k = w.len();
+    let n = 2 * k;
+    if m.len() != n * n {
+        return Err(BenchError::invalid(
+            "gradient gram",
+            format!("{} entries for the {n} x {n} two-batch matrix", m.len()),
+        ));
+    }
+    let at = |i: usize, j: usize| m[i * n + j];
+    // ⟨g_i^X, g^Y⟩ and ⟨g^A, g^B⟩.
+    let with_full = |i: usize, y: usize| (0..k).map(|j| w[j] * at(i, y * k + j)).sum::<f64>();
+    let full_ab: f64 = (0..k).map(|i| w[i] * with_full(i, 1)).sum();
+    Ok((0..k)
+        .map(|i| {
+            let num = 0.5 * (with_full(i, 1) + with_full(k + i, 0));
+            let nk = at(i, k + i);
+            if nk <= 0.0 || full_ab <= 0.0 {
+                0.0
+            } else {
+                (num / (nk * full_ab).sqrt()).clamp(-1.0, 1.0)
+            }
+        })
+        .collect())
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn two_batch_cosine_tracks_the_true_cosine_where_one_batch_shrinks() {
+        use rand::{Rng, SeedableRng};
+        // True tier gradients in 40 dimensions: g_1 = e_1 + e_2, g_2 = e_1, g_3 = e_3; w below.
+        let dim = 40;
+        let w = [0.5, 0.3, 0.2];
+        let mut truth = vec![vec![0.0; dim]; 3];
+        truth[0][0] = 1.0;
+        truth[0][1] = 1.0;
+        truth[1][0] = 1.0;
+        truth[2][2] = 1.0;
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let full: Vec<f64> = (0..dim)
+            .map(|d| (0..3).map(|j| w[j] * truth[j][d]).sum())
+            .collect();
+        let true_cos: Vec<f64> = (0..3)
+            .map(|k| dot(&truth[k], &full) / (dot(&truth[k], &truth[k]) * dot(&full, &full)).sqrt())
+            .collect();
+        // Per-coordinate noise sd 0.15: |noise|² ≈ 40 · 0.0225 = 0.9, about |g_k|² (1 or 2).
+        // Box-Muller normal draws.
+        let normal = |rng: &mut rand_chacha::ChaCha8Rng| {
+            let (u, v): (f64, f64) = (rng.gen::<f64>().max(1e-300), rng.gen());
+            0.15 * (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(29);
+        let reps = 4000;
+        let (mut two, mut one) = ([0.0f64; 3], [0.0f64; 3]);
+        for _ in 0..reps {
+            let draw = |rng: &mut rand_chacha::ChaCha8Rng| -> Vec<Vec<f64>> {
+                truth
+                    .iter()
+                    .map(|t| t.iter().map(|x| x + normal(rng)).collect())
+                    .collect()
+            };
+            let (a, b) = (draw(&mut rng), draw(&mut rng));
+            let all: Vec<&Vec<f64>> = a.iter().chain(b.iter()).collect();
+            let m: Vec<f64> = all
+                .iter()
+                .flat_map(|x| all.iter().map(move |y| dot(x, y)))
+                .collect();
+            let g2 = super::two_batch_cosines(&m, &w).unwrap();
+            // The one-batch cosine of Eq. (7) as trained: batch A alone.
+            let fa: Vec<f64> = (0..dim)
+                .map(|d| (0..3).map(|j| w[j] * a[j][d]).sum())
+                .collect();
+            for k in 0..3 {
+                two[k] += g2[k] / reps as f64;
+                one[k] +=
+                    dot(&a[k], &fa) / (dot(&a[k], &a[k]) * dot(&fa, &fa)).sqrt() / reps as f64;
+            }
+        }
+        for k in 0..3 {
+            assert!(
+                (two[k] - true_cos[k]).abs() < 0.03,
+                "tier {k}: two-batch mean {} vs true {}",
+                two[k],
+                true_cos[k]
+            );
+            // The check can fail: the one-batch estimate is pulled further from the truth.
+            assert!(
+                (one[k] - true_cos[k]).abs() > 2.0 * (two[k] - true_cos[k]).abs(),
+                "tier {k}: one-batch mean {} vs true {}",
+                one[k],
+                true_cos[k]
+            );
+        }
+    }
+
     use super::*;
 
     fn close(a: f64, b: f64, tol: f64) -> bool {
