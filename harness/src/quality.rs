@@ -82,11 +82,18 @@ pub fn variant_q(
     let mut out = Vec::with_capacity(cells.len());
     for (k, m) in cells.iter().enumerate() {
         let keep: Vec<&str> = match variant {
-            "covered" if covers[k].iter().any(|c| m.contains_key(c)) => {
-                covers[k].iter().map(String::as_str).filter(|c| m.contains_key(*c)).collect()
-            }
+            "covered" if covers[k].iter().any(|c| m.contains_key(c)) => covers[k]
+                .iter()
+                .map(String::as_str)
+                .filter(|c| m.contains_key(*c))
+                .collect(),
             "covered" | "cell-norm" => m.keys().map(String::as_str).collect(),
-            other => return Err(BenchError::invalid("quality.variant", format!("'{other}' is unknown"))),
+            other => {
+                return Err(BenchError::invalid(
+                    "quality.variant",
+                    format!("'{other}' is unknown"),
+                ))
+            }
         };
         let norm: f64 = keep.iter().map(|c| m[*c] / mean[c]).sum::<f64>() / keep.len() as f64;
         out.push(1.0 / norm);
@@ -178,7 +185,11 @@ pub fn score(
             match outs[di * seeds + s].take() {
                 Some(Ok(o)) => {
                     row[di] = o.heldout_loss;
-                    cells[s][di] = o.heldout_cells.iter().map(|(c, l)| (c.clone(), l.loss)).collect();
+                    cells[s][di] = o
+                        .heldout_cells
+                        .iter()
+                        .map(|(c, l)| (c.clone(), l.loss))
+                        .collect();
                     covers[di] = o.covers;
                     losses[di] += o.heldout_loss / seeds as f64;
                     seconds += o.seconds;
@@ -261,7 +272,10 @@ impl QualityTable {
                     size: d.episodes,
                     q,
                     tier: tier as u64,
-                    q_per_seed: d.scores.as_ref().map_or_else(Vec::new, |s| s.q_per_seed.clone()),
+                    q_per_seed: d
+                        .scores
+                        .as_ref()
+                        .map_or_else(Vec::new, |s| s.q_per_seed.clone()),
                     intended_tier: truth.intended_tier,
                     label_error: truth.label_error,
                     failed_share: truth.failed_share,

@@ -103,7 +103,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     println!("proxy variant: {}", table.variant);
     println!(
         "\n{}",
-        crate::report::validity::section(&table.rows()).md.trim_end()
+        crate::report::validity::section(&table.rows())
+            .md
+            .trim_end()
     );
     println!(
         "{} units ({} from cache), {:.0} s proxy time, {:.0} s wall",

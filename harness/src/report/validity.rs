@@ -26,7 +26,9 @@ pub fn section(rows: &[QualityRow]) -> Section {
         .unwrap_or_else(|| "paper (not recorded)".into());
     let mut s = Section::default();
     let measures: [(&str, fn(&QualityRow) -> Option<f64>); 3] = [
-        ("intended tier (1 = best)", |r| r.intended_tier.map(|t| t as f64)),
+        ("intended tier (1 = best)", |r| {
+            r.intended_tier.map(|t| t as f64)
+        }),
         ("label error vs clean expert", |r| r.label_error),
         ("failed or truncated share of attempts", |r| r.failed_share),
     ];
@@ -124,8 +126,14 @@ mod tests {
         let s = section(&rows);
         assert!(s.md.contains("variant 'cell-norm'"), "{}", s.md);
         // label error: q strictly decreasing in error, τ = ρ = +1 on the data
-        assert!(s.md.contains("| label error vs clean expert | 3 | +1.00"), "{}", s.md);
-        assert!(s.md.contains("failed or truncated share of attempts | 0 | n/a"));
+        assert!(
+            s.md.contains("| label error vs clean expert | 3 | +1.00"),
+            "{}",
+            s.md
+        );
+        assert!(s
+            .md
+            .contains("failed or truncated share of attempts | 0 | n/a"));
         assert!(s.md.contains("across 2 proxy seeds (mean pairwise): 1.000"));
         assert!(s.md.contains("| Tier 2 | 0 | 1 | 0 |"), "{}", s.md);
     }

@@ -152,7 +152,10 @@ mod tests {
         let b = with_interval(&X, &neg, kendall_tau_b, BOOTSTRAP_SEED).unwrap();
         assert_eq!(a, b);
         let r = with_interval(&X, &neg, spearman_rho, BOOTSTRAP_SEED).unwrap();
-        assert_eq!(r, with_interval(&X, &neg, spearman_rho, BOOTSTRAP_SEED).unwrap());
+        assert_eq!(
+            r,
+            with_interval(&X, &neg, spearman_rho, BOOTSTRAP_SEED).unwrap()
+        );
         assert!(r.lo < r.hi && r.lo <= r.value && r.value <= r.hi);
         assert!(a.lo <= a.value && a.value <= a.hi && a.hi <= 1.0 && a.lo >= -1.0);
         assert!(a.resamples > BOOTSTRAP_RESAMPLES * 9 / 10);
