@@ -11,6 +11,9 @@ use crate::stats::validity::{
     agreement, confusion, Correlation, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED,
 };
 
+/// One ground-truth measure of a row (None where unknown).
+type Measure = fn(&QualityRow) -> Option<f64>;
+
 fn ci(c: Option<Correlation>) -> String {
     c.map_or_else(
         || "n/a".into(),
@@ -25,7 +28,7 @@ pub fn section(rows: &[QualityRow]) -> Section {
         .find_map(|r| r.variant.clone())
         .unwrap_or_else(|| "paper (not recorded)".into());
     let mut s = Section::default();
-    let measures: [(&str, fn(&QualityRow) -> Option<f64>); 3] = [
+    let measures: [(&str, Measure); 3] = [
         ("intended tier (1 = best)", |r| {
             r.intended_tier.map(|t| t as f64)
         }),
