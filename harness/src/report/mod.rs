@@ -241,10 +241,17 @@ pub fn build(runs: &[RunFolder]) -> Result<Report> {
             }
             t2
         }),
-        (
-            "quality",
-            sections::quality(quality.as_ref().map(|(d, q)| (d.as_str(), q.as_slice()))),
-        ),
+        ("quality", {
+            // the quality table, then next to it the validity of q against the ground truth
+            let mut s =
+                sections::quality(quality.as_ref().map(|(d, q)| (d.as_str(), q.as_slice())));
+            if let Some((_, q)) = quality.as_ref() {
+                let v = validity::section(q);
+                s.md.push_str(&v.md);
+                s.html.push_str(&v.html);
+            }
+            s
+        }),
         ("weights", sections::weights(&primary, &a.methods)),
         ("figures", fig_sec),
         ("paper", sections::paper_vs_ours(&a, &paper)),

@@ -460,10 +460,6 @@ pub fn quality(rows: Option<(&str, &[QualityRow])>) -> Section {
     }
     let mut s = Section::default();
     s.push_table(&t);
-    let owned: Vec<QualityRow> = rows.into_iter().cloned().collect();
-    let v = super::validity::section(&owned);
-    s.md.push_str(&v.md);
-    s.html.push_str(&v.html);
     s
 }
 
