@@ -11,6 +11,9 @@ use crate::stats::validity::{
     agreement, confusion, Correlation, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED,
 };
 
+/// One ground-truth measure of a row (None where unknown).
+type Measure = fn(&QualityRow) -> Option<f64>;
+
 fn ci(c: Option<Correlation>) -> String {
     c.map_or_else(
         || "n/a".into(),
@@ -25,8 +28,10 @@ pub fn section(rows: &[QualityRow]) -> Section {
         .find_map(|r| r.variant.clone())
         .unwrap_or_else(|| "paper (not recorded)".into());
     let mut s = Section::default();
-    let measures: [(&str, fn(&QualityRow) -> Option<f64>); 3] = [
-        ("intended tier (1 = best)", |r| r.intended_tier.map(|t| t as f64)),
+    let measures: [(&str, Measure); 3] = [
+        ("intended tier (1 = best)", |r| {
+            r.intended_tier.map(|t| t as f64)
+        }),
         ("label error vs clean expert", |r| r.label_error),
         ("failed or truncated share of attempts", |r| r.failed_share),
     ];
@@ -124,8 +129,14 @@ mod tests {
         let s = section(&rows);
         assert!(s.md.contains("variant 'cell-norm'"), "{}", s.md);
         // label error: q strictly decreasing in error, τ = ρ = +1 on the data
-        assert!(s.md.contains("| label error vs clean expert | 3 | +1.00"), "{}", s.md);
-        assert!(s.md.contains("failed or truncated share of attempts | 0 | n/a"));
+        assert!(
+            s.md.contains("| label error vs clean expert | 3 | +1.00"),
+            "{}",
+            s.md
+        );
+        assert!(s
+            .md
+            .contains("failed or truncated share of attempts | 0 | n/a"));
         assert!(s.md.contains("across 2 proxy seeds (mean pairwise): 1.000"));
         assert!(s.md.contains("| Tier 2 | 0 | 1 | 0 |"), "{}", s.md);
     }
