@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from envs.collect.lerobot_v3 import DatasetError, content_hash, read_frames
+from policies import own_data
 from policies.config import TrainConfig
 from policies.data import task_vocab
 from policies.errors import PolicyError
@@ -88,14 +89,24 @@ def heldout_spec(heldout: list[str] | dict[str, Any]) -> dict[str, Any]:
     return spec
 
 
-def cache_key(dataset: str, spec: dict[str, Any], cfg: TrainConfig, seed: int) -> str:
-    payload = {
+def cache_key(
+    dataset: str,
+    spec: dict[str, Any],
+    cfg: TrainConfig,
+    seed: int,
+    keys: tuple[str, str] | None = None,
+) -> str:
+    """``keys`` (a user's own state/action features, ``bench mix``) enter the key only when
+    given, so the corpus's entries keep theirs."""
+    payload: dict[str, Any] = {
         "version": QUALITY_VERSION,
         "dataset": content_hash(dataset),
         "heldout": {**spec, "paths": [content_hash(p) for p in spec["paths"]]},
         "config": cfg.to_dict(),
         "seed": int(seed),
     }
+    if keys is not None:
+        payload["features"] = list(keys)
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
@@ -115,14 +126,24 @@ def quality_score(
     config: dict[str, Any] | None = None,
     seed: int = 0,
     cache_dir: str | None = None,
+    state_key: str | None = None,
+    action_key: str | None = None,
 ) -> dict[str, Any]:
     """Train the proxy on ``dataset`` alone and score it on the held-out split. Returns a dict:
     dataset, name, q, heldout_loss, train_loss (mean of the last 10% of steps), steps, seed,
-    key, seconds, cached."""
+    key, seconds, cached.
+
+    ``state_key`` and ``action_key`` (both or neither): the float features a user's own dataset
+    learns from (``policies.own_data``; ``bench mix``), read from every dataset of the call; the
+    definition of q does not change."""
     dataset = str(dataset)
     spec = heldout_spec(heldout)
     cfg = proxy_config(config)
-    key = cache_key(dataset, spec, cfg, seed)
+    if (state_key is None) != (action_key is None):
+        raise PolicyError("quality_score: give both state_key and action_key, or neither")
+    keys = None if state_key is None or action_key is None else (state_key, action_key)
+    read = read_frames if keys is None else own_data.reader(*keys)
+    key = cache_key(dataset, spec, cfg, seed, keys)
     cache_path = Path(cache_dir) / f"{key}.json" if cache_dir else None
     if cache_path is not None and cache_path.exists():
         cached = _verified_entry(cache_path, key, dataset)
@@ -130,8 +151,8 @@ def quality_score(
             return {**cached, "dataset": dataset, "cached": True}
 
     t0 = time.perf_counter()
-    held_raws = [read_frames(p) for p in spec["paths"]]
-    own = read_frames(dataset)
+    held_raws = [read(p) for p in spec["paths"]]
+    own = read(dataset)
     train_cfg = cfg.to_dict() | {
         "seed": int(seed),
         "tasks": task_vocab([*held_raws, own]),
@@ -139,7 +160,7 @@ def quality_score(
     }
     if spec["mode"] == "pooled":
         train_cfg |= {"heldout_fraction": spec["fraction"], "split_seed": spec["seed"]}
-    trainer = Trainer(train_cfg, [dataset])
+    trainer = Trainer(train_cfg, [dataset], reader=read)
     rng = np.random.default_rng(seed)
     n = trainer.data.sizes[0]
     losses = [trainer.step([rng.integers(0, n, size=cfg.batch_size)])

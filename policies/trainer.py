@@ -20,12 +20,13 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import torch
 
-from envs.collect.lerobot_v3 import read_frames
+from envs.collect.lerobot_v3 import RawDataset, read_frames
 from policies import registry
 from policies.config import TrainConfig
 from policies.data import Batch, FrameData, load_frames, split_mask, subset_mask, task_vocab
@@ -51,15 +52,23 @@ def cosine_factor(step: int, cfg: TrainConfig) -> float:
 
 class Trainer:
     def __init__(
-        self, config: dict[str, Any], dataset_paths: list[str], tiers: list[int] | None = None
+        self,
+        config: dict[str, Any],
+        dataset_paths: list[str],
+        tiers: list[int] | None = None,
+        reader: Callable[[str], RawDataset] = read_frames,
     ) -> None:
+        """``reader`` reads a dataset folder into its training view (every dataset, the
+        statistics' and the evaluation ones): ``read_frames`` (PyramidBench's columns) or
+        ``policies.own_data.reader(state_key, action_key)`` (a user's own features)."""
         torch.set_num_threads(1)
+        self.reader = reader
         self.cfg = TrainConfig.from_dict(config)
         if not dataset_paths:
             raise PolicyError("Trainer: no dataset paths")
         self.paths = [str(p) for p in dataset_paths]
-        raws = [read_frames(p) for p in self.paths]
-        stats_raws = [read_frames(p) for p in self.cfg.stats_paths or []]
+        raws = [reader(p) for p in self.paths]
+        stats_raws = [reader(p) for p in self.cfg.stats_paths or []]
         self.normalizer = build_normalizer(
             stats_raws or raws, self.cfg.action_norm, fallback=raws if stats_raws else None,
             pooled_only=self.cfg.normalizer == "pooled",
@@ -300,7 +309,7 @@ class Trainer:
         ``split = (fraction, seed)`` only their held-out episodes (``policies.data.split_mask``)."""
         key = (*(str(p) for p in paths), repr(split))
         if key not in self._eval_cache:
-            raws = [read_frames(p) for p in paths]
+            raws = [self.reader(p) for p in paths]
             keep = None if split is None else [split_mask(r, split[0], split[1]) for r in raws]
             self._eval_cache[key] = load_frames(raws, self.normalizer, self.tasks, keep=keep)
         return self._eval_cache[key]

@@ -15,7 +15,8 @@
 //! - execution: [`executor`] (the job interface units of work are submitted through, and the
 //!   job registry a worker dispatches on), [`workers`] (worker processes, `bench` re-executed,
 //!   a typed protocol over stdio), [`ray`] (the same units on a Ray cluster).
-//! - stages: [`jobs`], [`training`], [`presets`], [`corpus`], [`quality`], [`lerobot_export`].
+//! - stages: [`jobs`], [`training`], [`presets`], [`corpus`], [`quality`], [`lerobot_export`],
+//!   [`own_data`] (a user's own LeRobot datasets' features, `bench mix`).
 //! - [`engine`]: the pipeline (`bench run`, `bench train`, the corpus build) as library calls;
 //!   [`estimate`]: `bench plan`'s cost estimate.
 //! - [`report`]: tables, figures and the report of a finished run.
@@ -32,6 +33,7 @@ pub mod executor;
 pub mod jobs;
 pub mod lerobot_export;
 pub mod mixture;
+pub mod own_data;
 pub mod paths;
 pub mod perf;
 pub mod presets;

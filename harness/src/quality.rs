@@ -52,10 +52,15 @@ fn lock_path(
     datasets: &[Dataset],
     heldout: &[String],
     q: &QualityPreset,
+    keys: Option<&FeatureKeys>,
 ) -> std::path::PathBuf {
     use sha2::{Digest, Sha256};
     let paths: Vec<&str> = datasets.iter().map(|d| d.path.as_str()).collect();
-    let key = serde_json::json!([paths, heldout, proxy_overrides(q), q.seeds]).to_string();
+    let mut key = serde_json::json!([paths, heldout, proxy_overrides(q), q.seeds]);
+    if let (Some(k), Some(a)) = (keys, key.as_array_mut()) {
+        a.push(serde_json::json!([k.state, k.action]));
+    }
+    let key = key.to_string();
     let hex: String = Sha256::digest(key.as_bytes())
         .iter()
         .take(8)
@@ -72,6 +77,30 @@ pub fn score(
     heldout: &[String],
     q: &QualityPreset,
     k: usize,
+    on_done: impl FnMut(),
+) -> Result<QualityTable> {
+    score_features(exec, root, datasets, heldout, q, k, None, on_done)
+}
+
+/// The state and action features a user's own datasets learn from (`bench mix`,
+/// `policies.own_data`); None in [`score_features`] = PyramidBench's own columns.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FeatureKeys {
+    pub state: String,
+    pub action: String,
+}
+
+/// [`score`], reading every dataset's frames from the features `keys` names (the same q:
+/// 1 / held-out BC loss of the proxy trained on the dataset alone).
+#[allow(clippy::too_many_arguments)]
+pub fn score_features(
+    exec: &dyn Executor,
+    root: &Path,
+    datasets: &[Dataset],
+    heldout: &[String],
+    q: &QualityPreset,
+    k: usize,
+    keys: Option<&FeatureKeys>,
     mut on_done: impl FnMut(),
 ) -> Result<QualityTable> {
     if datasets.is_empty() {
@@ -84,21 +113,22 @@ pub fn score(
     let seeds = q.seeds as usize;
     // Two processes scoring the same datasets the same way: the second waits for the first
     // and then finds every score in the cache, instead of training the same proxies again.
-    let _lock = crate::paths::FileLock::wait(&lock_path(&cache, datasets, heldout, q))?;
+    let _lock = crate::paths::FileLock::wait(&lock_path(&cache, datasets, heldout, q, keys))?;
     let mut units = Vec::new();
     for d in datasets {
         for s in 0..seeds {
-            units.push(PyCallJob::new(
-                "policies.quality",
-                "quality_score",
-                serde_json::json!({
-                    "dataset": d.path,
-                    "heldout": heldout,
-                    "config": proxy_overrides(q),
-                    "seed": s,
-                    "cache_dir": cache.to_string_lossy(),
-                }),
-            ));
+            let mut args = serde_json::json!({
+                "dataset": d.path,
+                "heldout": heldout,
+                "config": proxy_overrides(q),
+                "seed": s,
+                "cache_dir": cache.to_string_lossy(),
+            });
+            if let Some(k) = keys {
+                args["state_key"] = serde_json::json!(k.state);
+                args["action_key"] = serde_json::json!(k.action);
+            }
+            units.push(PyCallJob::new("policies.quality", "quality_score", args));
         }
     }
     let mut outs: Vec<Option<std::result::Result<ScoreOut, String>>> =

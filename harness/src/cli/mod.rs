@@ -6,6 +6,7 @@ pub mod common;
 pub mod data;
 pub mod envs;
 pub mod eval;
+pub mod mix;
 pub mod perf;
 pub mod plan;
 pub mod quality;
@@ -53,6 +54,8 @@ pub enum Command {
     Worker(worker::Args),
     /// A mixture strategy's weights for given qualities.
     Weights(weights::Args),
+    /// Quality scores, tiers and a strategy's weights for your own LeRobot v3.0 datasets.
+    Mix(mix::Args),
     /// Scaling-law fit and the paper's closed forms vs the exact loss.
     Theory(theory::Args),
     /// Markdown + HTML report (tables, figures, paper comparison) of one or more runs.
@@ -75,6 +78,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Perf(c) => perf::run(perf::Args { command: c }),
         Command::Worker(a) => worker::run(a),
         Command::Weights(a) => weights::run(a),
+        Command::Mix(a) => mix::run(a),
         Command::Theory(a) => theory::run(a),
         Command::Report(a) => report::run(a),
         Command::Regress(a) => regress::run(a),

@@ -19,6 +19,7 @@ mod eval;
 mod expert;
 pub mod fingerprint;
 pub mod jobs;
+pub mod mix;
 pub mod outside;
 mod pipeline;
 pub mod policy_cache;

@@ -9,6 +9,7 @@
 //! - [`template`]: `reports/templates/*.tmpl` rendering; [`paper`]: `reports/paper_reference.toml`.
 pub mod failures;
 pub mod figures;
+pub mod mix;
 pub mod paper;
 pub mod sections;
 pub mod svg;

@@ -46,6 +46,7 @@ const LAYERS: &[(&str, &[&str])] = &[
             "corpus",
             "quality",
             "lerobot_export",
+            "own_data",
         ],
     ),
     (

@@ -1,0 +1,1 @@
+"""Small demonstration datasets outside the benchmark's corpus (``bench mix``'s examples)."""
