@@ -12,6 +12,7 @@ mod input_guards;
 mod layering;
 mod mixture;
 mod outside_eval;
+mod own_mix;
 mod policy_faults;
 mod project_root;
 mod ray_cluster;
