@@ -1,7 +1,11 @@
 """A plain torch training loop under PyramidMix weights from ``bench``, with Eq. (7) updates.
 
     .venv/bin/python -m policies.examples.train_with_mixture [DATASET_DIR ...] [--steps N]
+    .venv/bin/python -m policies.examples.train_with_mixture --mix mix.json [--steps N]
 
+``--mix FILE`` takes the datasets, their q and sizes, β, K and the feature keys from a ``bench mix``
+output (your own LeRobot v3.0 datasets, ``docs/own-datasets.md``), rebuilds the same mixture
+through ``Mixture`` (and checks it gives the file's weights) and trains on those datasets.
 Without dataset folders it writes three synthetic LeRobot v3.0 datasets (clean, noisy, very
 noisy labels) to a temporary folder. Quality scores would normally come from ``bench quality``
 (q = 1 / held-out loss); here they are given. Batches come from
@@ -15,6 +19,7 @@ the next pass draws by the new weights.
 from __future__ import annotations
 
 import argparse
+import json
 import tempfile
 from pathlib import Path
 
@@ -22,7 +27,8 @@ import numpy as np
 import torch
 from torch.utils.data import ConcatDataset, DataLoader, TensorDataset
 
-from envs.collect.lerobot_v3 import read_frames
+from envs.collect.lerobot_v3 import RawDataset, read_frames
+from policies import own_data
 from policies.mixture import Mixture
 from policies.sampling import MixtureBatchSampler
 
@@ -38,9 +44,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--quality", default="", help="q per dataset (default 3,1.5,0.5)")
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--delta", type=int, default=50, help="steps between Eq. (7) updates")
+    ap.add_argument("--mix", default=None, help="a bench mix JSON: its datasets and weights")
     a = ap.parse_args(argv)
     torch.manual_seed(0)
     paths = [Path(p) for p in a.datasets]
+    if a.mix:
+        run_mix(Path(a.mix), a.steps, a.delta)
+        return
     if not paths:
         from policies.synthetic import write_synthetic
 
@@ -53,12 +63,33 @@ def main(argv: list[str] | None = None) -> None:
 
     # 1. the mixture, from the Rust strategies (per dataset: q and size in episodes)
     mix = Mixture("pyramidmix", quality, sizes=[d.n_episodes for d in data])
+    train(mix, paths, data, a.steps, a.delta)
+
+
+def run_mix(path: Path, steps: int, delta: int) -> None:
+    """The datasets and mixture of a ``bench mix`` output."""
+    out = json.loads(path.read_text())
+    rows = out["datasets"]
+    feats = out["features"]
+    read = own_data.reader(feats["state"]["key"], feats["action"]["key"])
+    paths = [Path(r["path"]) for r in rows]
+    mix = Mixture(out["method"], [r["q"] for r in rows], sizes=[r["episodes"] for r in rows],
+                  beta=out["beta"], k=out["k"])
+    gap = max(abs(a - r["weight"]) for a, r in zip(mix.dataset_weights, rows, strict=True))
+    if gap > 1e-9:
+        raise SystemExit(f"{path}: Mixture gives other weights than the file (gap {gap:.3g})")
+    print(f"{path}: {len(rows)} datasets, weights as in the file (largest gap {gap:.1e})")
+    train(mix, paths, [read(p) for p in paths], steps, delta)
+
+
+def train(mix: Mixture, paths: list[Path], data: list[RawDataset], steps: int,
+          delta: int) -> None:
     print("tiers", mix.tier_of, "initial weights", np.round(mix.dataset_weights, 4))
 
     # 2. one torch dataset per dataset (any sized datasets do: LeRobotDataset too); the batch
     #    sampler draws |B_k| = w_k B frames of dataset k per batch, a pass is Δ batches
     frames = [TensorDataset(torch.tensor(d.state), torch.tensor(d.action)) for d in data]
-    sampler = MixtureBatchSampler.from_mixture(mix, frames, batch_size=64, num_batches=a.delta,
+    sampler = MixtureBatchSampler.from_mixture(mix, frames, batch_size=64, num_batches=delta,
                                                seed=0, names=[p.name for p in paths])
     loader = DataLoader(ConcatDataset(frames), batch_sampler=sampler)
 
@@ -71,7 +102,7 @@ def main(argv: list[str] | None = None) -> None:
                                 torch.nn.Linear(128, action.shape[1]))
     opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
     step = 0
-    while step < a.steps:
+    while step < steps:
         for s, act in loader:  # Δ steps under the current weights
             loss = torch.nn.functional.mse_loss(model(s), act)
             opt.zero_grad()
