@@ -292,7 +292,12 @@ mod tests {
         write(&a, info(("observation.joints", 6), 6));
         write(&b, info(("observation.joints", 6), 6));
         write(&c, info(("observation.joints", 6), 4));
-        let (own, _, f) = inspect_all(&[a.clone()], &[b.clone()], &KeyChoice::default()).unwrap();
+        let (own, _, f) = inspect_all(
+            std::slice::from_ref(&a),
+            std::slice::from_ref(&b),
+            &KeyChoice::default(),
+        )
+        .unwrap();
         assert_eq!(f.state.key, "observation.joints");
         assert_eq!((f.state.dim, f.action.dim), (6, 6));
         assert_eq!(own[0].embodiments, vec!["so100"]);
