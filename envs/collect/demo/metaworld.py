@@ -72,7 +72,7 @@ def collect(entry: DemoEntry, dest_root: Path, tasks: tuple[str, ...] = TASKS) -
             while kept < n_keep and attempt < 4 * n_keep + 4:
                 seed = episode_seed(entry.seed, ROBOT, task, attempt)
                 attempt += 1
-                ep, _, broke = run_episode(env, expert, profile, seed)
+                ep, _, broke, _truth = run_episode(env, expert, profile, seed)
                 if broke or ep.length == 0:
                     continue
                 if not profile.keep_failures and not bool(ep.success.any()):

@@ -71,6 +71,7 @@ pub fn first_difference<'a>(
     now.into_iter().find_map(|(k, v)| match recorded.get(k) {
         Some(r) if r == v => None,
         None if !missing_differs => None,
+        None if added_default(k).as_ref() == Some(v) => None,
         r => Some(Difference {
             field: k.to_string(),
             recorded: r.cloned(),
@@ -79,10 +80,26 @@ pub fn first_difference<'a>(
     })
 }
 
+/// Fields added to the fingerprint after run folders and baselines were recorded without them,
+/// with the value that reproduces what ran before the field existed: a fingerprint lacking the
+/// field matches one holding exactly this value (`quality.variant`: the paper's proxy, the only
+/// one there was; `strategy.coverage`: no coverage rule).
+pub fn added_default(field: &str) -> Option<Value> {
+    match field {
+        "quality.variant" => Some(Value::String("paper".into())),
+        "strategy.coverage" => Some(Value::Null),
+        _ => None,
+    }
+}
+
 /// The first field (by name) in which two recorded fingerprints differ, either way round.
 pub fn between(a: &Fingerprint, b: &Fingerprint) -> Option<Difference> {
     let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
     keys.into_iter().find_map(|k| {
+        let or_added = |f: &Fingerprint| f.get(k).cloned().or_else(|| added_default(k));
+        if or_added(a) == or_added(b) {
+            return None;
+        }
         let (x, y) = (a.get(k), b.get(k));
         (x != y).then(|| Difference {
             field: k.clone(),
@@ -117,6 +134,49 @@ mod tests {
 
     fn diff(rec: &Fingerprint, now: &[(&str, Value)], missing: bool) -> Option<String> {
         first_difference(rec, now.iter().map(|(k, v)| (*k, v)), missing).map(|d| d.to_string())
+    }
+
+    #[test]
+    fn a_field_added_later_matches_a_fingerprint_without_it_only_at_its_old_behaviour() {
+        // A baseline recorded before `quality.variant` and `strategy.coverage` existed.
+        let old = fp(&[("strategy.k", json!(3))]);
+        let same = fp(&[
+            ("strategy.k", json!(3)),
+            ("quality.variant", json!("paper")),
+            ("strategy.coverage", Value::Null),
+        ]);
+        assert_eq!(between(&old, &same), None);
+        assert_eq!(between(&same, &old), None);
+        let now = [
+            ("quality.variant", json!("paper")),
+            ("strategy.k", json!(3)),
+        ];
+        assert_eq!(diff(&old, &now, true), None);
+        let other = fp(&[
+            ("strategy.k", json!(3)),
+            ("quality.variant", json!("covered")),
+        ]);
+        let d = between(&old, &other).expect("another variant differs");
+        assert_eq!(d.field, "quality.variant");
+        assert_eq!(d.recorded, None);
+        let floor = fp(&[
+            ("strategy.k", json!(3)),
+            ("strategy.coverage", json!("equal-tiers")),
+        ]);
+        assert_eq!(
+            between(&old, &floor).map(|d| d.field),
+            Some("strategy.coverage".into())
+        );
+        let changed = [("quality.variant", json!("cell-norm"))];
+        assert!(diff(&old, &changed, true)
+            .unwrap()
+            .contains("quality.variant"));
+        // Any other field a recorded fingerprint lacks still differs.
+        assert!(between(
+            &old,
+            &fp(&[("strategy.k", json!(3)), ("train.steps", json!(5))])
+        )
+        .is_some());
     }
 
     #[test]
