@@ -826,6 +826,35 @@ impl RunFolder {
     }
 }
 
+/// Trial logs for unit tests of the modules that read them.
+#[cfg(test)]
+pub(crate) mod fixtures {
+    use super::{Split, TrialRecord};
+
+    /// `n` seen-split Stack trials on Panda of `method` and training `seed`, the first `succ`
+    /// of them successes (trial seed = trial index).
+    pub(crate) fn stack_trials(method: &str, seed: u64, succ: u64, n: u64) -> Vec<TrialRecord> {
+        (0..n)
+            .map(|i| TrialRecord {
+                method: method.into(),
+                seed,
+                task: "stack".into(),
+                embodiment: "Panda".into(),
+                split: Split::Seen,
+                trial: i,
+                trial_seed: i,
+                success: i < succ,
+                steps: 1,
+                ret: 0.0,
+                wall_s: 0.0,
+                progress: 0.0,
+                error: None,
+                fault: None,
+            })
+            .collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -99,24 +99,7 @@ mod tests {
     use crate::stats::verdict::{welch_ci, LEVEL};
 
     fn recs(method: &str, seed: u64, succ: u64, n: u64) -> Vec<TrialRecord> {
-        (0..n)
-            .map(|i| TrialRecord {
-                method: method.into(),
-                seed,
-                task: "stack".into(),
-                embodiment: "Panda".into(),
-                split: Split::Seen,
-                trial: i,
-                trial_seed: i,
-                success: i < succ,
-                steps: 1,
-                ret: 0.0,
-                wall_s: 0.0,
-                progress: 0.0,
-                error: None,
-                fault: None,
-            })
-            .collect()
+        crate::results::fixtures::stack_trials(method, seed, succ, n)
     }
 
     #[test]
