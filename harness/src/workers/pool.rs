@@ -31,8 +31,13 @@ pub struct PoolOptions {
 }
 
 impl PoolOptions {
+    /// Logs and phase files go to `cache/logs/bench-<pid>/`: two `bench` processes of one
+    /// checkout (an eval beside a run, tests in parallel) never read each other's worker phase
+    /// or log lines as their own. The folders of the [`KEEP_LOG_DIRS`] newest processes are kept.
     pub fn new(root: PathBuf, workers: usize) -> Result<Self> {
-        let log_dir = crate::paths::cache_dir(&root).join("logs");
+        let logs = crate::paths::cache_dir(&root).join("logs");
+        prune_log_dirs(&logs, KEEP_LOG_DIRS);
+        let log_dir = logs.join(format!("bench-{}", std::process::id()));
         Ok(PoolOptions {
             workers,
             root,
@@ -40,6 +45,32 @@ impl PoolOptions {
             exe: None,
             retries: 1,
         })
+    }
+}
+
+/// How many per-process log folders `cache/logs/` keeps (the newest; a live process's always).
+pub const KEEP_LOG_DIRS: usize = 16;
+
+/// Removes the `bench-<pid>` folders under `logs` beyond the `keep` newest whose process is gone.
+fn prune_log_dirs(logs: &std::path::Path, keep: usize) {
+    let Ok(rd) = std::fs::read_dir(logs) else {
+        return;
+    };
+    let mut dirs: Vec<(std::time::SystemTime, PathBuf, Option<u32>)> = rd
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let pid = name.strip_prefix("bench-")?.parse::<u32>().ok();
+            let m = e.metadata().ok().filter(|m| m.is_dir())?;
+            Some((m.modified().ok()?, e.path(), pid))
+        })
+        .collect();
+    dirs.sort_by(|a, b| b.0.cmp(&a.0));
+    for (_, path, pid) in dirs.into_iter().skip(keep) {
+        let alive = pid.is_some_and(|p| std::path::Path::new(&format!("/proc/{p}")).exists());
+        if !alive {
+            let _ = std::fs::remove_dir_all(path);
+        }
     }
 }
 
@@ -452,5 +483,52 @@ impl Pool {
             }),
             None => Ok(()),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::{Duration, SystemTime};
+
+    #[test]
+    fn log_folders_are_per_process_and_only_the_newest_dead_ones_are_kept() {
+        let tmp = tempfile::tempdir().unwrap();
+        let logs = tmp.path().join("logs");
+        let t0 = SystemTime::now() - Duration::from_secs(10_000);
+        // 20 folders of processes that cannot exist (above Linux's pid limit), oldest first, and
+        // this process's own folder, older than all of them.
+        let mut make = |name: String, age: u64| {
+            let d = logs.join(name);
+            std::fs::create_dir_all(&d).unwrap();
+            std::fs::File::open(&d)
+                .unwrap()
+                .set_modified(t0 + Duration::from_secs(age))
+                .unwrap();
+        };
+        for i in 0..20u64 {
+            make(format!("bench-{}", 4_200_000_000u64 + i), 100 + i);
+        }
+        make(format!("bench-{}", std::process::id()), 0);
+        std::fs::create_dir_all(logs.join("not-a-bench-folder")).unwrap();
+        prune_log_dirs(&logs, 16);
+        let mut left: Vec<String> = std::fs::read_dir(&logs)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(left.len(), 18, "{left:?}");
+        assert!(left.contains(&format!("bench-{}", std::process::id())));
+        assert!(left.contains(&"not-a-bench-folder".to_string()));
+        for i in 0..4u64 {
+            assert!(
+                !left.contains(&format!("bench-{}", 4_200_000_000u64 + i)),
+                "{left:?}"
+            );
+        }
+        let o = PoolOptions::new(tmp.path().to_path_buf(), 1).unwrap();
+        assert!(o
+            .log_dir
+            .ends_with(format!("logs/bench-{}", std::process::id())));
     }
 }
