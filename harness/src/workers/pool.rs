@@ -65,7 +65,7 @@ fn prune_log_dirs(logs: &std::path::Path, keep: usize) {
             Some((m.modified().ok()?, e.path(), pid))
         })
         .collect();
-    dirs.sort_by(|a, b| b.0.cmp(&a.0));
+    dirs.sort_by_key(|d| std::cmp::Reverse(d.0));
     for (_, path, pid) in dirs.into_iter().skip(keep) {
         let alive = pid.is_some_and(|p| std::path::Path::new(&format!("/proc/{p}")).exists());
         if !alive {
@@ -498,7 +498,7 @@ mod tests {
         let t0 = SystemTime::now() - Duration::from_secs(10_000);
         // 20 folders of processes that cannot exist (above Linux's pid limit), oldest first, and
         // this process's own folder, older than all of them.
-        let mut make = |name: String, age: u64| {
+        let make = |name: String, age: u64| {
             let d = logs.join(name);
             std::fs::create_dir_all(&d).unwrap();
             std::fs::File::open(&d)
