@@ -19,11 +19,12 @@ Loading checks every entry and raises ``ManifestError`` (one line naming the ent
 profile, task or robot, a robot from the unseen split, duplicate names, episodes <= 0.
 
 A *derived* manifest has no ``[[dataset]]`` entries of its own: it takes another manifest's,
-with one profile for all and shifted seeds (the ``oracle`` corpus: the same tasks, robots and
-episode counts as the corpus, recorded by the clean expert, on other episodes)::
+with one profile for all and shifted seeds (the clean corpus of the ``clean-data`` reference
+row: the same tasks, robots and episode counts as the corpus, recorded by the clean expert, on
+other episodes)::
 
     [corpus]
-    name = "oracle-default"
+    name = "clean-default"
     profiles = "profiles.toml"
     [corpus.derive]
     from = "corpus-default.toml"      # relative to this manifest

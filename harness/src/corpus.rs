@@ -337,7 +337,7 @@ pub fn read_locks(dest: &Path, names: &[String]) -> Result<Vec<crate::paths::Fil
 
 /// Exclusive locks on datasets `names` of `dest` before they are (re)built, or a one-line
 /// refusal naming the first one another bench process is reading. It refuses rather than waits:
-/// the builder holds the folder's [`lock`], which a reading run may want again (its oracle or
+/// the builder holds the folder's [`lock`], which a reading run may want again (its clean corpus or
 /// held-out corpus), and a wait would then never end.
 pub fn rebuild_locks(dest: &Path, names: &[String]) -> Result<Vec<crate::paths::FileLock>> {
     let mut held = Vec::new();

@@ -19,10 +19,11 @@ pub struct Preset {
     pub corpus: String,
     /// Held-out split manifest (path relative to the project root).
     pub heldout: String,
-    /// Oracle corpus manifest (path relative to the project root): what the `oracle` row trains
-    /// on (the corpus's datasets recorded by the clean expert); absent = no oracle row.
-    #[serde(default)]
-    pub oracle: Option<String>,
+    /// Clean corpus manifest (path relative to the project root): what the `clean-data`
+    /// reference row trains on (the corpus's datasets recorded by the clean expert); absent = no
+    /// such row. `oracle = ...` (its name until 2026-12-20) is read as the same key.
+    #[serde(default, alias = "oracle")]
+    pub clean_data: Option<String>,
     pub suite: String,
     pub seeds: u64,
     /// First training seed of the reported run: it trains seeds `seed_base..seed_base + seeds`
@@ -325,6 +326,16 @@ impl Preset {
             });
         }
         let known = crate::mixture::registry::names();
+        if let Some((b, new)) = self
+            .baselines
+            .iter()
+            .find_map(|b| crate::mixture::registry::renamed(b).map(|n| (b, n)))
+        {
+            return Err(BenchError::Config {
+                path: origin.into(),
+                reason: format!("baselines: '{b}' is now called '{new}'"),
+            });
+        }
         if let Some(b) = self.baselines.iter().find(|b| !known.contains(&b.as_str())) {
             return Err(BenchError::Config {
                 path: origin.into(),
@@ -334,15 +345,15 @@ impl Preset {
                 ),
             });
         }
-        if self.oracle.is_none() {
+        if self.clean_data.is_none() {
             let wants = self
                 .baselines
                 .iter()
-                .find(|b| crate::mixture::registry::corpus_of(b) == crate::mixture::Corpus::Oracle);
+                .find(|b| crate::mixture::registry::corpus_of(b) == crate::mixture::Corpus::Clean);
             if let Some(b) = wants {
                 return Err(BenchError::Config {
                     path: origin.into(),
-                    reason: format!("baselines: '{b}' needs an oracle corpus (`oracle = ...`)"),
+                    reason: format!("baselines: '{b}' needs a clean corpus (`clean_data = ...`)"),
                 });
             }
         }
@@ -477,24 +488,33 @@ mod tests {
     }
 
     #[test]
-    fn an_oracle_baseline_needs_an_oracle_corpus() {
+    fn a_clean_data_baseline_needs_a_clean_corpus_and_the_old_names_are_named() {
         let dir = tempfile::tempdir().unwrap();
         let text = EMBEDDED.iter().find(|(n, _)| *n == "smoke").unwrap().1;
         let p = dir.path().join("p.toml");
-        let no_oracle: String = text
+        let no_clean: String = text
             .lines()
-            .filter(|l| !l.starts_with("oracle = "))
+            .filter(|l| !l.starts_with("clean_data = "))
             .map(|l| format!("{l}\n"))
             .collect();
-        let with = |t: &str| t.replace("trials = ", "baselines = [\"oracle\"]\ntrials = ");
-        std::fs::write(&p, with(&no_oracle)).unwrap();
+        let with =
+            |t: &str, m: &str| t.replace("trials = ", &format!("baselines = [\"{m}\"]\ntrials = "));
+        std::fs::write(&p, with(&no_clean, "clean-data")).unwrap();
         let e = load(p.to_str().unwrap()).unwrap_err().to_string();
-        assert!(e.contains("'oracle' needs an oracle corpus"), "{e}");
-        std::fs::write(&p, with(text)).unwrap();
+        assert!(e.contains("'clean-data' needs a clean corpus"), "{e}");
+        std::fs::write(&p, with(text, "oracle")).unwrap();
+        let e = load(p.to_str().unwrap()).unwrap_err().to_string();
+        assert!(e.contains("'oracle' is now called 'clean-data'"), "{e}");
+        std::fs::write(&p, with(text, "clean-data")).unwrap();
         let ok = load(p.to_str().unwrap()).unwrap();
+        let want = Some("envs/collect/corpus/clean-smoke.toml");
+        assert_eq!(ok.clean_data.as_deref(), want);
+        // A preset file of before the rename (`oracle = ...`) reads the same.
+        let old = with(text, "clean-data").replace("clean_data = ", "oracle = ");
+        std::fs::write(&p, old).unwrap();
         assert_eq!(
-            ok.oracle.as_deref(),
-            Some("envs/collect/corpus/oracle-smoke.toml")
+            load(p.to_str().unwrap()).unwrap().clean_data.as_deref(),
+            want
         );
     }
 
@@ -529,10 +549,10 @@ mod tests {
         }
         let d = load("default").unwrap();
         // The verdict's unit is the training run: at least 5 seeds per method (the paper's
-        // design), Uniform beside the method; the oracle row stays reachable.
+        // design), Uniform beside the method; the clean-data row stays reachable.
         assert!(d.seeds >= 5, "{} seeds", d.seeds);
         assert_eq!(d.baselines, ["uniform"]);
-        assert!(d.oracle.is_some());
+        assert!(d.clean_data.is_some());
         assert_eq!(
             d.trials * d.seeds,
             100,

@@ -118,13 +118,13 @@ def test_smoke_corpus_is_tiny(split: Path) -> None:
 
 
 @pytest.mark.parametrize("name", ["default", "paper", "smoke"])
-def test_oracle_manifest_mirrors_its_corpus_with_the_clean_expert(split: Path, name: str) -> None:
+def test_clean_manifest_mirrors_its_corpus_with_the_clean_expert(split: Path, name: str) -> None:
     corpus_dir = Path(__file__).resolve().parents[1] / "corpus"
     base = load_manifest(name, split_path=split)
-    oracle = load_manifest(corpus_dir / f"oracle-{name}.toml", split_path=split)
-    assert oracle.name == f"oracle-{name}"
-    assert len(oracle.entries) == len(base.entries)
-    for b, o in zip(base.entries, oracle.entries, strict=True):
+    clean = load_manifest(corpus_dir / f"clean-{name}.toml", split_path=split)
+    assert clean.name == f"clean-{name}"
+    assert len(clean.entries) == len(base.entries)
+    for b, o in zip(base.entries, clean.entries, strict=True):
         assert (o.name, o.embodiments, o.tasks, o.episodes, o.suite) == (
             b.name, b.embodiments, b.tasks, b.episodes, b.suite)
         assert o.profile == "kinesthetic" and o.seed == b.seed + 500000

@@ -2,7 +2,7 @@
 //! ([`crate::results::fingerprint`] compares them).
 //!
 //! It holds what changes a run's results and `run.json`'s own fields do not say already:
-//! - the resolved preset contents: suite, corpus / held-out / oracle manifests with the SHA-256
+//! - the resolved preset contents: suite, corpus / held-out / clean-data manifests with the SHA-256
 //!   of each manifest file, `max_steps`, `measure_beta`, `scaling_seeds`, `scaling_sizes`, every key of the
 //!   `[quality]`, `[train]` (the policy design included) and `[strategy]` sections, flattened to
 //!   dotted names (`train.policy.lr`);
@@ -72,10 +72,12 @@ pub fn of_run(root: &Path, req: &RunRequest, plan: &EvalGrid) -> Fields {
         ("corpus.sha256".into(), manifest_hash(root, &p.corpus)),
         ("heldout".into(), json!(p.heldout)),
         ("heldout.sha256".into(), manifest_hash(root, &p.heldout)),
-        ("oracle".into(), json!(p.oracle)),
+        // Keyed `oracle` (the clean corpus's name until 2026-12-20): folders and committed
+        // baselines recorded before the rename keep matching.
+        ("oracle".into(), json!(p.clean_data)),
         (
             "oracle.sha256".into(),
-            p.oracle
+            p.clean_data
                 .as_deref()
                 .map_or(Value::Null, |o| manifest_hash(root, o)),
         ),

@@ -56,7 +56,7 @@ pub fn run(cx: &Context, req: &RunRequest, plan: &EvalGrid) -> anyhow::Result<Ru
     let eval = evaluation_stage(cx, req, plan, &cached.hits, &reused, &outs)?;
     store_baselines(cx, req, plan, &cached.fresh, &outs, &eval.log)?;
     let trials = summary_stage(cx, req, eval.log)?;
-    drop(jobs.oracle_readers);
+    drop(jobs.clean_readers);
     Ok(RunOutcome {
         trials,
         ran: eval.ran,
@@ -198,11 +198,11 @@ fn beta_stage(cx: &Context, req: &RunRequest, fp: &str, vocab: &[String]) -> any
     Ok(beta)
 }
 
-/// One training job per (method, seed), with the oracle datasets' read locks (held until the
-/// run ends) where a method trains on the oracle corpus.
+/// One training job per (method, seed), with the clean corpus's read locks (held until the
+/// run ends) where a method trains on the clean corpus.
 struct PolicyJobs {
     jobs: Vec<TrainJob>,
-    oracle_readers: Option<std::sync::Arc<Vec<crate::paths::FileLock>>>,
+    clean_readers: Option<std::sync::Arc<Vec<crate::paths::FileLock>>>,
 }
 
 fn policy_jobs(
@@ -228,10 +228,10 @@ fn policy_jobs(
                 .join(format!("{m}-seed{s}"))
         },
     );
-    let (jobs, oracle_readers) = on_oracle_corpus(cx, &req.preset, jobs)?;
+    let (jobs, clean_readers) = on_clean_corpus(cx, &req.preset, jobs)?;
     Ok(PolicyJobs {
         jobs,
-        oracle_readers,
+        clean_readers,
     })
 }
 
@@ -512,12 +512,12 @@ fn write_reused(out: &std::path::Path, now: &[results::Reused]) -> anyhow::Resul
     Ok(())
 }
 
-/// Jobs of strategies that train on the oracle corpus (the `oracle` row) get its datasets, all
+/// Jobs of strategies that train on the clean corpus (the `clean-data` row) get its datasets, all
 /// in one tier (it is one clean profile); the corpus is built first if missing. Other jobs are
-/// returned as they are, and nothing is built when no job needs it. The oracle datasets' read
+/// returned as they are, and nothing is built when no job needs it. The clean datasets' read
 /// locks come back with the jobs, to be held while they train.
 #[allow(clippy::type_complexity)]
-fn on_oracle_corpus(
+fn on_clean_corpus(
     cx: &Context,
     preset: &crate::presets::Preset,
     mut jobs: Vec<crate::training::TrainJob>,
@@ -528,35 +528,35 @@ fn on_oracle_corpus(
     use crate::mixture::{registry, Corpus};
     let Some(first) = jobs
         .iter()
-        .find(|j| registry::corpus_of(&j.method) == Corpus::Oracle)
+        .find(|j| registry::corpus_of(&j.method) == Corpus::Clean)
     else {
         return Ok((jobs, None));
     };
-    let Some(manifest) = preset.oracle.clone() else {
+    let Some(manifest) = preset.clean_data.clone() else {
         return Err(BenchError::invalid(
             first.method.clone(),
             format!(
-                "preset '{}' names no oracle corpus (`oracle = ...`)",
+                "preset '{}' names no clean corpus (`clean_data = ...`)",
                 preset.name
             ),
         )
         .into());
     };
-    let oracle_preset = crate::presets::Preset {
+    let clean_preset = crate::presets::Preset {
         corpus: manifest,
         ..preset.clone()
     };
     let t = Instant::now();
-    let prepared = prepare_corpus(cx, &oracle_preset).context("oracle corpus")?;
+    let prepared = prepare_corpus(cx, &clean_preset).context("clean corpus")?;
     cx.reporter.report(Event::Info(format!(
-        "oracle corpus: {} datasets ready ({:.0} s)",
+        "clean corpus: {} datasets ready ({:.0} s)",
         prepared.datasets.len(),
         t.elapsed().as_secs_f64()
     )));
     let datasets = super::scaling::unscored_datasets(&prepared);
     for j in jobs
         .iter_mut()
-        .filter(|j| registry::corpus_of(&j.method) == Corpus::Oracle)
+        .filter(|j| registry::corpus_of(&j.method) == Corpus::Clean)
     {
         j.datasets = datasets.clone();
     }

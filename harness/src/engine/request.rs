@@ -14,6 +14,12 @@ pub fn parse_methods(arg: &str) -> anyhow::Result<Vec<String>> {
     }
     let mut out = Vec::new();
     for m in arg.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        if let Some(new) = registry::renamed(m) {
+            anyhow::bail!(BenchError::invalid(
+                "--method",
+                format!("'{m}' is now called '{new}'")
+            ));
+        }
         if !known.contains(&m) {
             anyhow::bail!(BenchError::unknown("method", m, &known));
         }

@@ -27,9 +27,9 @@ pub struct Entry {
 pub enum Corpus {
     /// The preset's mixed-quality corpus: every mixture strategy.
     Main,
-    /// The preset's oracle corpus (the same datasets recorded by the clean expert): the
-    /// ceiling row, not a mixture; reports show it apart from Tables 1 and 2.
-    Oracle,
+    /// The preset's clean corpus (the same datasets recorded by the clean expert): the
+    /// clean-data reference row, not a mixture; reports show it apart from Tables 1 and 2.
+    Clean,
 }
 
 /// How a strategy is constructed.

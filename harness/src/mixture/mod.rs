@@ -13,9 +13,9 @@ pub mod entry;
 pub mod registry;
 pub mod tiers;
 
+pub mod clean_data;
 mod exact_optimum;
 mod octo_size_weighted;
-pub mod oracle;
 mod pyramidmix;
 mod quality_filter;
 mod remix_dro;
@@ -191,7 +191,7 @@ pub(crate) const ENTRIES: &[Entry] = &[
     },
     exact_optimum::ENTRY,
     remix_dro::ENTRY,
-    oracle::ENTRY,
+    clean_data::ENTRY,
 ];
 
 /// The alignment-target comparison of issue 20 (the report's block of it): the static start,

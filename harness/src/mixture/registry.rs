@@ -28,6 +28,14 @@ pub fn corpus_of(name: &str) -> Corpus {
     entry(name).map_or(Corpus::Main, |e| e.corpus)
 }
 
+/// Strategies renamed, old name first: an old name is refused with its new one.
+const RENAMED: &[(&str, &str)] = &[("oracle", super::clean_data::NAME)];
+
+/// The new name of a renamed strategy (`oracle` is `clean-data` since 2026-12-20).
+pub fn renamed(old: &str) -> Option<&'static str> {
+    RENAMED.iter().find(|(o, _)| *o == old).map(|(_, n)| *n)
+}
+
 /// All strategy names, in registry order.
 pub fn names() -> Vec<&'static str> {
     ENTRIES.iter().map(|e| e.name).collect()
@@ -56,15 +64,18 @@ mod tests {
     use crate::mixture::entry::Override;
 
     #[test]
-    fn only_the_oracle_trains_on_the_oracle_corpus() {
-        let oracle: Vec<&str> = names()
+    fn only_the_clean_data_reference_trains_on_the_clean_corpus() {
+        let clean: Vec<&str> = names()
             .into_iter()
-            .filter(|n| corpus_of(n) == Corpus::Oracle)
+            .filter(|n| corpus_of(n) == Corpus::Clean)
             .collect();
-        assert_eq!(oracle, ["oracle"]);
+        assert_eq!(clean, ["clean-data"]);
         assert_eq!(corpus_of("no-such-method"), Corpus::Main);
-        let e = entry("oracle").unwrap();
+        let e = entry("clean-data").unwrap();
         assert!(!e.table1 && !e.table2);
+        assert!(entry("oracle").is_none());
+        assert_eq!(renamed("oracle"), Some("clean-data"));
+        assert_eq!(renamed("uniform"), None);
     }
 
     #[test]

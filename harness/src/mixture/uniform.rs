@@ -19,7 +19,7 @@ pub(crate) const ENTRY: Entry = Entry {
 };
 
 /// Equal weight per dataset, never updated; `name` is the strategy it serves (`uniform`, or
-/// `oracle` on the oracle corpus).
+/// `clean-data` on the clean corpus).
 pub(crate) struct Uniform {
     pub name: &'static str,
     pub k: usize,

@@ -274,13 +274,13 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
         for r in prow {
             pt.push(r);
         }
-        // A run of the ceiling row alone has no Table 1 rows: no empty table then.
+        // A run of the reference row alone has no Table 1 rows: no empty table then.
         if !methods.is_empty() {
             main.push_table(&t);
             tests.push_table(&vt);
             tests.push_table(&pt);
         }
-        if let Some(c) = ceiling_table(a, &tasks, split, &h) {
+        if let Some(c) = reference_table(a, &tasks, split, &h) {
             main.push_table(&c);
         }
         let mut d = Table::new(
@@ -317,24 +317,24 @@ pub fn table1(a: &Analysis) -> (Section, Section, Section) {
     (main, tests, detail)
 }
 
-/// The ceiling rows (strategies that train on the oracle corpus), apart from Table 1: the same
+/// The reference rows (strategies that train on the clean corpus), apart from Table 1: the same
 /// columns, no marks and no "best" (they are not mixtures of the corpus).
-fn ceiling_table(a: &Analysis, tasks: &[String], split: Split, header: &[&str]) -> Option<Table> {
-    let ceiling: Vec<&String> = a
+fn reference_table(a: &Analysis, tasks: &[String], split: Split, header: &[&str]) -> Option<Table> {
+    let reference: Vec<&String> = a
         .methods
         .iter()
-        .filter(|m| registry::corpus_of(m) == crate::mixture::Corpus::Oracle)
+        .filter(|m| registry::corpus_of(m) == crate::mixture::Corpus::Clean)
         .collect();
-    if ceiling.is_empty() {
+    if reference.is_empty() {
         return None;
     }
     let mut t = Table::new(
         format!(
-            "Ceiling ({split} embodiments), not a mixture and not compared: the same policy trained on the corpus's datasets recorded by the clean expert; success rate (%), mean ± std over seeds."
+            "Clean-data reference ({split} embodiments), not a mixture, not a ceiling and not compared: the same policy trained on the corpus's datasets recorded by the clean expert; success rate (%), mean ± std over seeds."
         ),
         header,
     );
-    for m in ceiling {
+    for m in reference {
         let mut row = vec![Cell::new(label(m))];
         for task in tasks {
             row.push(
@@ -1365,20 +1365,23 @@ mod tests {
     }
 
     #[test]
-    fn the_oracle_is_a_ceiling_row_apart_from_table_1() {
+    fn the_clean_data_reference_is_a_row_apart_from_table_1() {
         let mut t = seed_trials("uniform", 0, 10, |i| i < 2);
-        t.extend(seed_trials("oracle", 0, 10, |i| i < 9));
+        t.extend(seed_trials("clean-data", 0, 10, |i| i < 9));
         let a = Analysis::new(&t, &[], &["stack".into()], "uniform");
         let (main, tests, _) = table1(&a);
-        let (table, ceiling) = main.md.split_once("Ceiling (seen embodiments)").unwrap();
-        assert!(!table.contains("Oracle"), "{table}");
-        let r = row(ceiling, "Oracle (clean expert data)");
+        let (table, reference) = main
+            .md
+            .split_once("Clean-data reference (seen embodiments)")
+            .unwrap();
+        assert!(!table.contains("Clean-data"), "{table}");
+        let r = row(reference, "Clean-data reference");
         assert!(
             r.contains("90.0") && !r.contains('‡') && !r.contains("**"),
             "{r}"
         );
         // One Table 1 row: nothing to separate it from, so no bold.
         assert!(!table.contains("**"), "{table}");
-        assert!(!tests.md.contains("Oracle"));
+        assert!(!tests.md.contains("Clean-data"));
     }
 }
