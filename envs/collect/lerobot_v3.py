@@ -20,7 +20,9 @@ Two readers: ``read_dataset`` (every column and the episode table, validated fir
 tests) and ``read_frames`` (the training view, ``RawDataset``: the columns a policy learns from,
 rows in (episode, frame) order, the per-embodiment statistics from
 ``meta/stats_by_embodiment.json`` or, for a dataset without that file, computed from the frames
-by the function that writes it, so both give the same numbers).
+by the function that writes it, so both give the same numbers). ``read_frames(root, state_key,
+action_key)`` reads a dataset of another tool with its own float state and action features
+(``bench mix``; ``policies/own_data.py`` picks the keys).
 """
 
 from __future__ import annotations
@@ -71,6 +73,8 @@ EPISODE_COLUMNS = (
 )
 # The columns ``read_frames`` needs (every dataset PyramidBench trains on has them).
 FRAME_COLUMNS = (*DEFAULT_COLUMNS, STATE, ACTION, "embodiment", "success")
+OWN_COLUMNS = ("episode_index", "frame_index", "task_index")  # besides a user's state and action
+FLOAT_DTYPES = ("float16", "float32", "float64")
 
 
 class DatasetError(ValueError):
@@ -421,11 +425,38 @@ def read_dataset(root: Path | str, *, validate: bool = True) -> LeRobotData:
     return LeRobotData(root, info, stats, tasks, episodes, frames, extra)
 
 
-def read_frames(root: str | os.PathLike[str]) -> RawDataset:
-    """Read the frames a policy learns from (``FRAME_COLUMNS``); a ``DatasetError`` names the
-    culprit on bad input. Lighter than the validator (run on import and collection): it checks
-    the version, the columns, the list widths and that every value is finite, and sorts rows by
-    (episode_index, frame_index)."""
+def float_features(info: dict[str, Any]) -> dict[str, int]:
+    """The 1-D float features of ``info.json`` and their widths, in file order."""
+    out: dict[str, int] = {}
+    for key, ft in (info.get("features") or {}).items():
+        shape = list(ft.get("shape") or [])
+        if ft.get("dtype") in FLOAT_DTYPES and len(shape) == 1:
+            out[key] = int(shape[0])
+    return out
+
+
+def read_frames(
+    root: str | os.PathLike[str], state_key: str | None = None, action_key: str | None = None
+) -> RawDataset:
+    """Read the frames a policy learns from; a ``DatasetError`` names the culprit on bad input.
+    Lighter than the validator (run on import and collection): it checks the version, the
+    columns, the widths and that every value is finite, and sorts rows by (episode_index,
+    frame_index).
+
+    Without keys, PyramidBench's frames: the columns ``FRAME_COLUMNS`` (all required), the
+    per-embodiment statistics of ``meta/stats_by_embodiment.json``. With ``state_key`` and
+    ``action_key`` (both; a user's own dataset, ``bench mix``): those two 1-D float features of
+    ``info.json`` as state and action (a list column of D floats, or a scalar float column as
+    D = 1) and the bookkeeping columns every v3.0 dataset has (``OWN_COLUMNS``); what a dataset
+    of another tool lacks: ``embodiment`` is the column where there is one, else ``info.json``'s
+    ``robot_type``, else ``"unknown"``; ``success`` the column, else all false (the proxy does
+    not read it); the per-embodiment statistics are computed from the frames (the function the
+    writer stores them with, so a dataset PyramidBench wrote gives the numbers of the default
+    read)."""
+    own = state_key is not None or action_key is not None
+    if own and (state_key is None or action_key is None):
+        raise DatasetError("read_frames: give both state_key and action_key, or neither")
+    skey, akey = state_key or STATE, action_key or ACTION
     root = Path(root)
     if not root.is_dir():
         raise DatasetError(f"{root}: dataset folder does not exist")
@@ -435,36 +466,58 @@ def read_frames(root: str | os.PathLike[str]) -> RawDataset:
         raise DatasetError(
             f"{root}: codebase_version is {version!r}, expected {CODEBASE_VERSION!r}"
         )
+    if own:
+        floats = float_features(info)
+        for what, key in (("state", skey), ("action", akey)):
+            if key not in floats:
+                have = ", ".join(floats) or "none"
+                raise DatasetError(
+                    f"{root}: {what} key {key!r} is no 1-D float feature (float features: {have})"
+                )
     files = sorted((root / "data").glob("chunk-*/file-*.parquet"))
     if not files:
         raise DatasetError(f"{root}: no data/chunk-*/file-*.parquet files")
+    required = [skey, akey, *OWN_COLUMNS] if own else list(FRAME_COLUMNS)
     tables = []
     for f in files:
-        t = pq.read_table(f)
-        missing = [c for c in FRAME_COLUMNS if c not in t.column_names]
+        names = pq.read_schema(f).names
+        missing = [c for c in required if c not in names]
         if missing:
             raise DatasetError(f"{f}: missing column(s) {', '.join(missing)}")
-        tables.append(t.select(list(FRAME_COLUMNS)))
+        extra = [c for c in ("embodiment", "success") if own and c in names]
+        tables.append(pq.read_table(f, columns=[*required, *extra]))
     table = pa.concat_tables(tables, promote_options="permissive")
     if table.num_rows == 0:
         raise DatasetError(f"{root}: dataset has no frames")
-    state = _float_rows(table, STATE, root)
-    action = _float_rows(table, ACTION, root)
+    state = _float_column(table, skey, root)
+    action = _float_column(table, akey, root)
     episode = table.column("episode_index").to_numpy().astype(np.int64)
     frame = table.column("frame_index").to_numpy().astype(np.int64)
     order = np.lexsort((frame, episode))
     if not np.array_equal(order, np.arange(order.size)):
         state, action, episode, frame = state[order], action[order], episode[order], frame[order]
     task_index = table.column("task_index").to_numpy().astype(np.int64)[order]
-    embodiment = [str(e) for e in np.asarray(table.column("embodiment").to_pylist())[order]]
-    success = np.asarray(table.column("success").to_numpy(zero_copy_only=False), bool)[order]
+    n = table.num_rows
+    if "embodiment" in table.column_names:
+        embodiment = [str(e) for e in np.asarray(table.column("embodiment").to_pylist())[order]]
+    else:
+        embodiment = [str(info.get("robot_type") or "unknown")] * n
+    if "success" in table.column_names:
+        success = np.asarray(table.column("success").to_numpy(zero_copy_only=False), bool)[order]
+    else:
+        success = np.zeros(n, bool)
     if not np.isfinite(state).all() or not np.isfinite(action).all():
-        raise DatasetError(f"{root}: observation.state or action has non-finite values")
+        raise DatasetError(f"{root}: {skey} or {akey} has non-finite values")
     tasks = _read_tasks(root)
     if task_index.min() < 0 or task_index.max() >= len(tasks):
         raise DatasetError(f"{root}: task_index out of range of the {len(tasks)} tasks")
     state = np.ascontiguousarray(state)
     action = np.ascontiguousarray(action)
+    stats = (
+        embodiment_stats(state, action, embodiment)
+        if own
+        else _read_embodiment_stats(root, state, action, embodiment)
+    )
     return RawDataset(
         root=root,
         name=root.name,
@@ -477,7 +530,7 @@ def read_frames(root: str | os.PathLike[str]) -> RawDataset:
         embodiment=embodiment,
         success=success,
         info=info,
-        stats_by_embodiment=_read_embodiment_stats(root, state, action, embodiment),
+        stats_by_embodiment=stats,
     )
 
 
@@ -497,6 +550,14 @@ def _read_embodiment_stats(
         if not isinstance(have, dict) or STATE not in have or ACTION not in have:
             raise DatasetError(f"{path}: no {STATE}/{ACTION} statistics for embodiment {e!r}")
     return stats
+
+
+def _float_column(table: pa.Table, name: str, root: Path) -> np.ndarray:
+    """A float column as float32 [N, D]: a list-of-floats column, or a scalar one as D = 1."""
+    col = table.column(name)
+    if pa.types.is_floating(col.type):
+        return col.to_numpy().astype(np.float32).reshape(-1, 1)
+    return _float_rows(table, name, root)
 
 
 def _float_rows(table: pa.Table, name: str, root: Path) -> np.ndarray:

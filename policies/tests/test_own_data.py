@@ -20,7 +20,7 @@ from envs.collect.lerobot_v3 import (
     write_dataset,
 )
 from policies.errors import PolicyError
-from policies.own_data import read_features, resolve_keys
+from policies.own_data import resolve_keys
 from policies.quality import quality_score
 
 FAST = {"model": "mlp", "model_params": {"hidden": [32, 32]}, "history": 1,
@@ -62,7 +62,7 @@ def test_other_keys_read_as_the_frames_the_writer_was_given(tmp_path: Path) -> N
     other = as_other_tool(write(tmp_path / "other", 9, 3, seed=1), "observation.joints")
     with pytest.raises(DatasetError, match="missing column"):
         read_frames(other)
-    got = read_features(other, "observation.joints", "action")
+    got = read_frames(other, "observation.joints", "action")
     np.testing.assert_array_equal(got.state, want.state)
     np.testing.assert_array_equal(got.action, want.action)
     np.testing.assert_array_equal(got.episode, want.episode)
@@ -75,7 +75,15 @@ def test_other_keys_read_as_the_frames_the_writer_was_given(tmp_path: Path) -> N
     with pytest.raises(DatasetError, match="2 other observation"):
         resolve_keys(info)
     with pytest.raises(DatasetError, match="'observation.qpos' is no 1-D float"):
-        read_features(other, "observation.qpos", "action")
+        read_frames(other, "observation.qpos", "action")
+    with pytest.raises(DatasetError, match="give both state_key and action_key"):
+        read_frames(other, "observation.joints")
+    # the keyed read of our own columns is the default read, field by field
+    keyed = read_frames(ours, "observation.state", "action")
+    for field in ("state", "action", "episode", "frame_index", "task_index", "success"):
+        np.testing.assert_array_equal(getattr(keyed, field), getattr(want, field))
+    assert (keyed.embodiment, keyed.tasks) == (want.embodiment, want.tasks)
+    assert keyed.stats_by_embodiment == want.stats_by_embodiment
 
 
 def test_the_proxy_on_own_keys_is_the_proxy_on_ours(tmp_path: Path) -> None:
