@@ -13,8 +13,9 @@ Every number comes from ``bench weights ... --json`` (the Rust strategies of
     mix.dataset_weights          # the updated weights
 
 ``weights(method, quality, ...)`` is the one-shot call. Keyword arguments map to the flags of
-``bench weights`` (``sizes``, ``diversity``, ``names``, ``level``, ``beta``, ``temperature``,
-``min_coverage``, ``k``, ``eta``, ``split``, ``max_epochs``, ``draws``, ``anchor_factor``);
+``bench weights`` (``sizes``, ``diversity``, ``embodiments`` (per dataset, robots joined by
+``+``), ``names``, ``level``, ``beta``, ``temperature``, ``min_coverage``, ``coverage``, ``k``,
+``eta``, ``split``, ``max_epochs``, ``draws``, ``anchor_factor``);
 see ``bench weights --help``. The binary is ``$PYRAMIDBENCH_BENCH``, else
 ``<project>/target/release/bench``, else ``bench`` on ``PATH``. Torch samplers that draw
 several datasets by these weights: ``policies.sampling``.
@@ -31,8 +32,8 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
-_FLAGS = ("sizes", "diversity", "names", "level", "beta", "temperature", "min_coverage", "k",
-          "eta", "split", "max_epochs", "draws", "anchor_factor")
+_FLAGS = ("sizes", "diversity", "embodiments", "names", "level", "beta", "temperature",
+          "min_coverage", "coverage", "k", "eta", "split", "max_epochs", "draws", "anchor_factor")
 
 
 class BenchWeightsError(RuntimeError):

@@ -5,7 +5,9 @@
 
 ``--mix FILE`` takes the datasets, their q and sizes, β, K and the feature keys from a ``bench mix``
 output (your own LeRobot v3.0 datasets, ``docs/own-datasets.md``), rebuilds the same mixture
-through ``Mixture`` (and checks it gives the file's weights) and trains on those datasets.
+through ``Mixture`` (``policies.mix_file``: refused unless it gives the file's weights) and trains
+on those datasets. ``policies/examples/train_lerobot_with_mixture.py`` does the same with LeRobot's
+own datasets and ACT policy, in the LeRobot venv.
 Without dataset folders it writes three synthetic LeRobot v3.0 datasets (clean, noisy, very
 noisy labels) to a temporary folder. Quality scores would normally come from ``bench quality``
 (q = 1 / held-out loss); here they are given. Batches come from
@@ -19,7 +21,6 @@ the next pass draws by the new weights.
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 from pathlib import Path
 
@@ -29,6 +30,7 @@ from torch.utils.data import ConcatDataset, DataLoader, TensorDataset
 
 from envs.collect.lerobot_v3 import RawDataset, read_frames
 from policies import own_data
+from policies.mix_file import MixFileError, load_mix
 from policies.mixture import Mixture
 from policies.sampling import MixtureBatchSampler
 
@@ -67,19 +69,14 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def run_mix(path: Path, steps: int, delta: int) -> None:
-    """The datasets and mixture of a ``bench mix`` output."""
-    out = json.loads(path.read_text())
-    rows = out["datasets"]
-    feats = out["features"]
-    read = own_data.reader(feats["state"]["key"], feats["action"]["key"])
-    paths = [Path(r["path"]) for r in rows]
-    mix = Mixture(out["method"], [r["q"] for r in rows], sizes=[r["episodes"] for r in rows],
-                  beta=out["beta"], k=out["k"])
-    gap = max(abs(a - r["weight"]) for a, r in zip(mix.dataset_weights, rows, strict=True))
-    if gap > 1e-9:
-        raise SystemExit(f"{path}: Mixture gives other weights than the file (gap {gap:.3g})")
-    print(f"{path}: {len(rows)} datasets, weights as in the file (largest gap {gap:.1e})")
-    train(mix, paths, [read(p) for p in paths], steps, delta)
+    """The datasets and mixture of a ``bench mix`` output (``policies.mix_file``)."""
+    try:
+        mf = load_mix(path)
+    except MixFileError as e:
+        raise SystemExit(f"error: {e}") from None
+    print(f"{path}: {len(mf.names)} datasets, weights as in the file (largest gap {mf.gap:.1e})")
+    read = own_data.reader(mf.state_key, mf.action_key)
+    train(mf.mixture, mf.paths, [read(p) for p in mf.paths], steps, delta)
 
 
 def train(mix: Mixture, paths: list[Path], data: list[RawDataset], steps: int,

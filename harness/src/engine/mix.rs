@@ -7,7 +7,7 @@
 use super::{strategy_config, Context, FALLBACK};
 use crate::corpus::Dataset;
 use crate::errors::{BenchError, Result};
-use crate::mixture::{registry, Dataset as MixDataset, Mixture, MixtureInput};
+use crate::mixture::{registry, Dataset as MixDataset, Mixture, MixtureInput, StrategyConfig};
 use crate::own_data::{self, Features, KeyChoice, OwnDataset};
 use crate::presets::Preset;
 use crate::progress::{self, Stage};
@@ -39,6 +39,10 @@ pub struct MixOutcome {
     pub mixture: Mixture,
     pub beta: f64,
     pub beta_source: String,
+    /// The strategy's configuration the weights came from (η, the coverage floor or its rule,
+    /// the tier split, the anchor factor): written to the JSON, so a training loop can rebuild
+    /// the mixture (`policies/mix_file.py`).
+    pub strategy: StrategyConfig,
     /// Eq. (7) updates per 500k steps when the method is online (None: static).
     pub update_interval: Option<u64>,
     /// What the numbers do and do not say (the report's caveats, for these datasets).
@@ -132,6 +136,7 @@ pub fn mix(cx: &Context, req: &MixRequest) -> Result<MixOutcome> {
         mixture,
         beta,
         beta_source,
+        strategy: cfg,
         update_interval,
         caveats,
     })

@@ -52,6 +52,7 @@ pub fn json(o: &MixOutcome) -> Value {
         })
         .collect();
     let q = &o.table;
+    let s = &o.strategy;
     json!({
         "method": o.method,
         "features": {
@@ -64,6 +65,15 @@ pub fn json(o: &MixOutcome) -> Value {
         "k": m.tiering.k,
         "alpha": m.alpha,
         "mu": m.mu,
+        // the `bench weights` flags that rebuild these weights (policies/mix_file.py)
+        "strategy": {
+            "eta": s.eta,
+            "min_coverage": s.min_coverage,
+            "coverage": s.coverage_rule.map(|r| r.name()),
+            "split": s.split,
+            "temperature": s.temperature,
+            "anchor_factor": s.anchor_factor,
+        },
         "update_interval_per_500k_steps": o.update_interval,
         "kendall_tau": q.kendall_tau,
         "proxy_seconds": q.proxy_seconds,
