@@ -45,6 +45,9 @@ pub struct Dataset {
     pub embodiments: Vec<String>,
     /// Episodes (trajectories).
     pub episodes: u64,
+    /// Its manifest's tasks (empty for an import that names none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tasks: Vec<String>,
     /// The proxy quality scores, once measured (serialised flat: `q`, `q_per_seed`, ...).
     #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
     pub scores: Option<Scores>,

@@ -83,6 +83,10 @@ pub struct Args {
     /// gradient alignments G_k (cosines, Tier 1 first); a static strategy leaves the weights.
     #[arg(long)]
     pub alignment: Option<String>,
+    /// Each dataset's tasks, comma separated, a dataset's several tasks joined by `+`
+    /// (`pick_place,stack,pick_place+drawer`); the task-matched schedules need them.
+    #[arg(long)]
+    pub tasks: Option<String>,
     #[arg(long)]
     pub json: bool,
 }
@@ -227,10 +231,21 @@ pub fn build_input(args: &Args) -> Result<(MixtureInput, StrategyConfig, bool), 
             }
         })
         .collect();
+    let tasks: Vec<Vec<String>> = match &args.tasks {
+        Some(t) => t
+            .split(',')
+            .map(|d| d.split('+').map(|x| x.trim().to_string()).collect())
+            .collect(),
+        None => Vec::new(),
+    };
+    if args.tasks.is_some() {
+        check_len("--tasks", tasks.len(), n)?;
+    }
     Ok((
         MixtureInput {
             datasets,
             draws: args.draws,
+            tasks,
         },
         cfg,
         per_tier,

@@ -77,6 +77,7 @@ pub fn mix(cx: &Context, req: &MixRequest) -> Result<MixOutcome> {
             profile: "own".into(),
             embodiments: d.embodiments.clone(),
             episodes: d.episodes,
+            tasks: Vec::new(),
             scores: None,
         })
         .collect();

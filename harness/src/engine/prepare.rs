@@ -52,6 +52,7 @@ pub fn prepare_corpus(cx: &Context, preset: &Preset) -> Result<Prepared> {
                     profile: s.profile.clone(),
                     embodiments: s.embodiments.clone(),
                     episodes: s.episodes,
+                    tasks: s.tasks.clone(),
                     scores: None,
                 });
             }
@@ -189,6 +190,10 @@ fn checked_imports(cx: &Context) -> Result<Vec<Dataset>> {
                 .and_then(|v| serde_json::from_value(v.clone()).ok())
                 .unwrap_or_default(),
             episodes: info.get("episodes").and_then(|v| v.as_u64()).unwrap_or(0),
+            tasks: info
+                .get("tasks")
+                .and_then(|v| serde_json::from_value(v.clone()).ok())
+                .unwrap_or_default(),
             scores: None,
         });
     }

@@ -246,6 +246,8 @@ fn size_job(
         .zip(caps)
         .map(|(d, &c)| TrainDataset {
             size: c,
+            // not part of a scaling unit (its key, hashed from the job, stays as before tasks)
+            tasks: Vec::new(),
             ..d.clone()
         })
         .collect();

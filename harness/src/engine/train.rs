@@ -17,6 +17,7 @@ pub fn train_dataset(d: &Dataset, quality: f64) -> TrainDataset {
         quality,
         size: d.episodes,
         embodiments: d.embodiments.clone(),
+        tasks: d.tasks.clone(),
     }
 }
 

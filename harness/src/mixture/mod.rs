@@ -19,11 +19,14 @@ pub mod oracle;
 mod pyramidmix;
 mod quality_filter;
 mod remix_dro;
+mod schedule;
 mod temperature;
 mod uniform;
 
 pub use crate::theory::online::AlignmentTarget;
 pub use entry::{Build, Corpus, Entry, Override};
+pub use schedule::{task_matched, task_shares, SWITCH_FRACTION};
+use schedule::{Late, Schedule, COLLAPSE_TIER};
 pub use tiers::Tiering;
 
 /// The registry: one line per strategy, in the order `names()` lists them. A strategy with its
@@ -189,6 +192,42 @@ pub(crate) const ENTRIES: &[Entry] = &[
         corpus: Corpus::Main,
         build: Build::PyramidMix(&[Override::AlignBatch(8)]),
     },
+    Entry {
+        name: "schedule-tier3",
+        label: "Static, then Tier 3 at 78%",
+        about: "issue 29 (a), the schedule alone: pyramidmix-static's weights, then from 78% of training (the median step Eq. 7 passed 0.95 in the full runs) all mass on Tier 3, the tier it collapsed onto",
+        table1: true,
+        table2: false,
+        corpus: Corpus::Main,
+        build: Build::Own(|cfg| Ok(Schedule::boxed("schedule-tier3", cfg, Late::Tier(COLLAPSE_TIER)))),
+    },
+    Entry {
+        name: "schedule-quality-filter",
+        label: "Static, then Quality-filter at 78%",
+        about: "issue 29 (a) as the issue words it: pyramidmix-static's weights, then from 78% of training Quality-filter's (Tier 1 alone)",
+        table1: true,
+        table2: false,
+        corpus: Corpus::Main,
+        build: Build::Own(|cfg| Ok(Schedule::boxed("schedule-quality-filter", cfg, Late::Tier(1)))),
+    },
+    Entry {
+        name: "schedule-tasks-tier3",
+        label: "Static, then Tier 3's task mix at 78%",
+        about: "issue 29 (b) for the measured collapse: pyramidmix-static's weights, then from 78% of training the quality-blind mixture of all datasets with Tier 3's per-task shares",
+        table1: true,
+        table2: false,
+        corpus: Corpus::Main,
+        build: Build::Own(|cfg| Ok(Schedule::boxed("schedule-tasks-tier3", cfg, Late::Tasks(COLLAPSE_TIER)))),
+    },
+    Entry {
+        name: "schedule-tasks-tier1",
+        label: "Static, then Tier 1's task mix at 78%",
+        about: "issue 29 (b) as the issue words it: pyramidmix-static's weights, then from 78% of training the quality-blind mixture of all datasets with Tier 1's per-task shares",
+        table1: true,
+        table2: false,
+        corpus: Corpus::Main,
+        build: Build::Own(|cfg| Ok(Schedule::boxed("schedule-tasks-tier1", cfg, Late::Tasks(1)))),
+    },
     exact_optimum::ENTRY,
     remix_dro::ENTRY,
     oracle::ENTRY,
@@ -206,7 +245,15 @@ pub const ALIGNMENT_COMPARISON: &[&str] = &[
 
 /// Issue 29's controls and variants registered so far (the report and docs/theory.md name them;
 /// each runs on the same episodes and seeds as `pyramidmix`).
-pub const ISSUE29_VARIANTS: &[&str] = &["eta-0.01", "eta-0.03", "align-8x"];
+pub const ISSUE29_VARIANTS: &[&str] = &[
+    "eta-0.01",
+    "eta-0.03",
+    "align-8x",
+    "schedule-tier3",
+    "schedule-quality-filter",
+    "schedule-tasks-tier3",
+    "schedule-tasks-tier1",
+];
 
 /// One source dataset.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -229,6 +276,10 @@ pub struct MixtureInput {
     /// Trajectories drawn over the whole training run (steps × batch). Used by `exact-optimum`'s
     /// epoch caps; `None` means N_draw = total corpus size (the paper's n_k = w_k N, N = Σ N_k).
     pub draws: Option<u64>,
+    /// Each dataset's tasks (its manifest's `tasks`, input order; empty = not known), for the
+    /// task-matched schedule. Old job files lack it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tasks: Vec<Vec<String>>,
 }
 
 impl MixtureInput {
@@ -236,6 +287,7 @@ impl MixtureInput {
         MixtureInput {
             datasets,
             draws: None,
+            tasks: Vec::new(),
         }
     }
 
@@ -517,6 +569,10 @@ pub struct Mixture {
     /// initialisation); None for every other strategy.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub anchor: Option<Vec<f64>>,
+    /// Dataset weights a schedule switches to at its switch step (the issue-29 controls);
+    /// None for every other strategy.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub switch_to: Option<Vec<f64>>,
 }
 
 impl Mixture {
@@ -544,6 +600,7 @@ impl Mixture {
             alpha,
             mu,
             anchor: None,
+            switch_to: None,
         }
     }
 
@@ -589,6 +646,7 @@ impl Mixture {
             alpha,
             mu,
             anchor: None,
+            switch_to: None,
         })
     }
 
@@ -603,6 +661,7 @@ impl Mixture {
             self.mu,
         );
         m.anchor.clone_from(&self.anchor);
+        m.switch_to.clone_from(&self.switch_to);
         m
     }
 }

@@ -26,6 +26,9 @@ pub struct TrainDataset {
     /// Episodes (trajectories).
     pub size: u64,
     pub embodiments: Vec<String>,
+    /// Its manifest's tasks (empty = not known; old job files lack it).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tasks: Vec<String>,
 }
 
 /// A self-contained training unit.
@@ -117,6 +120,7 @@ impl TrainJob {
                 .collect(),
         );
         input.draws = Some(self.steps * self.batch as u64);
+        input.tasks = self.datasets.iter().map(|d| d.tasks.clone()).collect();
         input
     }
 

@@ -65,6 +65,8 @@ fn weights_json_and_every_name() {
             "100,200,300,400,500,600,700,800",
             "--min-coverage",
             "1.5",
+            "--tasks",
+            "a,b,a+c,c,a,b+c,b,c",
             "--json",
         ]);
         assert!(ok, "{line}: {err}");

@@ -19,7 +19,7 @@ fn random_input(r: &mut ChaCha8Rng, n: usize) -> MixtureInput {
     let robots = [
         "franka", "widowx", "ur5", "sawyer", "kuka", "jaco", "panda", "xarm",
     ];
-    MixtureInput::new(
+    let mut input = MixtureInput::new(
         (0..n)
             .map(|i| {
                 let e: Vec<&str> = (0..r.gen_range(1..3))
@@ -33,7 +33,14 @@ fn random_input(r: &mut ChaCha8Rng, n: usize) -> MixtureInput {
                 )
             })
             .collect(),
-    )
+    );
+    // tasks for the task-matched schedules (no draws: the other inputs stay as they were);
+    // each task has a single-task dataset, as on the default corpus
+    let vocab: [&[&str]; 4] = [&["pick"], &["stack"], &["drawer"], &["pick", "drawer"]];
+    input.tasks = (0..n)
+        .map(|i| vocab[i % 4].iter().map(|t| t.to_string()).collect())
+        .collect();
+    input
 }
 
 fn check_mixture(m: &Mixture) {
@@ -322,6 +329,7 @@ fn exact_optimum_respects_epoch_caps() {
             ds("c", 1.0, 20000, &["z"]),
         ],
         draws: Some(10_000),
+        tasks: Vec::new(),
     };
     let cfg = StrategyConfig {
         max_epochs: Some(2.0),

@@ -54,6 +54,7 @@ fn synthetic_datasets(dir: &Path) -> Vec<TrainDataset> {
             quality: [3.0, 2.0, 1.0][i],
             size: 6,
             embodiments: vec![robot.to_string()],
+            tasks: Vec::new(),
         });
     }
     out
