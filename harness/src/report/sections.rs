@@ -777,14 +777,16 @@ pub fn alignment_targets(a: &Analysis, runs: &[&RunFolder]) -> Option<Section> {
                 r.weights.keys().any(|(x, _)| x == m) || r.meta.methods.iter().any(|x| x == m)
             })
     };
-    let variants = &crate::mixture::ALIGNMENT_COMPARISON[2..];
-    if !variants.iter().any(|m| present(m)) {
+    let variants = crate::mixture::ALIGNMENT_COMPARISON[2..]
+        .iter()
+        .chain(crate::mixture::ISSUE29_VARIANTS);
+    if !variants.clone().any(|m| present(m)) {
         return None;
     }
     const STATIC: &str = "pyramidmix-static";
     let mut t = Table::new(
         format!(
-            "Alignment targets (issue 20): held-out loss of the trained policy (mean ± std over seeds), tier weights at the end of training (mean over seeds), seeds ending with a tier above {COLLAPSE}, success rate (%) averaged over tasks; Δ vs PyramidMix (static) in percentage points, Welch p vs static."
+            "Alignment targets (issue 20), and issue 29's variants and controls: held-out loss of the trained policy (mean ± std over seeds), tier weights at the end of training (mean over seeds), seeds ending with a tier above {COLLAPSE}, success rate (%) averaged over tasks; Δ vs PyramidMix (static) in percentage points, its 95% Welch interval over seeds and Welch p vs static."
         ),
         &[
             "Method",
@@ -799,7 +801,10 @@ pub fn alignment_targets(a: &Analysis, runs: &[&RunFolder]) -> Option<Section> {
             "p vs static (seen)",
         ],
     );
-    for &m in crate::mixture::ALIGNMENT_COMPARISON {
+    for &m in crate::mixture::ALIGNMENT_COMPARISON
+        .iter()
+        .chain(crate::mixture::ISSUE29_VARIANTS)
+    {
         if !present(m) {
             continue;
         }
@@ -858,10 +863,13 @@ pub fn alignment_targets(a: &Analysis, runs: &[&RunFolder]) -> Option<Section> {
                         "{:+.1}",
                         100.0 * (avg.stats.mean - st.stats.mean)
                     )));
-                    row.push(Cell::new(welch_text(&Some(welch(
-                        &avg.stats.values(),
-                        &st.stats.values(),
-                    )))));
+                    let v = crate::stats::verdict::cell(&avg.stats.values(), &st.stats.values());
+                    let ci = v.ci.map(|c| format!("{}, ", interval_pp(&c)));
+                    row.push(Cell::new(format!(
+                        "{}{}",
+                        ci.unwrap_or_default(),
+                        welch_text(&Some(welch(&avg.stats.values(), &st.stats.values())))
+                    )));
                 }
                 Some(_) => row.extend([Cell::new("—"), Cell::new("—")]),
                 None => row.extend([Cell::new("no static run"), Cell::new("—")]),
