@@ -106,6 +106,34 @@ impl GroundTruth {
     }
 }
 
+/// The tasks a built dataset was collected on (`entry.tasks` of `<dir>/meta/pyramidbench.json`);
+/// None when the file is absent (an imported dataset), an error naming the file when it is
+/// unreadable, not JSON, or lists no tasks.
+pub fn recorded_tasks(dir: &Path) -> Result<Option<Vec<String>>> {
+    let p = dir.join("meta/pyramidbench.json");
+    if !p.is_file() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&p).map_err(|e| BenchError::io(&p, e))?;
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| BenchError::invalid(p.display().to_string(), e.to_string()))?;
+    let tasks: Vec<String> = v["entry"]["tasks"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|t| t.as_str().map(String::from))
+                .collect()
+        })
+        .unwrap_or_default();
+    if tasks.is_empty() {
+        return Err(BenchError::invalid(
+            p.display().to_string(),
+            "entry.tasks lists no task",
+        ));
+    }
+    Ok(Some(tasks))
+}
+
 /// One dataset of a manifest with its build status.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DatasetStatus {

@@ -29,6 +29,10 @@ pub struct QualityTable {
     /// Each dataset's ground truth, in `datasets` order (issue 28).
     #[serde(default)]
     pub truth: Vec<GroundTruth>,
+    /// Each dataset's downstream success, in `datasets` order, where the validate stage measured
+    /// it (`crate::engine::validate`; empty without it).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub downstream: Vec<Option<f64>>,
 }
 
 fn paper() -> String {
@@ -286,6 +290,7 @@ pub fn score_features(
         cached_units: cached,
         variant: q.variant.clone(),
         truth,
+        downstream: Vec::new(),
     })
 }
 
@@ -313,6 +318,7 @@ impl QualityTable {
                     label_error: truth.label_error,
                     failed_share: truth.failed_share,
                     variant: Some(self.variant.clone()),
+                    downstream: self.downstream.get(i).copied().flatten(),
                 }
             })
             .collect()

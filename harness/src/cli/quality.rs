@@ -15,6 +15,14 @@ pub struct Args {
     pub k: Option<usize>,
     #[arg(long, value_parser = common::at_least_one::<usize>)]
     pub workers: Option<usize>,
+    /// Also measure each dataset's downstream value (issue 28): a policy trained on it alone
+    /// (the preset's `[train]`, training seed `tuning.seed_base`) and evaluated on its own
+    /// tasks and robots (episodes of `tuning.eval_seed`); cached in cache/validate/.
+    #[arg(long)]
+    pub validate: bool,
+    /// Trials per (task, robot) cell of `--validate` (default: the preset's `trials`).
+    #[arg(long, value_parser = common::at_least_one::<u64>, requires = "validate")]
+    pub validate_trials: Option<u64>,
     #[command(flatten)]
     pub exec: common::ExecArgs,
     #[arg(long)]
@@ -35,7 +43,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let bars = Bars::new();
     let cx = Context::new(&root, exec.as_ref(), &bars);
     let prepared = engine::prepare_corpus(&cx, &preset)?;
-    let table = engine::quality_table(&cx, &preset, &prepared)?;
+    let mut table = engine::quality_table(&cx, &preset, &prepared)?;
+    let trials = args.validate_trials.unwrap_or(preset.trials);
+    let grid = engine::validate::full_grid(&preset)?;
+    // Without --validate, downstream values already in the cache are shown, nothing is run.
+    let validation = engine::validate::validate(
+        &cx,
+        &preset,
+        &table.datasets,
+        &prepared.heldout,
+        &grid,
+        trials,
+        args.validate,
+    )?;
+    table.downstream = validation.values();
     drop(bars);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&table)?);
@@ -101,6 +122,46 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => println!("Kendall tau: needs at least 2 proxy seeds"),
     }
     println!("proxy variant: {}", table.variant);
+    let measured: Vec<&engine::validate::Downstream> = validation.rows.iter().flatten().collect();
+    if !measured.is_empty() {
+        let rows: Vec<Vec<String>> = measured
+            .iter()
+            .map(|r| {
+                vec![
+                    r.dataset.clone(),
+                    r.cells
+                        .iter()
+                        .map(|(t, e)| format!("{t}/{e}"))
+                        .collect::<Vec<_>>()
+                        .join(" "),
+                    format!("{} / {}", r.successes, r.trials),
+                    format!("{:.3}", r.success),
+                    if r.cached { "cache" } else { "now" }.to_string(),
+                ]
+            })
+            .collect();
+        println!(
+            "\nDownstream value: success of a policy trained on the dataset alone, on its own cells (training seed {}, eval seed {}: the tuning seeds, disjoint from the reported run's; {} trials per cell)\n{}",
+            validation.seed,
+            validation.eval_seed,
+            validation.trials_per_cell,
+            markdown_table(
+                &["dataset", "own cells", "successes / trials", "success", "from"],
+                &rows
+            )
+        );
+    }
+    if args.validate {
+        println!(
+            "validate: {} of {} datasets measured, {} policies trained, {} trials run ({:.0} s training, {:.0} s trials)",
+            measured.len(),
+            table.datasets.len(),
+            validation.trained,
+            validation.ran,
+            validation.train_s,
+            validation.eval_s
+        );
+    }
     println!(
         "\n{}",
         crate::report::validity::section(&table.rows())

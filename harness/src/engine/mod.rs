@@ -11,6 +11,9 @@
 //!    embodiment, appended to `trials.jsonl` as they finish; a rerun of the same command redoes
 //!    only the missing trials.
 //!
+//! 5. validate ([`validate::validate`], `bench quality --validate`): per dataset a policy
+//!    trained on it alone (stage 3's unit) and evaluated on its own cells (stage 4's units).
+//!
 //! [`run`] sequences them for `bench run`; `bench train`, `bench quality`, `bench theory
 //! scaling` and `bench perf` call the stages they need.
 pub mod beta;
@@ -29,6 +32,7 @@ pub mod scaling;
 #[cfg(test)]
 mod tests;
 mod train;
+pub mod validate;
 
 pub use beta::{Beta, BetaSource, FALLBACK};
 pub use eval::{

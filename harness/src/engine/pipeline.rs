@@ -154,7 +154,21 @@ fn quality_stage(
     prepared: &Prepared,
 ) -> anyhow::Result<QualityTable> {
     let t = Instant::now();
-    let table = quality_table(cx, &req.preset, prepared).context("quality")?;
+    let mut table = quality_table(cx, &req.preset, prepared).context("quality")?;
+    // Downstream values `bench quality --validate` cached for these datasets (none is computed
+    // here), for the report's validity table.
+    let grid = super::validate::full_grid(&req.preset).context("validate")?;
+    table.downstream = super::validate::validate(
+        cx,
+        &req.preset,
+        &table.datasets,
+        &prepared.heldout,
+        &grid,
+        req.preset.trials,
+        false,
+    )
+    .context("validate")?
+    .values();
     results::write_json(&req.out.join(results::QUALITY_FILE), &table.rows())?;
     info(
         cx,

@@ -218,8 +218,20 @@ pub fn load_checked(
     seed: u64,
     warn: &mut dyn FnMut(String),
 ) -> Result<Option<Entry>> {
+    load_checked_in(&cache_root(root), parts, method, seed, warn)
+}
+
+/// [`load_checked`] of an entry under `base` instead of `cache/baselines/` (the validate
+/// stage's `cache/validate/`: the same entries, checked the same way).
+pub fn load_checked_in(
+    base: &Path,
+    parts: &KeyParts,
+    method: &str,
+    seed: u64,
+    warn: &mut dyn FnMut(String),
+) -> Result<Option<Entry>> {
     let key = key_of(parts);
-    let dir = cache_root(root).join(&key);
+    let dir = base.join(&key);
     if !dir.exists() {
         return Ok(None);
     }
@@ -230,13 +242,13 @@ pub fn load_checked(
                 .duration_since(std::time::UNIX_EPOCH)
                 .map(|d| d.as_nanos())
                 .unwrap_or(0);
-            let aside = cache_root(root).join(format!("{key}.bad-{stamp}"));
+            let aside = base.join(format!("{key}.bad-{stamp}"));
             let moved = match std::fs::rename(&dir, &aside) {
                 Ok(()) => format!("moved aside to {}", aside.display()),
                 Err(e) => format!("not moved aside ({e})"),
             };
             warn(format!(
-                "baseline cache entry {} is not usable: {why}; {moved}, training {method} seed {seed} again",
+                "cache entry {} is not usable: {why}; {moved}, training {method} seed {seed} again",
                 dir.display()
             ));
             Ok(None)
@@ -343,8 +355,19 @@ pub fn store(
     weights: &[WeightRow],
     train: &TrainOutput,
 ) -> Result<String> {
+    store_in(&cache_root(root), parts, trials, weights, train)
+}
+
+/// [`store`] under `base` instead of `cache/baselines/`.
+pub fn store_in(
+    base: &Path,
+    parts: &KeyParts,
+    trials: &[TrialRecord],
+    weights: &[WeightRow],
+    train: &TrainOutput,
+) -> Result<String> {
     let key = key_of(parts);
-    let base = cache_root(root);
+    let base = base.to_path_buf();
     std::fs::create_dir_all(&base).map_err(|e| BenchError::io(&base, e))?;
     let _lock = crate::paths::FileLock::wait(&base.join(format!("{key}.lock")))?;
     let dest = base.join(&key);

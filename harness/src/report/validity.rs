@@ -11,7 +11,10 @@ use crate::stats::validity::{
     agreement, confusion, Correlation, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED,
 };
 
-/// One ground-truth measure of a row (None where unknown).
+/// The downstream row's name (shown only where some dataset has a downstream value).
+const DOWNSTREAM: &str = "downstream success, trained on the dataset alone";
+
+/// One ground-truth measure of a row, as goodness (None where unknown).
 type Measure = fn(&QualityRow) -> Option<f64>;
 
 fn ci(c: Option<Correlation>) -> String {
@@ -28,12 +31,17 @@ pub fn section(rows: &[QualityRow]) -> Section {
         .find_map(|r| r.variant.clone())
         .unwrap_or_else(|| "paper (not recorded)".into());
     let mut s = Section::default();
-    let measures: [(&str, Measure); 3] = [
+    // Each measure's goodness (higher = better by the ground truth): lower tier, label error
+    // and failed share are better, higher downstream success is.
+    let measures: [(&str, Measure); 4] = [
         ("intended tier (1 = best)", |r| {
-            r.intended_tier.map(|t| t as f64)
+            r.intended_tier.map(|t| -(t as f64))
         }),
-        ("label error vs clean expert", |r| r.label_error),
-        ("failed or truncated share of attempts", |r| r.failed_share),
+        ("label error vs clean expert", |r| r.label_error.map(|e| -e)),
+        ("failed or truncated share of attempts", |r| {
+            r.failed_share.map(|f| -f)
+        }),
+        (DOWNSTREAM, |r| r.downstream),
     ];
     let mut t = Table::new(
         format!(
@@ -44,9 +52,12 @@ pub fn section(rows: &[QualityRow]) -> Section {
         &["Ground truth", "Datasets", "Kendall τ-b", "Spearman ρ"],
     );
     for (name, get) in measures {
+        if name == DOWNSTREAM && rows.iter().all(|r| r.downstream.is_none()) {
+            continue;
+        }
         let (q, good): (Vec<f64>, Vec<f64>) = rows
             .iter()
-            .filter_map(|r| Some((r.q, -get(r)?)))
+            .filter_map(|r| Some((r.q, get(r)?)))
             .filter(|(q, g)| q.is_finite() && g.is_finite())
             .unzip();
         let (tau, rho) = agreement(&q, &good);
@@ -58,6 +69,12 @@ pub fn section(rows: &[QualityRow]) -> Section {
         ]);
     }
     s.push_table(&t);
+    if rows.iter().all(|r| r.downstream.is_none()) {
+        s.push_text(
+            "Downstream value (success of a policy trained on each dataset alone): not measured \
+             (`bench quality --validate`).",
+        );
+    }
     let seeds = rows.iter().map(|r| r.q_per_seed.len()).min().unwrap_or(0);
     let per_seed: Vec<Vec<f64>> = (0..seeds)
         .map(|i| rows.iter().map(|r| r.q_per_seed[i]).collect())

@@ -330,6 +330,10 @@ pub struct QualityRow {
     /// The proxy variant that made q (`crate::presets::QUALITY_VARIANTS`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub variant: Option<String>,
+    /// Downstream value: the success rate, on the dataset's own (task, robot) cells, of a policy
+    /// trained on the dataset alone (`bench quality --validate`; None where not measured).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub downstream: Option<f64>,
 }
 
 /// One point of the scaling fit.

@@ -130,6 +130,7 @@ fn make_run(
             label_error: None,
             failed_share: None,
             variant: None,
+            downstream: None,
         })
         .collect();
     write_json(&dir.join("quality.json"), &quality).unwrap();

@@ -1,0 +1,309 @@
+//! `bench quality --validate` (issue 28): the downstream value of each dataset, the success on
+//! its own (task, robot) cells of a policy trained on it alone, to check the quality scores
+//! against. Nothing new runs it: per dataset one training unit of the training stage (the
+//! `uniform` strategy over that one dataset, i.e. a one-hot mixture, with the preset's
+//! `[train]` config) and evaluation units through the worker pool, on episodes disjoint from the
+//! reported run's: training seed `tuning.seed_base` and evaluation seed `tuning.eval_seed`
+//! (`crate::seed::trial_seed`), so the reported numbers are never the ones the validity check
+//! saw.
+//!
+//! Cached and resumable like the baselines: a dataset whose training unit, cells, trials and
+//! episodes are already evaluated is read from `cache/validate/<key>/` (the policy cache's
+//! entries, key and checks, [`policy_cache::load_checked_in`]); otherwise its policy trains (or
+//! resumes from its checkpoint) in `cache/validate/work/<key>/`, its trials are appended to that
+//! folder's `trials.jsonl` as they land (a killed run redoes only the missing ones), and once
+//! every planned trial is logged the entry is stored.
+use super::policy_cache::{self, Keyer};
+use super::{eval_units, run_trials, strategy_config, train_all, train_job, Context, EvalGrid};
+use crate::corpus::Dataset;
+use crate::errors::{BenchError, Result};
+use crate::presets::Preset;
+use crate::progress::{self, Event, Stage};
+use crate::results::{self, TrialLog, TrialRecord};
+use crate::training::TrainJob;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The strategy of a validation policy: uniform over its one dataset.
+pub const METHOD: &str = "uniform";
+
+/// `cache/validate/`.
+pub fn cache_root(root: &Path) -> PathBuf {
+    crate::paths::cache_dir(root).join("validate")
+}
+
+/// One dataset's downstream value.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Downstream {
+    pub dataset: String,
+    /// Its own (task, robot) cells that were evaluated.
+    pub cells: Vec<(String, String)>,
+    pub trials: u64,
+    pub successes: u64,
+    /// successes / trials.
+    pub success: f64,
+    /// Read from the cache (nothing trained or run for it now).
+    pub cached: bool,
+}
+
+/// What the validate stage measured, datasets in the quality table's order (None: a dataset
+/// with no recorded tasks, e.g. an imported one, or no evaluable cell).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Validation {
+    pub rows: Vec<Option<Downstream>>,
+    /// The training seed of every validation policy (`tuning.seed_base`).
+    pub seed: u64,
+    /// The evaluation seed of its trials (`tuning.eval_seed`).
+    pub eval_seed: u64,
+    pub trials_per_cell: u64,
+    /// Policies trained now, trials run now.
+    pub trained: usize,
+    pub ran: usize,
+    pub train_s: f64,
+    pub eval_s: f64,
+}
+
+impl Validation {
+    /// Each dataset's success rate (None where not measured).
+    pub fn values(&self) -> Vec<Option<f64>> {
+        self.rows
+            .iter()
+            .map(|r| r.as_ref().map(|d| d.success))
+            .collect()
+    }
+}
+
+/// Every (suite, task, robot) cell of the preset's suite, with the task strings and control
+/// path: the grid the datasets' own cells are taken from.
+pub fn full_grid(preset: &Preset) -> Result<EvalGrid> {
+    let pairs = crate::sim::filter_pairs(
+        crate::sim::registry_pairs(None)?,
+        Some(&preset.suite),
+        None,
+        None,
+    )?;
+    let mut grid = EvalGrid::new(pairs, 0);
+    grid.task_text = super::task_texts()?;
+    grid.control = preset.controller;
+    Ok(grid)
+}
+
+/// The cells of `grid` whose task `d` was collected on and whose robot is one of `d`'s.
+fn own_cells(grid: &EvalGrid, d: &Dataset, tasks: &[String]) -> EvalGrid {
+    let pairs = grid
+        .pairs
+        .iter()
+        .filter(|p| tasks.contains(&p.task) && d.embodiments.contains(&p.robot))
+        .cloned()
+        .collect();
+    let mut g = EvalGrid::new(pairs, 0);
+    g.task_text = grid.task_text.clone();
+    g.control = grid.control;
+    g
+}
+
+/// The downstream value of trials (successes over trials).
+fn downstream(d: &Dataset, plan: &EvalGrid, trials: &[TrialRecord], cached: bool) -> Downstream {
+    let successes = trials.iter().filter(|t| t.success).count() as u64;
+    Downstream {
+        dataset: d.name.clone(),
+        cells: plan
+            .pairs
+            .iter()
+            .map(|p| (p.task.clone(), p.robot.clone()))
+            .collect(),
+        trials: trials.len() as u64,
+        successes,
+        success: successes as f64 / trials.len().max(1) as f64,
+        cached,
+    }
+}
+
+/// One dataset to validate: its cells, training unit and cache key.
+struct Unit {
+    index: usize,
+    plan: EvalGrid,
+    job: TrainJob,
+    parts: policy_cache::KeyParts,
+    work: PathBuf,
+}
+
+fn info(cx: &Context, line: String) {
+    cx.reporter.report(Event::Info(line));
+}
+
+/// The downstream value of every dataset of `datasets` (the quality table's, scored), `trials`
+/// per cell on the episodes of `preset.tuning.eval_seed`; with `compute` false nothing is
+/// trained or run and only cached entries are read (a dataset without one gets None).
+pub fn validate(
+    cx: &Context,
+    preset: &Preset,
+    datasets: &[Dataset],
+    heldout: &[String],
+    grid: &EvalGrid,
+    trials: u64,
+    compute: bool,
+) -> Result<Validation> {
+    let seed = preset.tuning.seed_base;
+    let eval_seed = preset.tuning.eval_seed;
+    let max_steps = (preset.max_steps > 0).then_some(preset.max_steps);
+    // β does not enter a uniform mixture; a fixed one keeps the key off the scaling fit.
+    let strategy = strategy_config(preset, crate::theory::check::PAPER_BETA);
+    let vocab: Vec<String> = grid.task_text.values().cloned().collect();
+    let base = cache_root(cx.root);
+    let mut rows: Vec<Option<Downstream>> = vec![None; datasets.len()];
+    let mut pending = Vec::new();
+    for (i, d) in datasets.iter().enumerate() {
+        let Some(tasks) = crate::corpus::recorded_tasks(Path::new(&d.path))? else {
+            continue;
+        };
+        let plan = own_cells(grid, d, &tasks);
+        if plan.pairs.is_empty() {
+            continue;
+        }
+        let mut job = train_job(
+            preset,
+            METHOD,
+            seed,
+            &strategy,
+            std::slice::from_ref(d),
+            heldout,
+            &vocab,
+            Path::new(""),
+        );
+        let keyer = Keyer::new(
+            cx.root,
+            preset,
+            std::slice::from_ref(&d.path),
+            heldout,
+            &plan,
+            trials,
+            max_steps,
+            eval_seed,
+        )?;
+        let parts = keyer.parts(&job);
+        let key = policy_cache::key_of(&parts);
+        let mut warn = |w: String| cx.reporter.report(Event::Warning(w));
+        if let Some(e) = policy_cache::load_checked_in(&base, &parts, METHOD, seed, &mut warn)? {
+            rows[i] = Some(downstream(d, &plan, &e.trials, true));
+            continue;
+        }
+        let work = base.join("work").join(&key[..16]);
+        job.out_dir = work.join("policy").to_string_lossy().into_owned();
+        pending.push(Unit {
+            index: i,
+            plan,
+            job,
+            parts,
+            work,
+        });
+    }
+    let mut v = Validation {
+        rows,
+        seed,
+        eval_seed,
+        trials_per_cell: trials,
+        trained: 0,
+        ran: 0,
+        train_s: 0.0,
+        eval_s: 0.0,
+    };
+    let found = v.rows.iter().flatten().count();
+    if !compute && found == 0 {
+        return Ok(v);
+    }
+    info(
+        cx,
+        format!(
+            "validate: {} datasets, {} from cache, {} to {} (training seed {seed}, eval seed {eval_seed}, {trials} trials per own cell)",
+            datasets.len(),
+            found,
+            pending.len(),
+            if compute { "train and evaluate" } else { "leave unmeasured" }
+        ),
+    );
+    if !compute || pending.is_empty() {
+        return Ok(v);
+    }
+    // One process per dataset's work folder while it trains and evaluates.
+    let _locks = pending
+        .iter()
+        .map(|u| crate::paths::DirLock::acquire(&u.work))
+        .collect::<Result<Vec<_>>>()?;
+    let t = Instant::now();
+    let jobs: Vec<TrainJob> = pending.iter().map(|u| u.job.clone()).collect();
+    v.trained = jobs.iter().filter(|j| j.finished().is_none()).count();
+    let outs = train_all(cx, &jobs)?;
+    for (u, o) in pending.iter().zip(&outs) {
+        info(
+            cx,
+            format!(
+                "validate: policy of {} trained alone ({} steps, final loss {:.4})",
+                datasets[u.index].name, o.steps, o.final_loss
+            ),
+        );
+    }
+    v.train_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let mut logs = Vec::new();
+    let mut units = Vec::new();
+    for (u, o) in pending.iter().zip(&outs) {
+        let log = TrialLog::open(&u.work)?;
+        let mut mine = eval_units(
+            &u.plan,
+            METHOD,
+            seed,
+            eval_seed,
+            &o.policy_path,
+            trials,
+            max_steps,
+            log.done(),
+            0,
+            &u.work.join("recordings"),
+        );
+        for m in &mut mine {
+            m.job.step_budget_s = Some(preset.step_budget_s);
+        }
+        units.push(mine);
+        logs.push(log);
+    }
+    progress::started(cx.reporter, Stage::Trials, units.iter().map(Vec::len).sum());
+    for ((u, o), (mine, log)) in pending.iter().zip(&outs).zip(units.iter().zip(&mut logs)) {
+        v.ran += run_trials(cx, mine, log)?;
+        let d = &datasets[u.index];
+        let done: Vec<TrialRecord> = results::dedup_trials(log.records())
+            .into_iter()
+            .filter(|t| t.method == METHOD && t.seed == seed && t.fault.is_none())
+            .collect();
+        let planned = u.plan.pairs.len() * trials as usize;
+        if done.len() != planned {
+            return Err(BenchError::Worker {
+                worker: 0,
+                reason: format!(
+                    "validate '{}': {} of {planned} trials have an outcome (infrastructure faults; rerun the same command to redo them)",
+                    d.name,
+                    done.len()
+                ),
+            });
+        }
+        let weights = results::read_weights(Path::new(&o.weights_csv))?;
+        policy_cache::store_in(&base, &u.parts, &done, &weights, o)?;
+        let r = downstream(d, &u.plan, &done, false);
+        cx.reporter.report(Event::Progress {
+            stage: Stage::Trials,
+            note: format!(
+                "validated {}: {} / {} trials succeeded ({:.3}) on {} own cells",
+                d.name,
+                r.successes,
+                r.trials,
+                r.success,
+                r.cells.len()
+            ),
+        });
+        v.rows[u.index] = Some(r);
+    }
+    progress::finished(cx.reporter, Stage::Trials, "");
+    v.eval_s = t.elapsed().as_secs_f64();
+    Ok(v)
+}
