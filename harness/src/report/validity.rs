@@ -133,7 +133,40 @@ mod tests {
             label_error: Some(err),
             failed_share: None,
             variant: Some("cell-norm".into()),
+            downstream: None,
         }
+    }
+
+    #[test]
+    fn the_downstream_row_is_hand_derived_and_absent_until_measured() {
+        let mut rows: Vec<QualityRow> = [4.0, 3.0, 2.0, 1.0]
+            .iter()
+            .map(|&q| row(q, 1, 1, 0.1))
+            .collect();
+        let s = section(&rows);
+        assert!(!s.md.contains("| downstream success"), "{}", s.md);
+        assert!(s.md.contains(
+            "Downstream value (success of a policy trained on each dataset alone): not measured"
+        ));
+        // q 4 > 3 > 2 > 1 against success 0.5, 0.7, 0.2, 0.1: of the 6 pairs only (0.5, 0.7) is
+        // discordant, τ-b = (5 − 1) / 6 = +0.67; ranks 3, 4, 2, 1 against 4, 3, 2, 1 give
+        // Σd² = 2, ρ = 1 − 6·2 / (4·15) = +0.80.
+        for (r, d) in rows.iter_mut().zip([0.5, 0.7, 0.2, 0.1]) {
+            r.downstream = Some(d);
+        }
+        let s = section(&rows);
+        assert!(
+            s.md.contains("| downstream success, trained on the dataset alone | 4 | +0.67 ["),
+            "{}",
+            s.md
+        );
+        assert!(s.md.contains("| +0.80 ["), "{}", s.md);
+        assert!(!s.md.contains("not measured"), "{}", s.md);
+        // one dataset unmeasured: the row counts the three that are
+        rows[3].downstream = None;
+        assert!(section(&rows)
+            .md
+            .contains("| downstream success, trained on the dataset alone | 3 |"));
     }
 
     #[test]

@@ -139,6 +139,23 @@ mod tests {
         assert_eq!(spearman_rho(&[1., 1., 1.], &[1., 2., 3.]), None);
     }
 
+    // Downstream success rates (issue 28's `--validate`): many ties, three datasets at 0.
+    // python -c "import scipy.stats as s; print(s.kendalltau(X, DOWN).statistic, s.spearmanr(X, DOWN).statistic)"
+    const DOWN: [f64; 10] = [0.50, 0.65, 0.40, 0.50, 0.20, 0.0, 0.25, 0.0, 0.05, 0.0];
+
+    #[test]
+    fn tied_downstream_rates_match_scipy() {
+        let close = |a: Option<f64>, b: f64| (a.unwrap() - b).abs() < 1e-12;
+        assert!(close(kendall_tau_b(&X, &DOWN), 0.5820252464746485));
+        assert!(close(spearman_rho(&X, &DOWN), 0.7816309677187628));
+        let (tau, rho) = agreement(&X, &DOWN);
+        let (tau, rho) = (tau.unwrap(), rho.unwrap());
+        assert!(tau.lo <= tau.value && tau.value <= tau.hi, "{tau:?}");
+        assert!(rho.lo <= rho.value && rho.value <= rho.hi, "{rho:?}");
+        // every success rate 0 (a smoke-sized run): undefined, not 0
+        assert_eq!(agreement(&X, &[0.0; 10]), (None, None));
+    }
+
     #[test]
     fn ranks_average_ties_like_rankdata() {
         // scipy.stats.rankdata([3, 1, 3, 2]) = [3.5, 1, 3.5, 2]
