@@ -15,6 +15,7 @@ mod outside_eval;
 mod own_mix;
 mod policy_faults;
 mod project_root;
+mod quality_validate;
 mod ray_cluster;
 mod recording_verify;
 mod report_regress;
