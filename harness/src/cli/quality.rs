@@ -23,6 +23,9 @@ pub struct Args {
     /// Trials per (task, robot) cell of `--validate` (default: the preset's `trials`).
     #[arg(long, value_parser = common::at_least_one::<u64>, requires = "validate")]
     pub validate_trials: Option<u64>,
+    /// Measure only these datasets (comma list of names; default: every dataset).
+    #[arg(long, value_delimiter = ',', requires = "validate")]
+    pub validate_datasets: Option<Vec<String>>,
     #[command(flatten)]
     pub exec: common::ExecArgs,
     #[arg(long)]
@@ -53,8 +56,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &table.datasets,
         &prepared.heldout,
         &grid,
-        trials,
-        args.validate,
+        engine::validate::Ask {
+            trials,
+            compute: args.validate,
+            only: args.validate_datasets.as_deref(),
+        },
     )?;
     table.downstream = validation.values();
     drop(bars);

@@ -164,8 +164,11 @@ fn quality_stage(
         &table.datasets,
         &prepared.heldout,
         &grid,
-        req.preset.trials,
-        false,
+        super::validate::Ask {
+            trials: req.preset.trials,
+            compute: false,
+            only: None,
+        },
     )
     .context("validate")?
     .values();

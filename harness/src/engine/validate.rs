@@ -133,18 +133,41 @@ fn info(cx: &Context, line: String) {
     cx.reporter.report(Event::Info(line));
 }
 
-/// The downstream value of every dataset of `datasets` (the quality table's, scored), `trials`
-/// per cell on the episodes of `preset.tuning.eval_seed`; with `compute` false nothing is
-/// trained or run and only cached entries are read (a dataset without one gets None).
+/// What [`validate`] measures: trials per own cell, whether to train and run what is not
+/// cached (false: only cached entries are read, a dataset without one gets None), and the
+/// datasets to measure by name (None: all; a name the corpus lacks is refused).
+#[derive(Debug, Clone, Copy)]
+pub struct Ask<'a> {
+    pub trials: u64,
+    pub compute: bool,
+    pub only: Option<&'a [String]>,
+}
+
+/// The downstream value of every dataset of `datasets` (the quality table's, scored) that `ask`
+/// selects, `ask.trials` per cell on the episodes of `preset.tuning.eval_seed`.
 pub fn validate(
     cx: &Context,
     preset: &Preset,
     datasets: &[Dataset],
     heldout: &[String],
     grid: &EvalGrid,
-    trials: u64,
-    compute: bool,
+    ask: Ask,
 ) -> Result<Validation> {
+    let Ask {
+        trials,
+        compute,
+        only,
+    } = ask;
+    if let Some(names) = only {
+        let known: Vec<&str> = datasets.iter().map(|d| d.name.as_str()).collect();
+        if let Some(bad) = names.iter().find(|n| !known.contains(&n.as_str())) {
+            return Err(BenchError::unknown(
+                "dataset (--validate-datasets)",
+                bad.clone(),
+                &known,
+            ));
+        }
+    }
     let seed = preset.tuning.seed_base;
     let eval_seed = preset.tuning.eval_seed;
     let max_steps = (preset.max_steps > 0).then_some(preset.max_steps);
@@ -155,6 +178,9 @@ pub fn validate(
     let mut rows: Vec<Option<Downstream>> = vec![None; datasets.len()];
     let mut pending = Vec::new();
     for (i, d) in datasets.iter().enumerate() {
+        if only.is_some_and(|n| !n.contains(&d.name)) {
+            continue;
+        }
         let Some(tasks) = crate::corpus::recorded_tasks(Path::new(&d.path))? else {
             continue;
         };
