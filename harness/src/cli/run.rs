@@ -149,6 +149,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         (preset.seed_base, preset.eval_seed)
     };
+    // Where the report's downstream values (`bench quality --validate`) are looked up.
+    let validation_grid = Some(engine::validate::full_grid(&preset)?);
     let req = RunRequest {
         preset,
         methods,
@@ -161,6 +163,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         record,
         stop_early,
         command: std::env::args().collect::<Vec<_>>().join(" "),
+        validation_grid,
     };
     let bars = Bars::new();
     let outcome = engine::run(&Context::new(&root, exec.as_ref(), &bars), &req, &plan)?;

@@ -140,6 +140,9 @@ pub struct RunRequest {
     pub record: u64,
     pub stop_early: Option<StopEarly>,
     pub command: String,
+    /// The grid `bench quality --validate`'s downstream values are looked up on
+    /// ([`validate::full_grid`]); None: quality.json carries none.
+    pub validation_grid: Option<EvalGrid>,
 }
 
 /// The scaling fit `bench theory scaling` measured on the preset's corpus, if there is a usable

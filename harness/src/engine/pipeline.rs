@@ -157,21 +157,22 @@ fn quality_stage(
     let mut table = quality_table(cx, &req.preset, prepared).context("quality")?;
     // Downstream values `bench quality --validate` cached for these datasets (none is computed
     // here), for the report's validity table.
-    let grid = super::validate::full_grid(&req.preset).context("validate")?;
-    table.downstream = super::validate::validate(
-        cx,
-        &req.preset,
-        &table.datasets,
-        &prepared.heldout,
-        &grid,
-        super::validate::Ask {
-            trials: req.preset.trials,
-            compute: false,
-            only: None,
-        },
-    )
-    .context("validate")?
-    .values();
+    if let Some(grid) = &req.validation_grid {
+        table.downstream = super::validate::validate(
+            cx,
+            &req.preset,
+            &table.datasets,
+            &prepared.heldout,
+            grid,
+            super::validate::Ask {
+                trials: req.preset.trials,
+                compute: false,
+                only: None,
+            },
+        )
+        .context("validate")?
+        .values();
+    }
     results::write_json(&req.out.join(results::QUALITY_FILE), &table.rows())?;
     info(
         cx,

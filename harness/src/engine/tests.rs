@@ -232,6 +232,7 @@ fn fixture(methods: &[&str], trials: u64) -> Fixture {
         record: 0,
         stop_early: None,
         command: "test".into(),
+        validation_grid: None,
     };
     Fixture {
         _tmp: tmp,
