@@ -154,7 +154,25 @@ fn quality_stage(
     prepared: &Prepared,
 ) -> anyhow::Result<QualityTable> {
     let t = Instant::now();
-    let table = quality_table(cx, &req.preset, prepared).context("quality")?;
+    let mut table = quality_table(cx, &req.preset, prepared).context("quality")?;
+    // Downstream values `bench quality --validate` cached for these datasets (none is computed
+    // here), for the report's validity table.
+    if let Some(grid) = &req.validation_grid {
+        table.downstream = super::validate::validate(
+            cx,
+            &req.preset,
+            &table.datasets,
+            &prepared.heldout,
+            grid,
+            super::validate::Ask {
+                trials: req.preset.trials,
+                compute: false,
+                only: None,
+            },
+        )
+        .context("validate")?
+        .values();
+    }
     results::write_json(&req.out.join(results::QUALITY_FILE), &table.rows())?;
     info(
         cx,

@@ -11,7 +11,10 @@ use crate::stats::validity::{
     agreement, confusion, Correlation, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED,
 };
 
-/// One ground-truth measure of a row (None where unknown).
+/// The downstream row's name (shown only where some dataset has a downstream value).
+const DOWNSTREAM: &str = "downstream success, trained on the dataset alone";
+
+/// One ground-truth measure of a row, as goodness (None where unknown).
 type Measure = fn(&QualityRow) -> Option<f64>;
 
 fn ci(c: Option<Correlation>) -> String {
@@ -28,12 +31,17 @@ pub fn section(rows: &[QualityRow]) -> Section {
         .find_map(|r| r.variant.clone())
         .unwrap_or_else(|| "paper (not recorded)".into());
     let mut s = Section::default();
-    let measures: [(&str, Measure); 3] = [
+    // Each measure's goodness (higher = better by the ground truth): lower tier, label error
+    // and failed share are better, higher downstream success is.
+    let measures: [(&str, Measure); 4] = [
         ("intended tier (1 = best)", |r| {
-            r.intended_tier.map(|t| t as f64)
+            r.intended_tier.map(|t| -(t as f64))
         }),
-        ("label error vs clean expert", |r| r.label_error),
-        ("failed or truncated share of attempts", |r| r.failed_share),
+        ("label error vs clean expert", |r| r.label_error.map(|e| -e)),
+        ("failed or truncated share of attempts", |r| {
+            r.failed_share.map(|f| -f)
+        }),
+        (DOWNSTREAM, |r| r.downstream),
     ];
     let mut t = Table::new(
         format!(
@@ -44,9 +52,12 @@ pub fn section(rows: &[QualityRow]) -> Section {
         &["Ground truth", "Datasets", "Kendall τ-b", "Spearman ρ"],
     );
     for (name, get) in measures {
+        if name == DOWNSTREAM && rows.iter().all(|r| r.downstream.is_none()) {
+            continue;
+        }
         let (q, good): (Vec<f64>, Vec<f64>) = rows
             .iter()
-            .filter_map(|r| Some((r.q, -get(r)?)))
+            .filter_map(|r| Some((r.q, get(r)?)))
             .filter(|(q, g)| q.is_finite() && g.is_finite())
             .unzip();
         let (tau, rho) = agreement(&q, &good);
@@ -58,6 +69,12 @@ pub fn section(rows: &[QualityRow]) -> Section {
         ]);
     }
     s.push_table(&t);
+    if rows.iter().all(|r| r.downstream.is_none()) {
+        s.push_text(
+            "Downstream value (success of a policy trained on each dataset alone): not measured \
+             (`bench quality --validate`).",
+        );
+    }
     let seeds = rows.iter().map(|r| r.q_per_seed.len()).min().unwrap_or(0);
     let per_seed: Vec<Vec<f64>> = (0..seeds)
         .map(|i| rows.iter().map(|r| r.q_per_seed[i]).collect())
@@ -116,7 +133,40 @@ mod tests {
             label_error: Some(err),
             failed_share: None,
             variant: Some("cell-norm".into()),
+            downstream: None,
         }
+    }
+
+    #[test]
+    fn the_downstream_row_is_hand_derived_and_absent_until_measured() {
+        let mut rows: Vec<QualityRow> = [4.0, 3.0, 2.0, 1.0]
+            .iter()
+            .map(|&q| row(q, 1, 1, 0.1))
+            .collect();
+        let s = section(&rows);
+        assert!(!s.md.contains("| downstream success"), "{}", s.md);
+        assert!(s.md.contains(
+            "Downstream value (success of a policy trained on each dataset alone): not measured"
+        ));
+        // q 4 > 3 > 2 > 1 against success 0.5, 0.7, 0.2, 0.1: of the 6 pairs only (0.5, 0.7) is
+        // discordant, τ-b = (5 − 1) / 6 = +0.67; ranks 3, 4, 2, 1 against 4, 3, 2, 1 give
+        // Σd² = 2, ρ = 1 − 6·2 / (4·15) = +0.80.
+        for (r, d) in rows.iter_mut().zip([0.5, 0.7, 0.2, 0.1]) {
+            r.downstream = Some(d);
+        }
+        let s = section(&rows);
+        assert!(
+            s.md.contains("| downstream success, trained on the dataset alone | 4 | +0.67 ["),
+            "{}",
+            s.md
+        );
+        assert!(s.md.contains("| +0.80 ["), "{}", s.md);
+        assert!(!s.md.contains("not measured"), "{}", s.md);
+        // one dataset unmeasured: the row counts the three that are
+        rows[3].downstream = None;
+        assert!(section(&rows)
+            .md
+            .contains("| downstream success, trained on the dataset alone | 3 |"));
     }
 
     #[test]
