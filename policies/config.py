@@ -9,13 +9,17 @@ from policies.errors import PolicyError
 
 EXECUTIONS = ("first", "temporal_ensemble")
 NORMALIZERS = ("per_embodiment", "pooled")
+# The action heads (policies/models/heads.py): one Gaussian (fixed or learned std) or a mixture of
+# ``model_params.modes`` Gaussians over the action chunk.
+LOSSES = ("mse", "gaussian_nll", "gmm")
+MAX_MODES = 64
 
 
 @dataclass
 class TrainConfig:
     model: str = "mlp"  # registered name or "module:Class"
     model_params: dict[str, Any] = field(default_factory=dict)
-    loss: str = "mse"  # "mse" | "gaussian_nll"
+    loss: str = "mse"  # "mse" | "gaussian_nll" | "gmm" (model_params.modes, default 5)
     history: int = 1  # observation history length (transformer: e.g. 4)
     chunk: int = 1  # action chunk length
     batch_size: int = 256  # used by the bare loop and the quality proxy (Rust sets |B| itself)
@@ -100,6 +104,14 @@ class TrainConfig:
                           "expected an integer >= 1 or a non-empty list of them")
         if not isinstance(self.model_params, dict):
             raise bad("model_params", "expected a table/dict")
+        if self.loss not in LOSSES:
+            raise bad("loss", f"expected one of {', '.join(LOSSES)}")
+        if self.model in ("mlp", "transformer") and "modes" in self.model_params:
+            modes = self.model_params["modes"]
+            if self.loss != "gmm":
+                raise bad("model_params", f"modes = {modes!r} only with loss = \"gmm\"")
+            if isinstance(modes, bool) or not isinstance(modes, int) or not 1 <= modes <= MAX_MODES:
+                raise bad("model_params", f"modes = {modes!r}: expected an integer 1..{MAX_MODES}")
 
     def episode_caps(self, n_datasets: int) -> list[int] | None:
         """``max_episodes_per_dataset`` as one cap per dataset (None = no subset)."""

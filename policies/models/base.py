@@ -23,9 +23,9 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import torch
 
+from policies.config import LOSSES
 from policies.errors import PolicyError
 
-LOSSES = ("mse", "gaussian_nll")
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 
 
@@ -47,7 +47,11 @@ class ModelSpec:
 
     @property
     def out_dim(self) -> int:
-        """Network output width: C*A means, plus C*A log-stds for the Gaussian NLL."""
+        """Network output width: C*A means, plus C*A log-stds for the Gaussian NLL (``gmm``: the
+        head's ``width``, which depends on the number of modes, ``policies.models.heads``)."""
+        if self.loss == "gmm":
+            raise PolicyError("ModelSpec.out_dim: a gmm head's width depends on its modes "
+                              "(policies.models.heads.make_head)")
         n = self.chunk * self.action_dim
         return 2 * n if self.loss == "gaussian_nll" else n
 

@@ -9,24 +9,30 @@ import numpy as np
 import torch
 from torch import nn
 
-from policies.models.base import ModelSpec, bc_loss, mean_action
+from policies.models.base import ModelSpec
+from policies.models.heads import make_head
 from policies.registry import register
 
 
 @register("mlp")
 class MLPPolicy(nn.Module):
-    """``obs_dim * history + n_tasks -> hidden... -> out_dim`` with ReLU (default 256, 256)."""
+    """``obs_dim * history + n_tasks -> hidden... -> head width`` with ReLU (default 256, 256);
+    the head (``spec.loss``; ``modes`` with ``gmm``) is ``policies.models.heads``."""
 
-    def __init__(self, spec: ModelSpec, hidden: list[int] | None = None, **unused: Any) -> None:
+    def __init__(
+        self, spec: ModelSpec, hidden: list[int] | None = None, modes: int | None = None,
+        **unused: Any,
+    ) -> None:
         super().__init__()
         if unused:
             raise TypeError(f"mlp: unknown parameter(s) {sorted(unused)}")
         self.spec = spec
+        self.action_head = make_head(spec, modes)
         widths = [spec.obs_dim * spec.history + spec.n_tasks, *(hidden or [256, 256])]
         layers: list[nn.Module] = []
         for a, b in zip(widths[:-1], widths[1:], strict=True):
             layers += [nn.Linear(a, b), nn.ReLU()]
-        layers.append(nn.Linear(widths[-1], spec.out_dim))
+        layers.append(nn.Linear(widths[-1], self.action_head.width))
         self.net = nn.Sequential(*layers)
 
     def forward(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -35,12 +41,12 @@ class MLPPolicy(nn.Module):
         return self.net(torch.cat([obs, task], dim=1))
 
     def loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        return bc_loss(self(batch), batch["action"], self.spec)
+        return self.action_head.loss(self(batch), batch["action"])
 
     @torch.no_grad()
     def act(self, batch: dict[str, torch.Tensor]) -> np.ndarray:
         if self.training:
-            return mean_action(self(batch), self.spec)
+            return self.action_head.action(self(batch))
         # Evaluation (one observation per call): the same layers in numpy. torch's per-call
         # overhead made the forward ~0.6 ms against ~0.2 ms here (one thread, 512x3 MLP).
         obs = batch["obs"].numpy().reshape(batch["obs"].shape[0], -1)
@@ -50,9 +56,7 @@ class MLPPolicy(nn.Module):
             x = x @ w + b
             if i < len(layers) - 1:
                 np.maximum(x, 0.0, out=x)
-        s = self.spec
-        mu = x[:, : s.chunk * s.action_dim]
-        return (mu.reshape(-1, s.chunk, s.action_dim) if s.chunk > 1 else mu).astype(np.float32)
+        return self.action_head.action_np(x)
 
     def _numpy_layers(self) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray]:
         """float32 copies (weight transposed, bias) of the linear layers and the task one-hot

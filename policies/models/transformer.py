@@ -8,7 +8,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from policies.models.base import ModelSpec, bc_loss, mean_action
+from policies.models.base import ModelSpec
+from policies.models.heads import make_head
 from policies.registry import register
 
 
@@ -16,7 +17,8 @@ from policies.registry import register
 class TransformerPolicy(nn.Module):
     """Tokens: one per history step, ``Linear(obs) + position + task embedding``; a pre-norm
     Transformer encoder (``layers`` x ``heads``, width ``d_model``); the last token's output is
-    mapped to the action (chunk)."""
+    mapped to the action (chunk) by the head (``spec.loss``; ``modes`` with ``gmm``:
+    ``policies.models.heads``)."""
 
     def __init__(
         self,
@@ -26,12 +28,14 @@ class TransformerPolicy(nn.Module):
         heads: int = 4,
         ff: int = 256,
         dropout: float = 0.0,
+        modes: int | None = None,
         **unused: Any,
     ) -> None:
         super().__init__()
         if unused:
             raise TypeError(f"transformer: unknown parameter(s) {sorted(unused)}")
         self.spec = spec
+        self.action_head = make_head(spec, modes)
         self.embed = nn.Linear(spec.obs_dim, d_model)
         self.pos = nn.Parameter(torch.zeros(spec.history, d_model))
         nn.init.normal_(self.pos, std=0.02)
@@ -41,7 +45,7 @@ class TransformerPolicy(nn.Module):
         )
         self.encoder = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
         self.norm = nn.LayerNorm(d_model)
-        self.head = nn.Linear(d_model, spec.out_dim)
+        self.head = nn.Linear(d_model, self.action_head.width)
 
     def forward(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         obs = batch["obs"]
@@ -52,8 +56,8 @@ class TransformerPolicy(nn.Module):
         return self.head(self.norm(x[:, -1]))
 
     def loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        return bc_loss(self(batch), batch["action"], self.spec)
+        return self.action_head.loss(self(batch), batch["action"])
 
     @torch.no_grad()
     def act(self, batch: dict[str, torch.Tensor]) -> np.ndarray:
-        return mean_action(self(batch), self.spec)
+        return self.action_head.action(self(batch))
