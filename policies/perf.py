@@ -82,6 +82,27 @@ def trainer_loop(
     return steps / (time.perf_counter() - t0)
 
 
+def act_ms(config: dict[str, Any], paths: list[str], calls: int, warmup: int = 50) -> float:
+    """Milliseconds per control step of the evaluation policy (``Trainer.policy().act``: the
+    normaliser, the history, the model's evaluation forward and the chunk execution), on the
+    datasets' own observations in order, one episode's reset first; the weights are the fresh
+    trainer's (the cost does not depend on them)."""
+    tr = Trainer(config, paths)
+    pol = tr.policy()
+    pol.reset(task=tr.tasks[0], embodiment="Panda")
+    obs = tr.data.obs.numpy()
+    rows = np.arange(warmup + calls) % obs.shape[0]
+    # observations are stored normalised; act takes raw states (the pooled row's units)
+    row = np.full(rows.size, tr.normalizer.row(""), np.int64)
+    states = tr.normalizer.denormalize_obs(obs[rows].astype(np.float64), row)
+    for i in range(warmup):
+        pol.act(states[i])
+    t0 = time.perf_counter()
+    for i in range(warmup, warmup + calls):
+        pol.act(states[i])
+    return 1e3 * (time.perf_counter() - t0) / calls
+
+
 class PolicyController:
     """A ``policies.export.Policy`` behind the envs controller interface (``reset(obs, seed)``,
     ``act(obs)``), as the Rust ``PolicyController`` drives it: the bare-loop side of
@@ -101,20 +122,33 @@ def main() -> None:
     import argparse
     import json
 
-    p = argparse.ArgumentParser(description="training steps/s: bare loop vs Trainer.step")
+    p = argparse.ArgumentParser(description="training steps/s: bare loop vs Trainer.step; "
+                                "with --act-calls also ms per control step")
     p.add_argument("paths", nargs="+")
     p.add_argument("--steps", type=int, default=500)
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--config", default="{}", help="training config as JSON")
+    p.add_argument("--config", action="append",
+                   help="training config as JSON (repeat to compare configs side by side, "
+                        "interleaved; default {})")
+    p.add_argument("--act-calls", type=int, default=0,
+                   help="> 0: also time this many evaluation policy steps (act_ms)")
     a = p.parse_args()
-    cfg = json.loads(a.config)
-    bare, trainer = [], []
-    for _ in range(a.repeats):  # interleaved, so load changes hit both alike
-        bare.append(bare_loop(cfg, a.paths, a.steps))
-        trainer.append(trainer_loop(cfg, a.paths, a.steps))
-    print(json.dumps({"bare_steps_per_s": float(np.median(bare)),
-                      "trainer_steps_per_s": float(np.median(trainer)),
-                      "bare_all": bare, "trainer_all": trainer}))
+    cfgs = [json.loads(c) for c in a.config or ["{}"]]
+    res: list[dict[str, list[float]]] = [{"bare": [], "trainer": [], "act_ms": []} for _ in cfgs]
+    for _ in range(a.repeats):  # interleaved, so load changes hit every config alike
+        for cfg, r in zip(cfgs, res, strict=True):
+            r["bare"].append(bare_loop(cfg, a.paths, a.steps))
+            r["trainer"].append(trainer_loop(cfg, a.paths, a.steps))
+            if a.act_calls > 0:
+                r["act_ms"].append(act_ms(cfg, a.paths, a.act_calls))
+    for cfg, r in zip(cfgs, res, strict=True):
+        out: dict[str, Any] = {"config": cfg,
+                               "bare_steps_per_s": float(np.median(r["bare"])),
+                               "trainer_steps_per_s": float(np.median(r["trainer"])),
+                               "bare_all": r["bare"], "trainer_all": r["trainer"]}
+        if r["act_ms"]:
+            out |= {"act_ms": float(np.median(r["act_ms"])), "act_ms_all": r["act_ms"]}
+        print(json.dumps(out))
 
 
 if __name__ == "__main__":

@@ -24,3 +24,12 @@ def test_bare_loop_with_counts_draws_each_datasets_rows(corpus: dict[str, str]) 
     assert bare_loop(cfg, paths, 3, warmup=0, counts=[5, 3]) > 0
     with pytest.raises(PolicyError, match="1 counts for 2 datasets"):
         bare_loop(cfg, paths, 3, counts=[8])
+
+
+def test_act_ms_times_the_evaluation_policy_of_each_head(corpus: dict[str, str]) -> None:
+    from policies.perf import act_ms
+
+    for extra in ({}, {"loss": "gmm", "model_params": {"hidden": [32], "modes": 3}}):
+        cfg = {"history": 2, "chunk": 4, "execution": "temporal_ensemble", **extra}
+        ms = act_ms(cfg, [corpus["clean"]], calls=20, warmup=2)
+        assert 0.0 < ms < 1e3
