@@ -19,6 +19,10 @@ from policies.errors import PolicyError
 from policies.trainer import Trainer
 
 WARMUP_STEPS = 10
+# "wall" (time.perf_counter, what `bench perf` reports) or "cpu" (time.process_time: this
+# process's CPU seconds, torch at one thread, less sensitive to other processes on a loaded
+# machine)
+CLOCKS = {"wall": time.perf_counter, "cpu": time.process_time}
 
 
 def bare_loop(
@@ -27,6 +31,7 @@ def bare_loop(
     steps: int,
     warmup: int = WARMUP_STEPS,
     counts: list[int] | None = None,
+    clock: str = "wall",
 ) -> float:
     """Steps per second of a bare torch training loop (after ``warmup`` untimed steps). Rows are
     uniform over all frames, or with ``counts`` (one per dataset) ``counts[k]`` uniform rows of
@@ -54,14 +59,16 @@ def bare_loop(
 
     for _ in range(warmup):
         one()
-    t0 = time.perf_counter()
+    now = CLOCKS[clock]
+    t0 = now()
     for _ in range(steps):
         one()
-    return steps / (time.perf_counter() - t0)
+    return steps / (now() - t0)
 
 
 def trainer_loop(
-    config: dict[str, Any], paths: list[str], steps: int, warmup: int = WARMUP_STEPS
+    config: dict[str, Any], paths: list[str], steps: int, warmup: int = WARMUP_STEPS,
+    clock: str = "wall",
 ) -> float:
     """Steps per second of ``Trainer.step`` with per-dataset numpy index arrays (after ``warmup``
     untimed steps)."""
@@ -76,13 +83,16 @@ def trainer_loop(
 
     for _ in range(warmup):
         tr.step(draw())
-    t0 = time.perf_counter()
+    now = CLOCKS[clock]
+    t0 = now()
     for _ in range(steps):
         tr.step(draw())
-    return steps / (time.perf_counter() - t0)
+    return steps / (now() - t0)
 
 
-def act_ms(config: dict[str, Any], paths: list[str], calls: int, warmup: int = 50) -> float:
+def act_ms(
+    config: dict[str, Any], paths: list[str], calls: int, warmup: int = 50, clock: str = "wall"
+) -> float:
     """Milliseconds per control step of the evaluation policy (``Trainer.policy().act``: the
     normaliser, the history, the model's evaluation forward and the chunk execution), on the
     datasets' own observations in order, one episode's reset first; the weights are the fresh
@@ -97,10 +107,11 @@ def act_ms(config: dict[str, Any], paths: list[str], calls: int, warmup: int = 5
     states = tr.normalizer.denormalize_obs(obs[rows].astype(np.float64), row)
     for i in range(warmup):
         pol.act(states[i])
-    t0 = time.perf_counter()
+    now = CLOCKS[clock]
+    t0 = now()
     for i in range(warmup, warmup + calls):
         pol.act(states[i])
-    return 1e3 * (time.perf_counter() - t0) / calls
+    return 1e3 * (now() - t0) / calls
 
 
 class PolicyController:
@@ -132,17 +143,18 @@ def main() -> None:
                         "interleaved; default {})")
     p.add_argument("--act-calls", type=int, default=0,
                    help="> 0: also time this many evaluation policy steps (act_ms)")
+    p.add_argument("--clock", choices=sorted(CLOCKS), default="wall")
     a = p.parse_args()
     cfgs = [json.loads(c) for c in a.config or ["{}"]]
     res: list[dict[str, list[float]]] = [{"bare": [], "trainer": [], "act_ms": []} for _ in cfgs]
     for _ in range(a.repeats):  # interleaved, so load changes hit every config alike
         for cfg, r in zip(cfgs, res, strict=True):
-            r["bare"].append(bare_loop(cfg, a.paths, a.steps))
-            r["trainer"].append(trainer_loop(cfg, a.paths, a.steps))
+            r["bare"].append(bare_loop(cfg, a.paths, a.steps, clock=a.clock))
+            r["trainer"].append(trainer_loop(cfg, a.paths, a.steps, clock=a.clock))
             if a.act_calls > 0:
-                r["act_ms"].append(act_ms(cfg, a.paths, a.act_calls))
+                r["act_ms"].append(act_ms(cfg, a.paths, a.act_calls, clock=a.clock))
     for cfg, r in zip(cfgs, res, strict=True):
-        out: dict[str, Any] = {"config": cfg,
+        out: dict[str, Any] = {"config": cfg, "clock": a.clock,
                                "bare_steps_per_s": float(np.median(r["bare"])),
                                "trainer_steps_per_s": float(np.median(r["trainer"])),
                                "bare_all": r["bare"], "trainer_all": r["trainer"]}

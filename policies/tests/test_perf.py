@@ -29,7 +29,7 @@ def test_bare_loop_with_counts_draws_each_datasets_rows(corpus: dict[str, str]) 
 def test_act_ms_times_the_evaluation_policy_of_each_head(corpus: dict[str, str]) -> None:
     from policies.perf import act_ms
 
-    for extra in ({}, {"loss": "gmm", "model_params": {"hidden": [32], "modes": 3}}):
+    for extra, clock in (({}, "wall"), ({"loss": "gmm", "model_params": {"modes": 3}}, "cpu")):
         cfg = {"history": 2, "chunk": 4, "execution": "temporal_ensemble", **extra}
-        ms = act_ms(cfg, [corpus["clean"]], calls=20, warmup=2)
+        ms = act_ms(cfg, [corpus["clean"]], calls=20, warmup=2, clock=clock)
         assert 0.0 < ms < 1e3
