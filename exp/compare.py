@@ -32,8 +32,10 @@ def main() -> None:
     base, new = load(sys.argv[1]), load(sys.argv[2])
     common = sorted(set(base) & set(new))
     cells = sorted({(t, e) for t, e, _ in common})
-    print("| cell | base | new | discordant base:new | exact p | base failures by stage "
-          "| new failures by stage |")
+    print(
+        "| cell | base | new | discordant base:new | exact p | base failures by stage "
+        "| new failures by stage |"
+    )
     print("|---|---|---|---|---|---|---|")
     for t, e in cells:
         keys = [k for k in common if k[:2] == (t, e)]
@@ -43,8 +45,10 @@ def main() -> None:
         sb = sum(base[k]["success"] for k in keys)
         sn = sum(new[k]["success"] for k in keys)
         n = len(keys)
-        print(f"| {t} {e} | {sb}/{n} | {sn}/{n} | {b}:{c} | {p:.3g} "
-              f"| {stages([base[k] for k in keys])} | {stages([new[k] for k in keys])} |")
+        print(
+            f"| {t} {e} | {sb}/{n} | {sn}/{n} | {b}:{c} | {p:.3g} "
+            f"| {stages([base[k] for k in keys])} | {stages([new[k] for k in keys])} |"
+        )
 
 
 if __name__ == "__main__":
