@@ -20,7 +20,12 @@ from scipy.stats import binomtest
 
 def load(path: str) -> dict[tuple[str, str, int], dict]:
     rows = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
-    return {(r["task"], r["embodiment"], r["trial_seed"]): r for r in rows}
+    # a trial with an infrastructure fault is not counted (bench redoes it on a rerun)
+    return {
+        (r["task"], r["embodiment"], r["trial_seed"]): r
+        for r in rows
+        if not r.get("fault") and not r.get("error")
+    }
 
 
 def stages(rows: list[dict]) -> str:
