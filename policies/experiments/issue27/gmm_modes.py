@@ -1,6 +1,6 @@
 """How the trained GMM head uses its modes on its own training frames (issue 27 diagnosis).
 
-    .venv/bin/python exp/gmm_modes.py POLICY.pt DATASET...
+    .venv/bin/python policies/experiments/issue27/gmm_modes.py POLICY.pt DATASET...
 
 Per dataset: the mean weight of the most likely mode, the share of frames whose top mode has
 weight < 0.9, the modes ever chosen, and, on each episode's first frame (where the choice of

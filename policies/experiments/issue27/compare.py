@@ -1,6 +1,6 @@
 """Paired comparison of two `bench run` trial logs on their common episodes (issue 27).
 
-    .venv/bin/python exp/compare.py BASE/trials.jsonl NEW/trials.jsonl
+    .venv/bin/python policies/experiments/issue27/compare.py BASE/trials.jsonl NEW/trials.jsonl
 
 Per cell (task, robot): successes of each on the trials whose trial_seed both logs hold, the
 discordant pairs (base only / new only) and the exact two-sided sign test on them (McNemar's
