@@ -120,6 +120,19 @@ fn downstream(d: &Dataset, plan: &EvalGrid, trials: &[TrialRecord], cached: bool
     }
 }
 
+/// `preset` with its `[quality]` section fixed: the proxy's settings decide q, which a policy
+/// trained on one dataset alone never reads.
+fn proxy_blind(preset: &Preset) -> Preset {
+    let mut p = preset.clone();
+    p.quality = crate::presets::QualityPreset {
+        steps: 0,
+        seeds: 0,
+        model: String::new(),
+        variant: String::new(),
+    };
+    p
+}
+
 /// One dataset to validate: its cells, training unit and cache key.
 struct Unit {
     index: usize,
@@ -173,6 +186,7 @@ pub fn validate(
     let max_steps = (preset.max_steps > 0).then_some(preset.max_steps);
     // β does not enter a uniform mixture; a fixed one keeps the key off the scaling fit.
     let strategy = strategy_config(preset, crate::theory::check::PAPER_BETA);
+    let keyed = proxy_blind(preset);
     let vocab: Vec<String> = grid.task_text.values().cloned().collect();
     let base = cache_root(cx.root);
     let mut rows: Vec<Option<Downstream>> = vec![None; datasets.len()];
@@ -188,19 +202,29 @@ pub fn validate(
         if plan.pairs.is_empty() {
             continue;
         }
+        // A uniform mixture over one dataset never reads its q, so the job carries a fixed
+        // q = 1 and the key a fixed [quality] section: the downstream value stays cached when
+        // the proxy (its variant, steps or seeds) changes.
+        let mut unscored = d.clone();
+        unscored.scores = Some(crate::corpus::Scores {
+            q: 1.0,
+            q_per_seed: vec![1.0],
+            heldout_loss: 1.0,
+            tier: 1,
+        });
         let mut job = train_job(
-            preset,
+            &keyed,
             METHOD,
             seed,
             &strategy,
-            std::slice::from_ref(d),
+            std::slice::from_ref(&unscored),
             heldout,
             &vocab,
             Path::new(""),
         );
         let keyer = Keyer::new(
             cx.root,
-            preset,
+            &keyed,
             std::slice::from_ref(&d.path),
             heldout,
             &plan,

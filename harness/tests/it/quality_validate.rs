@@ -169,6 +169,23 @@ fn validate_measures_each_dataset_once_resumes_and_rereads_its_cache() {
     );
     assert_eq!(again.matches("| cache |").count(), DATASETS, "{again}");
 
+    // Another proxy (variant and seeds): q changes, the downstream values stay cached (a policy
+    // trained on one dataset alone never reads q).
+    let other = tmp.path().join("other-proxy.toml");
+    let text = small_preset("validate-test", 2, "[]", 25).replace(
+        "seeds = 1\nmodel = \"mlp\"",
+        "seeds = 2\nmodel = \"mlp\"\nvariant = \"covered\"",
+    );
+    assert!(text.contains("variant = \"covered\""), "{text}");
+    std::fs::write(&other, text).unwrap();
+    let (proxied, _) = run(&cache, &other);
+    assert!(proxied.contains("proxy variant 'covered'"), "{proxied}");
+    assert_eq!(downstream_rows(&proxied), rows);
+    assert!(
+        proxied.contains("0 policies trained, 0 trials run"),
+        "{proxied}"
+    );
+
     // A tampered entry (an outcome flipped): named, moved aside, stored again from the trial log
     // with the same values, nothing trained or run.
     let entry = &entries(&cache)[0];
