@@ -33,6 +33,7 @@ from policies.data import Batch, FrameData, load_frames, split_mask, subset_mask
 from policies.errors import PolicyError
 from policies.export import Policy, save_policy
 from policies.files import atomic_torch_save
+from policies.gram import cross_gram, gram
 from policies.models.base import ModelSpec
 from policies.normalize import build_normalizer
 
@@ -147,6 +148,17 @@ class Trainer:
             )
         ]
 
+    def episode_bounds(self) -> list[list[tuple[int, int]]]:
+        """Per dataset (order of dataset_paths), its episodes as (first local frame, frames),
+        in order: they tile the local index space of ``step`` (episodes are contiguous rows)."""
+        out = []
+        for k in range(len(self.paths)):
+            lo, hi = int(self.data.offsets[k]), int(self.data.offsets[k + 1])
+            starts = np.unique(self.data.ep_start[lo:hi].numpy()) - lo
+            ends = np.r_[starts[1:], hi - lo]
+            out.append([(int(a), int(b - a)) for a, b in zip(starts, ends, strict=True)])
+        return out
+
     def group_sizes(self) -> list[int]:
         return [int(r.numel()) for r in self.group_rows]
 
@@ -202,16 +214,32 @@ class Trainer:
 
     # -- gradients and alignment ------------------------------------------------------------
 
+    # Rows per backward pass of ``_flat_grad``: a whole-trajectory alignment batch (128 episodes
+    # of ~150 frames per tier) is taken in chunks so memory stays bounded.
+    grad_chunk: int = 4096
+
     def _flat_grad(
         self, rows: torch.Tensor, data: FrameData | None = None
     ) -> tuple[torch.Tensor, float]:
-        loss = self.model.loss(self._batch(rows, data))
-        grads = torch.autograd.grad(loss, self.params, allow_unused=True)
-        flat = torch.cat([
-            (g if g is not None else torch.zeros_like(p)).reshape(-1)
-            for g, p in zip(grads, self.params, strict=True)
-        ])
-        return flat, float(loss.detach())
+        """(gradient of the mean loss over ``rows``, that mean loss). Over more than
+        ``grad_chunk`` rows, the sum of each chunk's mean-loss gradient times its share of the
+        rows: the same gradient, since every model's loss is a mean over rows."""
+        n = rows.numel()
+        flat = torch.zeros(sum(p.numel() for p in self.params))
+        total = 0.0
+        for s in range(0, n, max(1, self.grad_chunk)):
+            r = rows[s: s + self.grad_chunk]
+            loss = self.model.loss(self._batch(r, data))
+            grads = torch.autograd.grad(loss, self.params, allow_unused=True)
+            part = torch.cat([
+                (g if g is not None else torch.zeros_like(p)).reshape(-1)
+                for g, p in zip(grads, self.params, strict=True)
+            ])
+            if r.numel() == n:
+                return part, float(loss.detach())
+            flat += part * (r.numel() / n)
+            total += float(loss.detach()) * r.numel()
+        return flat, total / max(n, 1)
 
     def per_group_gradients(self, indices_per_group: list[np.ndarray]) -> np.ndarray:
         """[G, P] float32: the gradient of each group's mean loss, flattened over all trainable
@@ -256,13 +284,24 @@ class Trainer:
         self,
         indices_per_group: list[np.ndarray],
         heldout: tuple[list[str], np.ndarray] | None = None,
+        second: list[np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """(M, losses): M, flattened row-major in float64, is the Gram matrix <g_i, g_j> of the
         groups' mean-loss gradients (``per_group_gradients``), with one more row and column when
         ``heldout = (paths, indices)`` gives frames of held-out datasets (indices into their
         concatenated frames, ``frame_count``): the gradient of their mean loss. Every alignment
-        target (Eq. 7's mixture, leave-one-out, held-out) is a function of M. Does not step."""
+        target (Eq. 7's mixture, leave-one-out, held-out) is a function of M. With ``second``
+        (a second, independent index array per group) M is instead the symmetrised cross Gram
+        ``(G_A G_Bᵀ + G_B G_Aᵀ)/2`` of the two batches' gradients (``policies.gram``: unbiased
+        for the true gradients' Gram, the diagonal included; not always PSD); losses are batch
+        A's. Does not step."""
         grads, losses = self._group_grads(indices_per_group)
+        if second is not None:
+            if heldout is not None:
+                raise PolicyError("gradient_gram: a two-batch Gram with a held-out gradient "
+                                  "is not built")
+            grads_b, _ = self._group_grads(second)
+            return cross_gram(grads, grads_b).reshape(-1).numpy(), losses
         if heldout is not None:
             paths, idx = heldout
             data = self.eval_data(list(paths))
@@ -271,8 +310,7 @@ class Trainer:
                 raise PolicyError(f"held-out indices must lie in 0..{data.n_rows - 1}")
             flat, _ = self._flat_grad(t, data)
             grads = torch.cat([grads, flat[None, :]])
-        g64 = grads.to(torch.float64)
-        return (g64 @ g64.T).reshape(-1).numpy(), losses
+        return gram(grads).reshape(-1).numpy(), losses
 
     # -- evaluation -------------------------------------------------------------------------
 

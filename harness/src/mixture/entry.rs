@@ -64,6 +64,12 @@ pub enum Override {
     Eta(f64),
     /// Alignment mini-batches this many times the preset's `alignment_batch`.
     AlignBatch(usize),
+    /// G_k from two independent alignment mini-batches per tier: the symmetrised cross Gram
+    /// (G_A G_Bᵀ + G_B G_Aᵀ)/2, whose every entry (the diagonal too) is unbiased.
+    TwoBatch,
+    /// Each tier's alignment batch is all frames of `alignment_batch` whole episodes (the
+    /// paper's "128 trajectories"), not `alignment_batch` frames.
+    AlignTrajectories,
     /// After each Eq. (7) step, the KL projection onto w*/c <= w <= c w* (w* the
     /// initialisation, c = [`StrategyConfig::anchor_factor`]).
     Anchored,

@@ -193,6 +193,24 @@ pub(crate) const ENTRIES: &[Entry] = &[
         build: Build::PyramidMix(&[Override::AlignBatch(8)]),
     },
     Entry {
+        name: "pyramidmix-two-batch",
+        label: "PyramidMix (two-batch G_k)",
+        about: "issue 29: pyramidmix with G_k from two independent alignment mini-batches per tier (their symmetrised cross Gram: unbiased inner products and squared norms)",
+        table1: false,
+        table2: false,
+        corpus: Corpus::Main,
+        build: Build::PyramidMix(&[Override::TwoBatch]),
+    },
+    Entry {
+        name: "align-trajectories",
+        label: "PyramidMix (trajectory alignment batch)",
+        about: "issue 29: pyramidmix with each tier's alignment batch all frames of alignment_batch whole episodes (the paper's 128 trajectories), drawn with the training sampler's within-tier shares",
+        table1: false,
+        table2: false,
+        corpus: Corpus::Main,
+        build: Build::PyramidMix(&[Override::AlignTrajectories]),
+    },
+    Entry {
         name: "schedule-tier3",
         label: "Static, then Tier 3 at 78%",
         about: "issue 29 (a), the schedule alone: pyramidmix-static's weights, then from 78% of training (the median step Eq. 7 passed 0.95 in the full runs) all mass on Tier 3, the tier it collapsed onto",
@@ -249,6 +267,8 @@ pub const ISSUE29_VARIANTS: &[&str] = &[
     "eta-0.01",
     "eta-0.03",
     "align-8x",
+    "pyramidmix-two-batch",
+    "align-trajectories",
     "schedule-tier3",
     "schedule-quality-filter",
     "schedule-tasks-tier3",
@@ -699,6 +719,16 @@ pub trait Strategy: Send {
     /// a variant says otherwise).
     fn alignment_batch_factor(&self) -> usize {
         1
+    }
+    /// G_k from two independent alignment mini-batches per tier: the trainer returns their
+    /// symmetrised cross Gram instead of one batch's Gram (false unless a variant says so).
+    fn two_batch_alignment(&self) -> bool {
+        false
+    }
+    /// Each tier's alignment batch is all frames of `alignment_batch` whole episodes instead of
+    /// `alignment_batch` frames (false unless a variant says so).
+    fn alignment_trajectories(&self) -> bool {
+        false
     }
 }
 

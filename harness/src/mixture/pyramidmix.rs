@@ -41,6 +41,8 @@ impl PyramidMix {
                 Override::Anchored => s.anchor = Some(cfg.anchor_factor),
                 Override::Eta(e) => s.eta = e,
                 Override::AlignBatch(f) => s.align_factor = f.max(1),
+                Override::TwoBatch => s.two_batch = true,
+                Override::AlignTrajectories => s.trajectories = true,
             }
         }
         s
@@ -84,6 +86,10 @@ pub(crate) struct PyramidMix {
     pub anchor: Option<f64>,
     /// The alignment mini-batch as a multiple of the preset's `alignment_batch`.
     pub align_factor: usize,
+    /// G_k from two independent alignment batches per tier (their cross Gram).
+    pub two_batch: bool,
+    /// Alignment batches of whole episodes (`alignment_batch` of them per tier).
+    pub trajectories: bool,
 }
 
 impl PyramidMix {
@@ -104,6 +110,8 @@ impl PyramidMix {
             target: AlignmentTarget::Mixture,
             anchor: None,
             align_factor: 1,
+            two_batch: false,
+            trajectories: false,
         }
     }
 }
@@ -186,5 +194,13 @@ impl Strategy for PyramidMix {
 
     fn alignment_batch_factor(&self) -> usize {
         self.align_factor
+    }
+
+    fn two_batch_alignment(&self) -> bool {
+        self.two_batch
+    }
+
+    fn alignment_trajectories(&self) -> bool {
+        self.trajectories
     }
 }

@@ -107,6 +107,30 @@ impl Gram {
         Gram::new(m, h)
     }
 
+    /// The symmetrised cross Gram M = (G_A G_Bᵀ + G_B G_Aᵀ)/2 of two independent alignment
+    /// mini-batches per tier (row-major K × K, the trainer's two-batch `gradient_gram`):
+    /// M_ij = (⟨g_i^A, g_j^B⟩ + ⟨g_i^B, g_j^A⟩)/2. Because the batches' noises are independent
+    /// with mean zero, E[M] is the Gram of the true mean gradients, the diagonal included (a
+    /// one-batch |g_k|² is biased up by tr(Cov)/n). M itself need not be positive
+    /// semi-definite (⟨g_k^A, g_k^B⟩ ≤ 0 where noise dominates), so no such check: only
+    /// finiteness and symmetry. [`alignments`] gives G_k = 0 where a squared norm (M_kk or
+    /// |Σ w_j g_j|²) is ≤ 0, and [`Gram::norms`] gives |g_k| = 0 where M_kk ≤ 0.
+    pub fn from_cross_flat(k: usize, flat: &[f64]) -> Result<Gram> {
+        let g = Gram::from_flat(k, flat, false)?;
+        for i in 0..k {
+            for j in 0..i {
+                let (a, b) = (g.tiers[i][j], g.tiers[j][i]);
+                if (a - b).abs() > 1e-9 * (1.0 + a.abs().max(b.abs())) {
+                    return Err(BenchError::invalid(
+                        "gradient gram",
+                        format!("cross Gram not symmetric: M[{i}][{j}] = {a}, M[{j}][{i}] = {b}"),
+                    ));
+                }
+            }
+        }
+        Ok(g)
+    }
+
     /// Synthetic gradients: norms |g_k|, every pair at cosine `cosine`, and optionally a unit
     /// held-out gradient at cosine `heldout[k]` to tier k. Errors if no vectors have these
     /// cosines (the matrix is not positive semi-definite).
@@ -222,6 +246,9 @@ fn positive_semidefinite(m: &[Vec<f64>]) -> bool {
     true
 }
 
+/// ⟨a, b⟩ / (|a| |b|) clipped to [−1, 1] from the inner product and the squared norms; 0 when
+/// either squared norm is ≤ 0 (a zero gradient, or a cross-Gram estimate that noise has pushed
+/// to or below 0: no direction to align with).
 fn cosine(dot: f64, n2a: f64, n2b: f64) -> f64 {
     if n2a > 0.0 && n2b > 0.0 {
         (dot / (n2a.sqrt() * n2b.sqrt())).clamp(-1.0, 1.0)
@@ -593,6 +620,70 @@ mod tests {
         assert!(Gram::equicorrelated(&[1.0; 3], -0.9, None).is_err());
         // Unit vectors at 0.99 to one another cannot be at -0.99 and 0.99 to a fourth.
         assert!(Gram::equicorrelated(&[1.0, 1.0], 0.99, Some(&[0.99, -0.99])).is_err());
+    }
+
+    #[test]
+    fn cross_gram_accepts_a_non_psd_matrix_and_gives_hand_computed_cosines() {
+        // M_11 = -1: no vectors have this Gram (not PSD), as a cross Gram can be.
+        let flat = [4.0, 2.0, 1.0, 2.0, -1.0, 3.0, 1.0, 3.0, 9.0];
+        let rows: Vec<Vec<f64>> = flat.chunks(3).map(<[f64]>::to_vec).collect();
+        assert!(!positive_semidefinite(&rows));
+        let g = Gram::from_cross_flat(3, &flat).unwrap();
+        assert_eq!(g.norms(), vec![2.0, 0.0, 3.0]);
+        // By hand, w = (0.5, 0.3, 0.2): <g_k, g> = sum_j w_j M_kj = 2.8, 1.3, 3.2;
+        // |g|^2 = sum_k w_k <g_k, g> = 1.4 + 0.39 + 0.64 = 2.43.
+        let got = alignments(&g, &[0.5, 0.3, 0.2], AlignmentTarget::Mixture).unwrap();
+        let want = [
+            2.8 / (2.0 * 2.43f64.sqrt()),
+            0.0,
+            3.2 / (3.0 * 2.43f64.sqrt()),
+        ];
+        for k in 0..3 {
+            assert!(
+                close(got[k], want[k], 1e-12),
+                "{k}: {} vs {}",
+                got[k],
+                want[k]
+            );
+        }
+        // |g|^2 = 0.25 (1 - 2 - 2 + 1) = -0.5 <= 0: every G_k is 0.
+        let g = Gram::from_cross_flat(2, &[1.0, -2.0, -2.0, 1.0]).unwrap();
+        let got = alignments(&g, &[0.5, 0.5], AlignmentTarget::Mixture).unwrap();
+        assert_eq!(got, vec![0.0, 0.0]);
+        // A cross Gram is symmetric by construction; an asymmetric one is refused.
+        let e = Gram::from_cross_flat(2, &[1.0, 0.5, 0.4, 1.0]).unwrap_err();
+        assert!(e.to_string().contains("not symmetric"), "{e}");
+    }
+
+    #[test]
+    fn cross_gram_cosines_are_the_two_batch_estimator() {
+        // The K x K cross Gram of two batches gives theory's two_batch_cosines of their 2K x 2K
+        // Gram: the same unbiased numerator and squared norms.
+        let a = [vec![1.0, 0.5, -0.2], vec![0.3, -1.0, 0.4]];
+        let b = [vec![0.8, 0.1, 0.3], vec![-0.2, -0.7, 0.9]];
+        let all: Vec<&Vec<f64>> = a.iter().chain(b.iter()).collect();
+        let big: Vec<f64> = all
+            .iter()
+            .flat_map(|x| all.iter().map(move |y| dot(x, y)))
+            .collect();
+        let cross: Vec<f64> = (0..2)
+            .flat_map(|i| (0..2).map(move |j| (i, j)))
+            .map(|(i, j)| 0.5 * (dot(&a[i], &b[j]) + dot(&b[i], &a[j])))
+            .collect();
+        let w = [0.6, 0.4];
+        let via_cross = alignments(
+            &Gram::from_cross_flat(2, &cross).unwrap(),
+            &w,
+            AlignmentTarget::Mixture,
+        )
+        .unwrap();
+        let via_big = two_batch_cosines(&big, &w).unwrap();
+        for k in 0..2 {
+            assert!(
+                close(via_cross[k], via_big[k], 1e-12),
+                "{via_cross:?} {via_big:?}"
+            );
+        }
     }
 
     #[test]

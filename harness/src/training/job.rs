@@ -1,11 +1,14 @@
 //! One training run in a worker: the Rust scheduler drives `policies.trainer.Trainer` step by
 //! step under a mixture strategy, logs w(t), G_k(t) and the loss, checkpoints atomically and
 //! resumes exactly (batches depend only on (seed, step), never on earlier steps).
-use super::sampler::{batch_counts, draw_indices, step_rng, tier_batch_indices};
+use super::sampler::{
+    batch_counts, check_episodes, draw_indices, step_rng, tier_batch_indices, tier_episode_indices,
+};
 use crate::errors::{BenchError, Result};
 use crate::executor::{Job, WorkerContext};
 use crate::mixture::{
-    registry, AlignmentTarget, Dataset, Mixture, MixtureInput, StrategyConfig, TrainingSignal,
+    registry, AlignmentTarget, Dataset, Mixture, MixtureInput, Strategy, StrategyConfig,
+    TrainingSignal,
 };
 use crate::python::{import, py_err};
 use crate::results::{read_weights, write_weights, WeightKind, WeightRow};
@@ -246,6 +249,17 @@ fn train(py: Python<'_>, job: &TrainJob) -> Result<TrainOutput> {
         .and_then(|v| v.extract())
         .map_err(|e| py_err(py, "trainer.group_sizes", e))?;
     let nonempty = mixture.tiering.nonempty();
+    // Each dataset's episodes in its local frame space, for whole-trajectory alignment batches.
+    let episodes: Option<Vec<Vec<(usize, usize)>>> = if strategy.alignment_trajectories() {
+        let e: Vec<Vec<(usize, usize)>> = trainer
+            .call_method0("episode_bounds")
+            .and_then(|v| v.extract())
+            .map_err(|e| py_err(py, "trainer.episode_bounds", e))?;
+        check_episodes(&e, &sizes)?;
+        Some(e)
+    } else {
+        None
+    };
 
     // Resume from the last checkpoint if there is one.
     let mut start = 0u64;
@@ -328,6 +342,7 @@ fn train(py: Python<'_>, job: &TrainJob) -> Result<TrainOutput> {
                     &nonempty,
                     &group_sizes,
                     &sizes,
+                    episodes.as_deref(),
                     done,
                     &mut rows,
                 )?;
@@ -422,9 +437,63 @@ fn checkpoint(
     crate::paths::write_atomic(&job.state_path(), &bytes)
 }
 
+/// Each non-empty tier's alignment indices (into its concatenated index space), one list of
+/// tiers per batch: one batch, or two independent ones for a two-batch strategy, the second
+/// drawn after the first from the same stream (so the first is the one-batch draw). A batch is
+/// `alignment_batch × factor` frames with the training sampler's within-tier shares, or with
+/// `episodes` (a whole-trajectory strategy) all frames of `alignment_batch` whole episodes.
+pub(crate) fn alignment_batches(
+    strategy: &dyn Strategy,
+    alignment_batch: usize,
+    mixture: &Mixture,
+    nonempty: &[usize],
+    sizes: &[usize],
+    episodes: Option<&[Vec<(usize, usize)>]>,
+    rng: &mut impl rand::Rng,
+) -> Result<Vec<Vec<Vec<i64>>>> {
+    let n_batches = if strategy.two_batch_alignment() { 2 } else { 1 };
+    let mut out = Vec::with_capacity(n_batches);
+    for _ in 0..n_batches {
+        let mut tiers = Vec::with_capacity(nonempty.len());
+        for &t in nonempty {
+            let members = &mixture.tiering.members[t];
+            let idx = match (strategy.alignment_trajectories(), episodes) {
+                (true, Some(eps)) => tier_episode_indices(
+                    members,
+                    &mixture.within_tier,
+                    eps,
+                    sizes,
+                    alignment_batch,
+                    rng,
+                )?,
+                (true, None) => {
+                    return Err(BenchError::invalid(
+                        "alignment batch",
+                        format!(
+                            "{} draws whole episodes but no episode bounds were given",
+                            strategy.name()
+                        ),
+                    ))
+                }
+                (false, _) => tier_batch_indices(
+                    members,
+                    &mixture.within_tier,
+                    sizes,
+                    alignment_batch * strategy.alignment_batch_factor(),
+                    rng,
+                )?,
+            };
+            tiers.push(idx);
+        }
+        out.push(tiers);
+    }
+    Ok(out)
+}
+
 /// Eq. (7) (or remix-dro's) update: the Gram matrix of the per-tier gradients from
-/// `alignment_batch`-sample mini-batches per non-empty tier (plus the held-out split's gradient
-/// for the held-out target); G_k under the strategy's alignment target comes from it.
+/// [`alignment_batches`] per non-empty tier (plus the held-out split's gradient for the
+/// held-out target; with two batches, their symmetrised cross Gram); G_k under the strategy's
+/// alignment target comes from it.
 #[allow(clippy::too_many_arguments)]
 fn online_update(
     py: Python<'_>,
@@ -435,16 +504,12 @@ fn online_update(
     nonempty: &[usize],
     group_sizes: &[usize],
     sizes: &[usize],
+    episodes: Option<&[Vec<(usize, usize)>]>,
     step: u64,
     rows: &mut Vec<WeightRow>,
 ) -> Result<Mixture> {
-    // Each tier's mini-batch with the training batches' within-tier proportions (each dataset
-    // its share of the tier), not frames by dataset size.
-    let mut rng = step_rng(job.seed, "alignment", step);
-    let groups = PyList::empty(py);
     for (j, &t) in nonempty.iter().enumerate() {
-        let members = &mixture.tiering.members[t];
-        let frames: usize = members.iter().map(|&i| sizes[i]).sum();
+        let frames: usize = mixture.tiering.members[t].iter().map(|&i| sizes[i]).sum();
         if group_sizes.get(j) != Some(&frames) {
             return Err(BenchError::invalid(
                 "alignment batch",
@@ -455,17 +520,31 @@ fn online_update(
                 ),
             ));
         }
-        let idx = tier_batch_indices(
-            members,
-            &mixture.within_tier,
-            sizes,
-            job.alignment_batch * strategy.alignment_batch_factor(),
-            &mut rng,
-        )?;
-        groups
-            .append(np_indices(py, idx))
-            .map_err(|e| py_err(py, "alignment indices", e))?;
     }
+    // Each tier's mini-batch with the training batches' within-tier proportions (each dataset
+    // its share of the tier), not frames by dataset size.
+    let mut rng = step_rng(job.seed, "alignment", step);
+    let batches = alignment_batches(
+        &*strategy,
+        job.alignment_batch,
+        mixture,
+        nonempty,
+        sizes,
+        episodes,
+        &mut rng,
+    )?;
+    let to_py = |tiers: Vec<Vec<i64>>| -> Result<Bound<'_, PyList>> {
+        let l = PyList::empty(py);
+        for idx in tiers {
+            l.append(np_indices(py, idx))
+                .map_err(|e| py_err(py, "alignment indices", e))?;
+        }
+        Ok(l)
+    };
+    let mut batches = batches.into_iter();
+    let groups = to_py(batches.next().unwrap_or_default())?;
+    let second = batches.next().map(to_py).transpose()?;
+    let two_batch = second.is_some();
     // The clean held-out split's gradient, for the held-out target only (one more gradient).
     let target = strategy.alignment_target();
     let validation = if target == AlignmentTarget::HeldOut {
@@ -488,15 +567,28 @@ fn online_update(
         None
     };
     let with_heldout = validation.is_some();
+    if two_batch && with_heldout {
+        return Err(BenchError::invalid(
+            "alignment target",
+            format!(
+                "{}: two-batch G_k with the held-out target is not built",
+                job.method
+            ),
+        ));
+    }
     let flat: Vec<f64> = trainer
-        .call_method1("gradient_gram", (groups, validation))
+        .call_method1("gradient_gram", (groups, validation, second))
         .and_then(|v| {
             Ok(v.get_item(0)?
                 .extract::<numpy::PyReadonlyArray1<f64>>()?
                 .to_vec()?)
         })
         .map_err(|e| py_err(py, "trainer.gradient_gram", e))?;
-    let gram = Gram::from_flat(nonempty.len(), &flat, with_heldout)?;
+    let gram = if two_batch {
+        Gram::from_cross_flat(nonempty.len(), &flat)?
+    } else {
+        Gram::from_flat(nonempty.len(), &flat, with_heldout)?
+    };
     // The whole K×K Gram of the tier gradients (the held-out row, if any, left out).
     let dim = nonempty.len() + usize::from(with_heldout);
     let k = mixture.tier_weights.len();
@@ -554,4 +646,94 @@ fn online_update(
         reference_losses: Some(reference_losses),
     };
     strategy.update(mixture, &signal)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Six datasets of unequal qualities (two per tier under K = 3) and their frames.
+    fn corpus() -> (MixtureInput, Vec<usize>) {
+        let ds = (0..6)
+            .map(|i| Dataset {
+                name: format!("d{i}"),
+                quality: 1.0 + i as f64,
+                size: 4,
+                embodiments: vec![format!("r{i}")],
+                tier: None,
+            })
+            .collect();
+        (MixtureInput::new(ds), vec![40, 60, 30, 50, 20, 70])
+    }
+
+    fn draw(
+        method: &str,
+        episodes: Option<&[Vec<(usize, usize)>]>,
+    ) -> (Vec<Vec<Vec<i64>>>, Mixture) {
+        let s = registry::build(method, &StrategyConfig::default()).unwrap();
+        let (input, sizes) = corpus();
+        let m = s.initial_weights(&input).unwrap();
+        let ne = m.tiering.nonempty();
+        let b = alignment_batches(
+            s.as_ref(),
+            16,
+            &m,
+            &ne,
+            &sizes,
+            episodes,
+            &mut step_rng(5, "alignment", 10),
+        )
+        .unwrap();
+        (b, m)
+    }
+
+    #[test]
+    fn the_two_batch_strategy_draws_a_second_independent_batch() {
+        let (one, _) = draw("pyramidmix", None);
+        let (two, _) = draw("pyramidmix-two-batch", None);
+        assert_eq!(one.len(), 1);
+        assert_eq!(two.len(), 2, "two batches per tier");
+        // The first batch is the one-batch draw; the second, from the stream after it, differs.
+        assert_eq!(two[0], one[0]);
+        assert_ne!(two[1], two[0]);
+        for b in &two {
+            assert_eq!(b.len(), 3);
+            assert!(b.iter().all(|t| t.len() == 16));
+        }
+    }
+
+    #[test]
+    fn the_trajectory_strategy_draws_whole_episodes() {
+        // Every dataset in episodes of 10 frames.
+        let (_, sizes) = corpus();
+        let eps: Vec<Vec<(usize, usize)>> = sizes
+            .iter()
+            .map(|&n| (0..n / 10).map(|e| (10 * e, 10)).collect())
+            .collect();
+        let (b, _) = draw("align-trajectories", Some(&eps));
+        assert_eq!(b.len(), 1);
+        for tier in &b[0] {
+            // 16 whole episodes: 160 frames in runs of 10 consecutive indices from a multiple of 10.
+            assert_eq!(tier.len(), 160);
+            for run in tier.chunks(10) {
+                assert_eq!(run[0] % 10, 0);
+                assert!(run.windows(2).all(|w| w[1] == w[0] + 1));
+            }
+        }
+        // Without episode bounds it is an error naming the strategy, not a frame batch.
+        let s = registry::build("align-trajectories", &StrategyConfig::default()).unwrap();
+        let (input, sizes) = corpus();
+        let m = s.initial_weights(&input).unwrap();
+        let e = alignment_batches(
+            s.as_ref(),
+            16,
+            &m,
+            &m.tiering.nonempty(),
+            &sizes,
+            None,
+            &mut step_rng(5, "alignment", 10),
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("align-trajectories"), "{e}");
+    }
 }

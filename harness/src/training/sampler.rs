@@ -128,9 +128,208 @@ pub fn tier_batch_indices(
     Ok(out)
 }
 
+/// Checks one bounds list per dataset: `episodes[i]` are dataset i's episodes as (first local
+/// frame, frames), in order, each non-empty, tiling `0..sizes[i]` exactly (what
+/// `Trainer.episode_bounds` returns).
+pub fn check_episodes(episodes: &[Vec<(usize, usize)>], sizes: &[usize]) -> Result<()> {
+    if episodes.len() != sizes.len() {
+        return Err(BenchError::invalid(
+            "episode bounds",
+            format!("{} lists for {} datasets", episodes.len(), sizes.len()),
+        ));
+    }
+    for (i, (eps, &size)) in episodes.iter().zip(sizes).enumerate() {
+        let mut next = 0usize;
+        for &(start, len) in eps {
+            if start != next || len == 0 {
+                return Err(BenchError::invalid(
+                    "episode bounds",
+                    format!("dataset {i}: episode ({start}, {len}) after frame {next}: episodes must tile the frames in order"),
+                ));
+            }
+            next += len;
+        }
+        if next != size {
+            return Err(BenchError::invalid(
+                "episode bounds",
+                format!("dataset {i}: episodes cover {next} frames, the dataset has {size}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// One tier's alignment batch of whole episodes (issue 29, the paper's "128 trajectories"):
+/// `n_episodes` draws, each picks a member dataset with probability its share of the tier
+/// (`shares`, the mixture's `within_tier` as in [`tier_batch_indices`]; members without
+/// episodes get none, the others renormalised), then one of its episodes uniformly, with
+/// replacement; every frame of each drawn episode goes in. `episodes[i]` are dataset i's
+/// episodes (checked by [`check_episodes`]); returns indices into the tier's concatenated
+/// space (members' frames in ascending order), episode by episode in draw order.
+pub fn tier_episode_indices(
+    members: &[usize],
+    shares: &[f64],
+    episodes: &[Vec<(usize, usize)>],
+    sizes: &[usize],
+    n_episodes: usize,
+    rng: &mut impl Rng,
+) -> Result<Vec<i64>> {
+    let w: Vec<f64> = members
+        .iter()
+        .map(|&i| {
+            if episodes[i].is_empty() {
+                0.0
+            } else {
+                shares[i]
+            }
+        })
+        .collect();
+    let total: f64 = w.iter().sum();
+    if !(total.is_finite() && total > 0.0) {
+        return Err(BenchError::invalid(
+            "alignment batch",
+            format!("tier of datasets {members:?} has no episodes or no share"),
+        ));
+    }
+    let mut offsets = Vec::with_capacity(members.len());
+    let mut offset = 0i64;
+    for &i in members {
+        offsets.push(offset);
+        offset += sizes[i] as i64;
+    }
+    let mut out = Vec::new();
+    for _ in 0..n_episodes {
+        let u = rng.gen::<f64>() * total;
+        let mut cum = 0.0;
+        // The last member with a share takes what rounding leaves above the sum.
+        let mut j = w.iter().rposition(|&x| x > 0.0).unwrap_or(0);
+        for (m, &x) in w.iter().enumerate() {
+            cum += x;
+            if x > 0.0 && u < cum {
+                j = m;
+                break;
+            }
+        }
+        let eps = &episodes[members[j]];
+        let (start, len) = eps[rng.gen_range(0..eps.len())];
+        out.extend((start..start + len).map(|f| f as i64 + offsets[j]));
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn episode_batches_are_whole_episodes_with_the_shares_of_the_tier() {
+        // Tier {0, 2, 3}: dataset 0 has episodes of 3, 5 and 2 frames; 2 of 4 and 4; 3 one of
+        // 7. Shares 0.5 / 0.3 / 0.2 (dataset 1 is another tier's).
+        let episodes = vec![
+            vec![(0, 3), (3, 5), (8, 2)],
+            vec![(0, 6)],
+            vec![(0, 4), (4, 4)],
+            vec![(0, 7)],
+        ];
+        let sizes = [10usize, 6, 8, 7];
+        check_episodes(&episodes, &sizes).unwrap();
+        let members = [0usize, 2, 3];
+        let shares = [0.5, 1.0, 0.3, 0.2];
+        // The tier's episodes as (first, frames) in its concatenated space, and their member.
+        let mut tier_eps = std::collections::BTreeMap::new();
+        let mut off = 0;
+        for (j, &i) in members.iter().enumerate() {
+            for &(s, l) in &episodes[i] {
+                tier_eps.insert(off + s, (l, j));
+            }
+            off += sizes[i];
+        }
+        let (rounds, n) = (4000u64, 16usize);
+        let mut counts = [0f64; 3];
+        for r in 0..rounds {
+            let idx = tier_episode_indices(
+                &members,
+                &shares,
+                &episodes,
+                &sizes,
+                n,
+                &mut step_rng(7, "e", r),
+            )
+            .unwrap();
+            // Walk the batch: every run starts at an episode's first frame and is that whole
+            // episode.
+            let mut pos = 0;
+            let mut drawn = 0;
+            while pos < idx.len() {
+                let first = idx[pos] as usize;
+                let &(len, j) = tier_eps
+                    .get(&first)
+                    .unwrap_or_else(|| panic!("{first} is no episode start"));
+                let run: Vec<i64> = (first..first + len).map(|f| f as i64).collect();
+                assert_eq!(&idx[pos..pos + len], &run[..], "episode at {first} whole");
+                counts[j] += 1.0;
+                pos += len;
+                drawn += 1;
+            }
+            assert_eq!(drawn, n);
+        }
+        // Member counts over all draws are multinomial(rounds n, shares): each within 4 sd.
+        let total = (rounds as usize * n) as f64;
+        for (j, &p) in [0.5, 0.3, 0.2].iter().enumerate() {
+            let sd = (total * p * (1.0 - p)).sqrt();
+            assert!(
+                (counts[j] - total * p).abs() < 4.0 * sd,
+                "member {j}: {} vs {} ± {sd}",
+                counts[j],
+                total * p
+            );
+        }
+        // Deterministic under a fixed rng; another stream differs.
+        let draw = |r: u64| {
+            tier_episode_indices(
+                &members,
+                &shares,
+                &episodes,
+                &sizes,
+                n,
+                &mut step_rng(7, "e", r),
+            )
+            .unwrap()
+        };
+        assert_eq!(draw(3), draw(3));
+        assert_ne!(draw(3), draw(4));
+    }
+
+    #[test]
+    fn episode_bounds_must_tile_the_frames() {
+        assert!(check_episodes(&[vec![(0, 3), (3, 2)]], &[5]).is_ok());
+        let gap = check_episodes(&[vec![(0, 3), (4, 1)]], &[5]).unwrap_err();
+        assert!(gap.to_string().contains("tile"), "{gap}");
+        let short = check_episodes(&[vec![(0, 3)]], &[5]).unwrap_err();
+        assert!(short.to_string().contains("cover 3"), "{short}");
+        assert!(check_episodes(&[vec![]], &[0]).is_ok());
+        // A member without episodes gets no draws; a tier with none at all is an error.
+        let eps = vec![vec![], vec![(0, 2)]];
+        let idx = tier_episode_indices(
+            &[0, 1],
+            &[0.5, 0.5],
+            &eps,
+            &[0, 2],
+            5,
+            &mut step_rng(0, "e", 0),
+        )
+        .unwrap();
+        assert_eq!(idx, vec![0, 1, 0, 1, 0, 1, 0, 1, 0, 1]);
+        assert!(tier_episode_indices(
+            &[0],
+            &[1.0, 0.0],
+            &eps,
+            &[0, 2],
+            1,
+            &mut step_rng(0, "e", 0)
+        )
+        .is_err());
+    }
 
     /// Which member a tier-space index falls in.
     fn member_of(idx: i64, members: &[usize], sizes: &[usize]) -> usize {
