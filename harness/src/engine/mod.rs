@@ -332,8 +332,8 @@ pub fn embodiments_of(plan: &EvalGrid) -> Embodiments {
     }
 }
 
-/// One `.rrd` per training run: w(t) per tier and per dataset, G_k(t) and the loss, from the
-/// run's weights log.
+/// One `.rrd` per training run: w(t) per tier and per dataset, G_k(t), the loss, the Gram rows'
+/// pairwise cosines and norms and the collapse step, from the run's weights log.
 pub fn record_training(
     rows: &[results::WeightRow],
     method: &str,
@@ -360,6 +360,11 @@ pub fn record_training(
         }
     }
     let tier_pos: BTreeMap<u64, usize> = tiers.keys().enumerate().map(|(i, k)| (*k, i)).collect();
+    let tier_of_name: BTreeMap<&str, usize> = tiers
+        .values()
+        .enumerate()
+        .map(|(i, n)| (n.as_str(), i))
+        .collect();
     let ds_pos: BTreeMap<u64, usize> = datasets.keys().enumerate().map(|(i, k)| (*k, i)).collect();
     let mut by_step: BTreeMap<u64, Vec<&results::WeightRow>> = BTreeMap::new();
     for r in rows {
@@ -382,14 +387,35 @@ pub fn record_training(
             vec![f64::NAN; datasets.len()],
             vec![f64::NAN; tiers.len()],
         );
+        let k = tiers.len();
+        let mut gram = vec![f64::NAN; k * k];
+        let mut any_gram = false;
         for r in rs {
             match r.kind {
                 WeightKind::Loss => p.loss = Some(r.value),
                 WeightKind::WeightTier => wt[tier_pos[&r.index]] = r.value,
                 WeightKind::WeightDataset => wd[ds_pos[&r.index]] = r.value,
                 WeightKind::Alignment => g[tier_pos[&r.index]] = r.value,
-                WeightKind::GradNorm | WeightKind::Gram | WeightKind::Collapse => {}
+                // Gram rows are named `tier<a>.tier<b>`.
+                WeightKind::Gram => {
+                    let pos = |n: &str| tier_of_name.get(n).copied();
+                    if let Some((a, b)) = r.name.split_once('.') {
+                        if let (Some(a), Some(b)) = (pos(a), pos(b)) {
+                            gram[a * k + b] = r.value;
+                            any_gram = true;
+                        }
+                    }
+                }
+                WeightKind::Collapse => {
+                    if let Some(&t) = tier_pos.get(&r.index) {
+                        p.collapse = Some((t, r.value));
+                    }
+                }
+                WeightKind::GradNorm => {}
             }
+        }
+        if any_gram {
+            p.gram = gram;
         }
         if wt.iter().all(|x| x.is_finite()) {
             p.w_tier = wt;

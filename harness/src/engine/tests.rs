@@ -837,3 +837,41 @@ fn two_processes_preparing_one_corpus_build_each_dataset_once() {
         "one of them waited for the other"
     );
 }
+
+#[test]
+fn training_recordings_carry_the_gram_cosines_norms_and_collapse() {
+    use crate::results::{WeightKind, WeightRow};
+    let row = |step, kind, index, name: &str, value| WeightRow {
+        step,
+        kind,
+        index,
+        name: name.into(),
+        value,
+    };
+    // Tier 3 empty (no gradient, no Gram rows); at step 10 the Gram of tiers 1 and 2 is
+    // [[1, 0.6], [0.6, 4]]: cos = 0.6 / (1 x 2) = 0.3 by hand, norms 1 and 2.
+    let mut rows = vec![
+        row(0, WeightKind::WeightTier, 1, "tier1", 0.5),
+        row(0, WeightKind::WeightTier, 2, "tier2", 0.5),
+        row(0, WeightKind::WeightTier, 3, "tier3", 0.0),
+        row(0, WeightKind::WeightDataset, 0, "d0", 1.0),
+    ];
+    for (a, b, v) in [(1, 1, 1.0), (1, 2, 0.6), (2, 1, 0.6), (2, 2, 4.0)] {
+        let name = format!("tier{a}.tier{b}");
+        rows.push(row(10, WeightKind::Gram, (a - 1) * 3 + b - 1, &name, v));
+    }
+    rows.push(row(10, WeightKind::Collapse, 2, "tier2", 0.96));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("t.rrd");
+    record_training(&rows, "pyramidmix", 1, "smoke", &path).unwrap();
+    let got = crate::recording::rrd_scalars(&std::fs::read(&path).unwrap());
+    assert_eq!(got["/train/gram/cos/tier1_tier2"], vec![0.3]);
+    assert_eq!(got["/train/gram/norm/tier1"], vec![1.0]);
+    assert_eq!(got["/train/gram/norm/tier2"], vec![2.0]);
+    assert_eq!(got["/train/collapse/tier2"], vec![0.96]);
+    assert!(
+        !got.contains_key("/train/gram/cos/tier1_tier3"),
+        "no Gram for the empty tier"
+    );
+    assert!(!got.contains_key("/train/gram/norm/tier3"));
+}

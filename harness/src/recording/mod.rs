@@ -17,6 +17,9 @@ pub use episode::{
     EpisodeMeta, EpisodeRecorder, EpisodeSummary, StepFrame, SIM_TIME_TIMELINE, STEP_TIMELINE,
 };
 pub use scene::{GeomKind, SceneBody, SceneDescription, SceneGeom, SceneMesh, SCENE_VERSION};
+/// Every scalar series of `.rrd` bytes (entity path → values), for tests.
+#[cfg(test)]
+pub(crate) use training::tests::scalars as rrd_scalars;
 pub use training::{TrainingMeta, TrainingPoint, TrainingRecorder, TRAIN_STEP_TIMELINE};
 
 use crate::errors::{BenchError, Result};

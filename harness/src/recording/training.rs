@@ -1,5 +1,7 @@
-//! One training run: mixture weights w(t) per tier and per dataset, alignment scores G_k(t) and
-//! the loss, as scalar series on the `train_step` timeline, written as one `.rrd`.
+//! One training run: mixture weights w(t) per tier and per dataset, alignment scores G_k(t), the
+//! loss, and from each update's Gram matrix of the tier gradients the pairwise cosines
+//! cos(g_i, g_j) and norms |g_k| (plus the step a tier's weight first passed the collapse
+//! threshold), as scalar series on the `train_step` timeline, written as one `.rrd`.
 use super::{new_stream, rrd_err, write_rrd};
 use crate::errors::{BenchError, Result};
 use rerun::{archetypes as a, EntityPath, EntityPathPart, RecordingStream, TimeColumn};
@@ -30,6 +32,16 @@ pub struct TrainingPoint {
     pub w_tier: Vec<f64>,
     pub w_dataset: Vec<f64>,
     pub g_tier: Vec<f64>,
+    /// The tier gradients' Gram matrix M_ij = ⟨g_i, g_j⟩, row-major over `tiers` (K²; NaN where
+    /// a tier had no gradient, e.g. an empty tier); empty = not logged. Written as
+    /// `train/gram/cos/<i>_<j>` (i < j) = M_ij / √(M_ii M_jj), 0 where M_ii or M_jj ≤ 0 (the
+    /// G_k convention of `theory::online`), and `train/gram/norm/<k>` = √max(M_kk, 0).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub gram: Vec<f64>,
+    /// (tier position in `tiers`, its weight) at the step its weight first passed the collapse
+    /// threshold: `train/collapse/<tier>`, one point.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub collapse: Option<(usize, f64)>,
 }
 
 #[derive(Debug, Clone)]
@@ -47,7 +59,20 @@ pub struct TrainingRecorder {
     w_tier: Vec<Series>,
     w_dataset: Vec<Series>,
     g_tier: Vec<Series>,
+    /// Pairs (i, j), i < j, in row-major order, and their cosine series.
+    gram_cos: Vec<(usize, usize, Series)>,
+    gram_norm: Vec<Series>,
+    collapse: Vec<Series>,
     last_step: Option<i64>,
+}
+
+/// cos(g_i, g_j) from M_ij and the squared norms; 0 where a squared norm is ≤ 0.
+fn gram_cosine(dot: f64, n2a: f64, n2b: f64) -> f64 {
+    if n2a > 0.0 && n2b > 0.0 {
+        (dot / (n2a.sqrt() * n2b.sqrt())).clamp(-1.0, 1.0)
+    } else {
+        0.0
+    }
 }
 
 fn series(parts: &[&str]) -> Series {
@@ -84,6 +109,19 @@ impl TrainingRecorder {
             w_tier: per("w_tier", &meta.tiers),
             w_dataset: per("w_dataset", &meta.datasets),
             g_tier: per("g_tier", &meta.tiers),
+            gram_cos: (0..meta.tiers.len())
+                .flat_map(|i| (i + 1..meta.tiers.len()).map(move |j| (i, j)))
+                .map(|(i, j)| {
+                    let pair = format!("{}_{}", meta.tiers[i], meta.tiers[j]);
+                    (i, j, series(&["train", "gram", "cos", &pair]))
+                })
+                .collect(),
+            gram_norm: meta
+                .tiers
+                .iter()
+                .map(|n| series(&["train", "gram", "norm", n]))
+                .collect(),
+            collapse: per("collapse", &meta.tiers),
             meta,
             last_step: None,
         })
@@ -115,6 +153,7 @@ impl TrainingRecorder {
             ("w_tier", p.w_tier.len(), self.w_tier.len()),
             ("w_dataset", p.w_dataset.len(), self.w_dataset.len()),
             ("g_tier", p.g_tier.len(), self.g_tier.len()),
+            ("gram", p.gram.len(), self.g_tier.len().pow(2)),
         ] {
             if got != 0 && got != want {
                 return Err(BenchError::invalid(
@@ -123,7 +162,36 @@ impl TrainingRecorder {
                 ));
             }
         }
+        if let Some((t, _)) = p.collapse {
+            if t >= self.collapse.len() {
+                return Err(BenchError::invalid(
+                    format!("training recording step {} collapse", p.train_step),
+                    format!("tier {t} of {}", self.collapse.len()),
+                ));
+            }
+        }
         let t = p.train_step;
+        if !p.gram.is_empty() {
+            let k = self.gram_norm.len();
+            let m = |i: usize, j: usize| p.gram[i * k + j];
+            for (i, j, s) in &mut self.gram_cos {
+                let (d, a, b) = (m(*i, *j), m(*i, *i), m(*j, *j));
+                if d.is_finite() && a.is_finite() && b.is_finite() {
+                    s.steps.push(t);
+                    s.values.push(gram_cosine(d, a, b));
+                }
+            }
+            for (i, s) in self.gram_norm.iter_mut().enumerate() {
+                if m(i, i).is_finite() {
+                    s.steps.push(t);
+                    s.values.push(m(i, i).max(0.0).sqrt());
+                }
+            }
+        }
+        if let Some((tier, w)) = p.collapse {
+            self.collapse[tier].steps.push(t);
+            self.collapse[tier].values.push(w);
+        }
         if let Some(l) = p.loss {
             self.loss.steps.push(t);
             self.loss.values.push(l);
@@ -178,7 +246,10 @@ impl TrainingRecorder {
         let all = std::iter::once(&self.loss)
             .chain(&self.w_tier)
             .chain(&self.w_dataset)
-            .chain(&self.g_tier);
+            .chain(&self.g_tier)
+            .chain(self.gram_cos.iter().map(|(_, _, s)| s))
+            .chain(&self.gram_norm)
+            .chain(&self.collapse);
         for s in all.filter(|s| !s.steps.is_empty()) {
             let time = TimeColumn::new_sequence(TRAIN_STEP_TIMELINE, s.steps.iter().copied());
             let col = a::Scalars::new(s.values.iter().copied()).columns_of_unit_batches()?;
@@ -189,7 +260,7 @@ impl TrainingRecorder {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     fn meta() -> TrainingMeta {
@@ -224,6 +295,69 @@ mod tests {
         assert_eq!(r.len(), 1);
     }
 
+    /// Every scalar series in `.rrd` bytes: entity path → values in logged order.
+    pub(crate) fn scalars(bytes: &[u8]) -> std::collections::BTreeMap<String, Vec<f64>> {
+        use rerun::Component as _;
+        let mut out = std::collections::BTreeMap::<String, Vec<f64>>::new();
+        for msg in re_log_encoding::decoder::decode_bytes(bytes).unwrap() {
+            if let rerun::log::LogMsg::ArrowMsg(_, arrow) = msg {
+                let chunk = rerun::log::Chunk::from_arrow_msg(&arrow).unwrap();
+                let values: Vec<f64> = chunk
+                    .iter_slices::<f64>(rerun::components::Scalar::name())
+                    .flat_map(|s| s.to_vec())
+                    .collect();
+                if !values.is_empty() {
+                    out.entry(chunk.entity_path().to_string())
+                        .or_default()
+                        .extend(values);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_gram_rows_become_cosine_and_norm_series() {
+        let mut r = TrainingRecorder::new(meta()).unwrap();
+        r.push(&TrainingPoint {
+            train_step: 0,
+            w_tier: vec![0.5, 0.5],
+            ..Default::default()
+        })
+        .unwrap();
+        // |g_teleop| = 2, |g_play| = 3, <g_teleop, g_play> = -3: cosine -3 / 6 = -0.5 by hand.
+        r.push(&TrainingPoint {
+            train_step: 100,
+            gram: vec![4.0, -3.0, -3.0, 9.0],
+            ..Default::default()
+        })
+        .unwrap();
+        // A cross Gram's diagonal can be <= 0: norm 0, cosine 0. Collapse onto play at 200.
+        r.push(&TrainingPoint {
+            train_step: 200,
+            gram: vec![-1.0, 0.5, 0.5, 1.0],
+            collapse: Some((1, 0.97)),
+            ..Default::default()
+        })
+        .unwrap();
+        let got = scalars(&r.to_rrd_bytes(Path::new("x.rrd")).unwrap());
+        assert_eq!(got["/train/gram/cos/teleop_play"], vec![-0.5, 0.0]);
+        assert_eq!(got["/train/gram/norm/teleop"], vec![2.0, 0.0]);
+        assert_eq!(got["/train/gram/norm/play"], vec![3.0, 1.0]);
+        assert_eq!(got["/train/collapse/play"], vec![0.97]);
+        assert!(!got.contains_key("/train/collapse/teleop"));
+        assert_eq!(got["/train/w_tier/teleop"], vec![0.5]);
+        // A Gram of the wrong size names the field.
+        let e = r
+            .push(&TrainingPoint {
+                train_step: 300,
+                gram: vec![1.0; 3],
+                ..Default::default()
+            })
+            .unwrap_err();
+        assert!(e.to_string().contains("gram"), "{e}");
+    }
+
     #[test]
     fn rejects_duplicate_names() {
         let mut m = meta();
@@ -242,6 +376,7 @@ mod tests {
                 w_tier: vec![0.3, 0.7],
                 w_dataset: vec![0.2, 0.3, 0.5],
                 g_tier: if t % 2 == 0 { vec![0.9, -0.1] } else { vec![] },
+                ..Default::default()
             })
             .unwrap();
         }

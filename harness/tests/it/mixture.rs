@@ -81,6 +81,8 @@ fn registry_has_every_strategy() {
         "pyramidmix-anchored",
         "exact-optimum",
         "remix-dro",
+        "pyramidmix-two-batch",
+        "align-trajectories",
     ] {
         assert!(names.contains(&n), "{n} missing");
         assert_eq!(

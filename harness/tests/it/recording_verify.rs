@@ -202,6 +202,12 @@ fn training_recording_passes_rrd_verify() {
             } else {
                 vec![]
             },
+            gram: if t % 5 == 0 {
+                vec![1.0, 0.5, 0.0, 0.5, 4.0, 0.1, 0.0, 0.1, 2.0]
+            } else {
+                vec![]
+            },
+            collapse: (t == 40).then_some((0, 0.96)),
         })
         .unwrap();
     }
@@ -221,6 +227,9 @@ fn training_recording_passes_rrd_verify() {
         "/train/w_tier/teleop",
         "/train/w_dataset/d3",
         "/train/g_tier/sim",
+        "/train/gram/cos/teleop_play",
+        "/train/gram/norm/sim",
+        "/train/collapse/teleop",
     ] {
         assert!(
             text.contains(entity),

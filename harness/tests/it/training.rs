@@ -211,6 +211,49 @@ fn alignment_variants_train_and_log_their_alignments() {
 }
 
 #[test]
+fn two_batch_and_trajectory_variants_train_and_log_their_gram() {
+    use pyramidbench::results::{read_weights, WeightKind};
+    let tmp = tempfile::tempdir().unwrap();
+    let data = synthetic_datasets(&tmp.path().join("data"));
+    let p = pool(&tmp.path().join("logs"));
+    let mut gram = Vec::new();
+    for method in ["pyramidmix", "pyramidmix-two-batch", "align-trajectories"] {
+        let mut j = job(&data, &tmp.path().join(method));
+        j.method = method.into();
+        j.steps = 20;
+        // 4 whole episodes of 20 frames per tier for align-trajectories (80 frames).
+        j.alignment_batch = 4;
+        let out = run(&p, j);
+        assert!(out.updates > 0, "{method} updates online");
+        let rows = read_weights(Path::new(&out.weights_csv)).unwrap();
+        let g: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.kind == WeightKind::Gram)
+            .map(|r| r.value)
+            .collect();
+        // The whole 3 x 3 Gram per update, finite, and symmetric (a cross Gram is symmetrised).
+        assert_eq!(g.len(), 9 * out.updates as usize, "{method}");
+        for m in g.chunks(9) {
+            assert!(m.iter().all(|v| v.is_finite()), "{method}: {m:?}");
+            for (a, b) in [(1, 3), (2, 6), (5, 7)] {
+                assert!(
+                    (m[a] - m[b]).abs() <= 1e-9 * m[a].abs().max(1e-12),
+                    "{method}: {m:?}"
+                );
+            }
+        }
+        assert!(rows
+            .iter()
+            .filter(|r| r.kind == WeightKind::Alignment)
+            .all(|r| (-1.0..=1.0).contains(&r.value)));
+        gram.push(g);
+    }
+    // Same seed and first batch: the two-batch and trajectory Grams are not the one-batch one.
+    assert_ne!(gram[0], gram[1]);
+    assert_ne!(gram[0], gram[2]);
+}
+
+#[test]
 fn scheduler_state_floats_round_trip_exactly() {
     // A resumed run reads its tier weights back from JSON: every f64 must parse to the very
     // value written (serde_json's float_roundtrip), or the resume drifts by an ulp.
