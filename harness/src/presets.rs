@@ -237,8 +237,10 @@ pub const QUALITY_MODELS: [&str; 2] = ["transformer", "mlp"];
 /// Proxy variants (`crate::quality::variant_q`): `paper` (1 / held-out loss, §4.1),
 /// `cell-norm` (each task x embodiment cell of the held-out split's loss divided by that cell's
 /// mean over datasets, then averaged over cells), `covered` (the same, only over the held-out
-/// cells the dataset itself contains).
-pub const QUALITY_VARIANTS: [&str; 3] = ["paper", "cell-norm", "covered"];
+/// cells the dataset itself contains), `downstream` (not a proxy: q = (s + 1) / (n + 2) of the
+/// dataset's measured downstream value, read from `bench quality --validate`'s cache,
+/// `crate::quality::downstream_q`; its proxies train as under `paper`).
+pub const QUALITY_VARIANTS: [&str; 4] = ["paper", "cell-norm", "covered", "downstream"];
 
 /// A TOML error on one line: its line number and the line itself (which names the key), then
 /// the parser's message.

@@ -55,6 +55,21 @@ struct ScoreOut {
     covers: Vec<String>,
 }
 
+/// The variant whose q is each dataset's measured downstream value, not a proxy's
+/// ([`downstream_q`]; applied by `crate::engine::validate::apply_variant` from the validate
+/// stage's cache). Its proxies still train and report their own q per seed under [`PROXY_OF_DOWNSTREAM`].
+pub const DOWNSTREAM: &str = "downstream";
+
+/// The proxy definition whose q a `downstream` table keeps per seed (`q_per_seed`): the paper's.
+pub const PROXY_OF_DOWNSTREAM: &str = "paper";
+
+/// q of a dataset under the `downstream` variant: its downstream successes s over trials n,
+/// Laplace-smoothed, (s + 1) / (n + 2), so never 0 (Eq. 3's ρ = q_1 / q_K stays finite) and
+/// never 1.
+pub fn downstream_q(successes: u64, trials: u64) -> f64 {
+    (successes as f64 + 1.0) / (trials as f64 + 2.0)
+}
+
 /// One proxy seed's q of every dataset under `variant`, from each dataset's held-out loss
 /// (`paper`: q = 1 / loss) or its per-cell losses `cells[k][c]` (`cell-norm`: q_k = 1 /
 /// mean_c (l_kc / m_c), m_c the mean of l_jc over the datasets j; `covered`: the mean over the
@@ -65,7 +80,7 @@ pub fn variant_q(
     cells: &[BTreeMap<String, f64>],
     covers: &[Vec<String>],
 ) -> Result<Vec<f64>> {
-    if variant == "paper" {
+    if variant == "paper" || variant == DOWNSTREAM {
         return Ok(losses.iter().map(|l| 1.0 / l).collect());
     }
     let names: BTreeSet<&String> = cells.iter().flat_map(|c| c.keys()).collect();
@@ -196,7 +211,7 @@ pub fn score_features(
                 "seed": s,
                 "cache_dir": cache.to_string_lossy(),
             });
-            if q.variant != "paper" {
+            if q.variant != "paper" && q.variant != DOWNSTREAM {
                 args["cells"] = serde_json::json!(true);
             }
             if let Some(k) = keys {
@@ -258,16 +273,7 @@ pub fn score_features(
         .map(|i| per_seed.iter().map(|r| r[i]).sum::<f64>() / seeds as f64)
         .collect();
     let tier_of = tiers::assign(&q_mean, k);
-    let mut tier_diversity = vec![0usize; k];
-    for (t, div) in tier_diversity.iter_mut().enumerate() {
-        let set: BTreeSet<&str> = datasets
-            .iter()
-            .zip(&tier_of)
-            .filter(|(_, &tt)| tt == t + 1)
-            .flat_map(|(d, _)| d.embodiments.iter().map(String::as_str))
-            .collect();
-        *div = set.len();
-    }
+    let tier_diversity = diversity(datasets, &tier_of, k);
     let entries = datasets
         .iter()
         .enumerate()
@@ -294,7 +300,59 @@ pub fn score_features(
     })
 }
 
+/// Distinct embodiments per tier (index 0 = Tier 1) of `datasets` tiered as `tier_of`.
+fn diversity(datasets: &[Dataset], tier_of: &[usize], k: usize) -> Vec<usize> {
+    (0..k)
+        .map(|t| {
+            datasets
+                .iter()
+                .zip(tier_of)
+                .filter(|(_, &tt)| tt == t + 1)
+                .flat_map(|(d, _)| d.embodiments.iter().map(String::as_str))
+                .collect::<BTreeSet<&str>>()
+                .len()
+        })
+        .collect()
+}
+
 impl QualityTable {
+    /// The `downstream` variant: every dataset's q becomes [`downstream_q`] of its downstream
+    /// (successes, trials) in `counts` (`datasets` order), its tier and the tiers' diversity
+    /// follow from those q (as for any variant), and `downstream` holds the success rates.
+    /// `q_per_seed`, `heldout_loss` and `kendall_tau` stay the proxies' (the paper's q per proxy
+    /// seed), so their stability stays measured.
+    pub fn set_downstream_q(&mut self, counts: &[(u64, u64)]) -> Result<()> {
+        if counts.len() != self.datasets.len() {
+            return Err(BenchError::invalid(
+                "downstream values",
+                format!(
+                    "{} values for {} datasets",
+                    counts.len(),
+                    self.datasets.len()
+                ),
+            ));
+        }
+        let q: Vec<f64> = counts.iter().map(|&(s, n)| downstream_q(s, n)).collect();
+        let tier_of = tiers::assign(&q, self.k);
+        for (i, d) in self.datasets.iter_mut().enumerate() {
+            let s = d.scores.get_or_insert_with(|| Scores {
+                q: 0.0,
+                q_per_seed: Vec::new(),
+                heldout_loss: f64::NAN,
+                tier: 0,
+            });
+            s.q = q[i];
+            s.tier = tier_of[i];
+        }
+        self.tier_diversity = diversity(&self.datasets, &tier_of, self.k);
+        self.downstream = counts
+            .iter()
+            .map(|&(s, n)| Some(s as f64 / n.max(1) as f64))
+            .collect();
+        self.variant = DOWNSTREAM.into();
+        Ok(())
+    }
+
     /// The rows of a run's `quality.json`.
     pub fn rows(&self) -> Vec<QualityRow> {
         self.datasets
@@ -322,5 +380,96 @@ impl QualityTable {
                 }
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dataset(name: &str, robot: &str, proxy_q: f64) -> Dataset {
+        Dataset {
+            name: name.into(),
+            path: format!("/nowhere/{name}"),
+            profile: "p".into(),
+            embodiments: vec![robot.into()],
+            episodes: 10,
+            tasks: Vec::new(),
+            scores: Some(Scores {
+                q: proxy_q,
+                q_per_seed: vec![proxy_q, proxy_q + 0.5],
+                heldout_loss: 1.0 / proxy_q,
+                tier: 1,
+            }),
+        }
+    }
+
+    #[test]
+    fn downstream_q_is_laplace_smoothed_and_retiers_by_hand() {
+        // Hand-derived: (19 + 1) / (20 + 2), (2 + 1) / (20 + 2), (0 + 1) / (40 + 2).
+        assert_eq!(downstream_q(19, 20), 20.0 / 22.0);
+        assert_eq!(downstream_q(2, 20), 3.0 / 22.0);
+        assert_eq!(downstream_q(0, 40), 1.0 / 42.0);
+        assert_eq!(downstream_q(0, 0), 0.5);
+        // The proxy ranks them the other way round (q 3 > 2 > 1 in this order), so the
+        // downstream tiers must come from the counts, not the proxy. Order: 2/20, 0/40, 19/20.
+        let datasets = vec![
+            dataset("mid", "Panda", 3.0),
+            dataset("low", "Sawyer", 2.0),
+            dataset("high", "Jaco", 1.0),
+        ];
+        let mut t = QualityTable {
+            k: 3,
+            datasets,
+            kendall_tau: Some(0.25),
+            tier_diversity: vec![1, 1, 1],
+            proxy_seconds: 0.0,
+            cached_units: 0,
+            variant: DOWNSTREAM.into(),
+            truth: Vec::new(),
+            downstream: Vec::new(),
+        };
+        t.set_downstream_q(&[(2, 20), (0, 40), (19, 20)]).unwrap();
+        let q: Vec<f64> = t.datasets.iter().map(|d| d.q().unwrap()).collect();
+        assert_eq!(q, vec![3.0 / 22.0, 1.0 / 42.0, 20.0 / 22.0]);
+        let tiers: Vec<usize> = t
+            .datasets
+            .iter()
+            .map(|d| d.scores.as_ref().unwrap().tier)
+            .collect();
+        assert_eq!(tiers, vec![2, 3, 1], "high in Tier 1, mid in 2, low in 3");
+        assert_eq!(t.tier_diversity, vec![1, 1, 1]);
+        assert_eq!(
+            t.downstream,
+            vec![Some(0.1), Some(0.0), Some(0.95)],
+            "the raw success rates"
+        );
+        // The proxies' own q per seed and their τ stay as measured.
+        assert_eq!(
+            t.datasets[0].scores.as_ref().unwrap().q_per_seed,
+            vec![3.0, 3.5]
+        );
+        assert_eq!(t.kendall_tau, Some(0.25));
+        // Eq. 3's ρ = q_1 / q_K on these tiers: finite although the Tier-3 dataset never
+        // succeeded.
+        let rho = crate::theory::closed_form::rho(&q).unwrap();
+        assert!((rho - 20.0 * 42.0 / 22.0).abs() < 1e-12, "{rho}");
+        assert!(
+            crate::theory::closed_form::rho(&[0.1, 0.0, 0.95]).is_err(),
+            "the raw rates would give ρ = 0.95 / 0"
+        );
+        let rows = t.rows();
+        assert_eq!(rows[2].variant.as_deref(), Some(DOWNSTREAM));
+        assert_eq!((rows[2].tier, rows[2].downstream), (1, Some(0.95)));
+        assert!(
+            t.set_downstream_q(&[(1, 2)]).is_err(),
+            "one count per dataset"
+        );
+    }
+
+    #[test]
+    fn downstream_proxies_keep_the_papers_q() {
+        let q = variant_q(DOWNSTREAM, &[0.5, 0.25], &[], &[]).unwrap();
+        assert_eq!(q, vec![2.0, 4.0]);
     }
 }

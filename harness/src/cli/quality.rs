@@ -46,14 +46,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let bars = Bars::new();
     let cx = Context::new(&root, exec.as_ref(), &bars);
     let prepared = engine::prepare_corpus(&cx, &preset)?;
-    let mut table = engine::quality_table(&cx, &preset, &prepared)?;
     let trials = args.validate_trials.unwrap_or(preset.trials);
     let grid = engine::validate::full_grid(&preset)?;
     // Without --validate, downstream values already in the cache are shown, nothing is run.
-    let validation = engine::validate::validate(
+    let mut validation = engine::validate::validate(
         &cx,
         &preset,
-        &table.datasets,
+        &prepared.datasets,
         &prepared.heldout,
         &grid,
         engine::validate::Ask {
@@ -62,7 +61,33 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             only: args.validate_datasets.as_deref(),
         },
     )?;
-    table.downstream = validation.values();
+    let downstream = engine::validate::is_downstream(&preset);
+    if downstream && args.validate_datasets.is_some() {
+        // q needs every dataset's value: the ones not named now come from the cache.
+        let all = engine::validate::validate(
+            &cx,
+            &preset,
+            &prepared.datasets,
+            &prepared.heldout,
+            &grid,
+            engine::validate::Ask {
+                trials,
+                compute: false,
+                only: None,
+            },
+        )?;
+        for (mine, cached) in validation.rows.iter_mut().zip(all.rows) {
+            if mine.is_none() {
+                *mine = cached;
+            }
+        }
+    }
+    if downstream {
+        // Refused before any proxy trains.
+        engine::validate::require_downstream(&preset, &prepared.datasets, &validation)?;
+    }
+    let mut table = engine::quality_table(&cx, &preset, &prepared)?;
+    engine::validate::apply_variant(&preset, &mut table, &validation)?;
     drop(bars);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&table)?);
@@ -94,6 +119,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ]
         })
         .collect();
+    let (q_head, seed_head) = if downstream {
+        ("q (downstream)", "paper proxy's q per seed")
+    } else {
+        ("q (mean)", "q per seed")
+    };
     println!(
         "{}",
         markdown_table(
@@ -102,8 +132,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 "profile",
                 "embodiments",
                 "episodes",
-                "q (mean)",
-                "q per seed",
+                q_head,
+                seed_head,
                 "tier"
             ],
             &rows
@@ -128,6 +158,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => println!("Kendall tau: needs at least 2 proxy seeds"),
     }
     println!("proxy variant: {}", table.variant);
+    if downstream {
+        println!(
+            "q = (s + 1) / (n + 2) of each dataset's downstream successes s of n trials (bench quality --validate, from the cache), tiers from that q; the proxies' own q (the paper's, per seed) and their Kendall tau are shown beside it"
+        );
+    }
     let measured: Vec<&engine::validate::Downstream> = validation.rows.iter().flatten().collect();
     if !measured.is_empty() {
         let rows: Vec<Vec<String>> = measured

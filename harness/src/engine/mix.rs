@@ -90,6 +90,12 @@ pub fn mix(cx: &Context, req: &MixRequest) -> Result<MixOutcome> {
         .map(|d| d.path.to_string_lossy().into_owned())
         .collect();
     let q = &req.preset.quality;
+    if q.variant == quality::DOWNSTREAM {
+        return Err(BenchError::invalid(
+            "quality.variant 'downstream'",
+            "your own datasets have no downstream value (it is measured on PyramidBench's tasks, `bench quality --validate`); pick a proxy variant (paper, cell-norm, covered)",
+        ));
+    }
     progress::started(
         cx.reporter,
         Stage::Quality,

@@ -154,24 +154,34 @@ fn quality_stage(
     prepared: &Prepared,
 ) -> anyhow::Result<QualityTable> {
     let t = Instant::now();
-    let mut table = quality_table(cx, &req.preset, prepared).context("quality")?;
     // Downstream values `bench quality --validate` cached for these datasets (none is computed
-    // here), for the report's validity table.
-    if let Some(grid) = &req.validation_grid {
-        table.downstream = super::validate::validate(
-            cx,
-            &req.preset,
-            &table.datasets,
-            &prepared.heldout,
-            grid,
-            super::validate::Ask {
-                trials: req.preset.trials,
-                compute: false,
-                only: None,
-            },
-        )
-        .context("validate")?
-        .values();
+    // here), for the report's validity table; under the `downstream` variant they are q, so
+    // they are looked up (and a missing one refused) before any proxy trains.
+    let downstream = super::validate::is_downstream(&req.preset);
+    let full;
+    let grid = match &req.validation_grid {
+        Some(g) => Some(g),
+        None if downstream => {
+            full = super::validate::full_grid(&req.preset)?;
+            Some(&full)
+        }
+        None => None,
+    };
+    let validation = match grid {
+        Some(g) => {
+            let v =
+                super::validate::cached(cx, &req.preset, &prepared.datasets, &prepared.heldout, g)
+                    .context("validate")?;
+            if downstream {
+                super::validate::require_downstream(&req.preset, &prepared.datasets, &v)?;
+            }
+            Some(v)
+        }
+        None => None,
+    };
+    let mut table = quality_table(cx, &req.preset, prepared).context("quality")?;
+    if let Some(v) = &validation {
+        super::validate::apply_variant(&req.preset, &mut table, v)?;
     }
     results::write_json(&req.out.join(results::QUALITY_FILE), &table.rows())?;
     info(

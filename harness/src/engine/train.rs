@@ -175,7 +175,20 @@ pub struct Trained {
 pub fn train(cx: &Context, req: &TrainRequest) -> Result<Trained> {
     let preset = &req.preset;
     let prepared = super::prepare_corpus(cx, preset)?;
-    let table = super::quality_table(cx, preset, &prepared)?;
+    // Under the `downstream` variant q is the cached downstream value (refused where missing,
+    // before any proxy trains), as in `bench run`.
+    let validation = if super::validate::is_downstream(preset) {
+        let grid = super::validate::full_grid(preset)?;
+        let v = super::validate::cached(cx, preset, &prepared.datasets, &prepared.heldout, &grid)?;
+        super::validate::require_downstream(preset, &prepared.datasets, &v)?;
+        Some(v)
+    } else {
+        None
+    };
+    let mut table = super::quality_table(cx, preset, &prepared)?;
+    if let Some(v) = &validation {
+        super::validate::apply_variant(preset, &mut table, v)?;
+    }
     let paths: Vec<String> = prepared.datasets.iter().map(|d| d.path.clone()).collect();
     let fp = crate::corpus::corpus_fingerprint(&paths, &prepared.heldout)?;
     let mut warn = |w: String| cx.reporter.report(crate::progress::Event::Warning(w));

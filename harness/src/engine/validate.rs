@@ -357,3 +357,248 @@ pub fn validate(
     v.eval_s = t.elapsed().as_secs_f64();
     Ok(v)
 }
+
+/// The downstream values already cached for `datasets` at the preset's `trials` per own cell
+/// (nothing trained or run): what `bench run` and plain `bench quality` show, and what the
+/// `downstream` variant's q is made of.
+pub fn cached(
+    cx: &Context,
+    preset: &Preset,
+    datasets: &[Dataset],
+    heldout: &[String],
+    grid: &EvalGrid,
+) -> Result<Validation> {
+    validate(
+        cx,
+        preset,
+        datasets,
+        heldout,
+        grid,
+        Ask {
+            trials: preset.trials,
+            compute: false,
+            only: None,
+        },
+    )
+}
+
+/// Whether the preset's q is the measured downstream value (`[quality] variant = "downstream"`).
+pub fn is_downstream(preset: &Preset) -> bool {
+    preset.quality.variant == crate::quality::DOWNSTREAM
+}
+
+/// How the refusal names the preset: its embedded name, or its file.
+fn preset_arg(preset: &Preset) -> String {
+    if crate::presets::names().contains(&preset.name.as_str()) {
+        preset.name.clone()
+    } else {
+        format!("<the file of preset '{}'>", preset.name)
+    }
+}
+
+/// The downstream (successes, trials) of every dataset of `v` (the quality table's order), or,
+/// where some dataset has none, the one-line refusal of the `downstream` variant naming the
+/// first missing datasets and the command that measures them.
+pub fn require_downstream(
+    preset: &Preset,
+    datasets: &[Dataset],
+    v: &Validation,
+) -> Result<Vec<(u64, u64)>> {
+    const NAMED: usize = 3;
+    let missing: Vec<&str> = datasets
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| {
+            v.rows
+                .get(*i)
+                .is_none_or(|r| r.as_ref().is_none_or(|d| d.trials == 0))
+        })
+        .map(|(_, d)| d.name.as_str())
+        .collect();
+    if !missing.is_empty() {
+        let mut names = missing
+            .iter()
+            .take(NAMED)
+            .copied()
+            .collect::<Vec<_>>()
+            .join(", ");
+        if missing.len() > NAMED {
+            names.push_str(", ...");
+        }
+        return Err(BenchError::invalid(
+            "quality.variant 'downstream'",
+            format!(
+                "q is each dataset's downstream value, and {} of {} datasets have none cached at {} trials per own cell ({names}); measure them first: bench quality --preset {} --validate",
+                missing.len(),
+                datasets.len(),
+                v.trials_per_cell,
+                preset_arg(preset)
+            ),
+        ));
+    }
+    Ok(v.rows
+        .iter()
+        .take(datasets.len())
+        .flatten()
+        .map(|d| (d.successes, d.trials))
+        .collect())
+}
+
+/// The preset's variant applied to `table` with the downstream values `v` (its `datasets`
+/// order): every row's downstream success is shown, and under `downstream` q is
+/// [`crate::quality::downstream_q`] of them (refused where one is missing, see
+/// [`require_downstream`]) and the tiers follow from it.
+pub fn apply_variant(
+    preset: &Preset,
+    table: &mut crate::quality::QualityTable,
+    v: &Validation,
+) -> Result<()> {
+    table.downstream = v.values();
+    if is_downstream(preset) {
+        let counts = require_downstream(preset, &table.datasets, v)?;
+        table.set_downstream_q(&counts)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dataset(name: &str) -> Dataset {
+        Dataset {
+            name: name.into(),
+            path: format!("/nowhere/{name}"),
+            profile: "p".into(),
+            embodiments: vec!["Panda".into()],
+            episodes: 10,
+            tasks: Vec::new(),
+            scores: None,
+        }
+    }
+
+    fn measured(name: &str, successes: u64, trials: u64) -> Option<Downstream> {
+        Some(Downstream {
+            dataset: name.into(),
+            cells: vec![("stack".into(), "Panda".into())],
+            trials,
+            successes,
+            success: successes as f64 / trials as f64,
+            cached: true,
+        })
+    }
+
+    fn validation(rows: Vec<Option<Downstream>>) -> Validation {
+        Validation {
+            rows,
+            seed: 100,
+            eval_seed: 1,
+            trials_per_cell: 20,
+            trained: 0,
+            ran: 0,
+            train_s: 0.0,
+            eval_s: 0.0,
+        }
+    }
+
+    fn downstream_preset() -> Preset {
+        let mut p = crate::presets::load("smoke").unwrap();
+        p.quality.variant = crate::quality::DOWNSTREAM.into();
+        p
+    }
+
+    #[test]
+    fn a_missing_downstream_value_is_refused_in_one_line_naming_it() {
+        let preset = downstream_preset();
+        let names = ["a", "b", "c", "d", "e"];
+        let datasets: Vec<Dataset> = names.iter().map(|n| dataset(n)).collect();
+        let mut rows: Vec<Option<Downstream>> = names.iter().map(|n| measured(n, 1, 20)).collect();
+        assert_eq!(
+            require_downstream(&preset, &datasets, &validation(rows.clone())).unwrap(),
+            vec![(1, 20); 5]
+        );
+        rows[1] = None;
+        let e = require_downstream(&preset, &datasets, &validation(rows.clone()))
+            .unwrap_err()
+            .to_string();
+        assert!(!e.contains('\n'), "{e}");
+        assert!(
+            e.contains("1 of 5 datasets have none cached at 20 trials per own cell (b)"),
+            "{e}"
+        );
+        assert!(
+            e.ends_with("bench quality --preset smoke --validate"),
+            "{e}"
+        );
+        // More than three missing: the first three are named.
+        for r in rows.iter_mut().skip(2) {
+            *r = None;
+        }
+        let e = require_downstream(&preset, &datasets, &validation(rows.clone()))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("4 of 5 datasets") && e.contains("(b, c, d, ...)"),
+            "{e}"
+        );
+        // A preset from a file is named as such.
+        let mut file = preset.clone();
+        file.name = "mine".into();
+        let e = require_downstream(&file, &datasets, &validation(rows))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("--preset <the file of preset 'mine'> --validate"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn apply_variant_changes_q_only_under_downstream() {
+        let datasets: Vec<Dataset> = ["a", "b"]
+            .iter()
+            .map(|n| {
+                let mut d = dataset(n);
+                d.scores = Some(crate::corpus::Scores {
+                    q: if *n == "a" { 2.0 } else { 1.0 },
+                    q_per_seed: vec![if *n == "a" { 2.0 } else { 1.0 }],
+                    heldout_loss: 1.0,
+                    tier: 1,
+                });
+                d
+            })
+            .collect();
+        let table = crate::quality::QualityTable {
+            k: 2,
+            datasets,
+            kendall_tau: None,
+            tier_diversity: vec![1, 1],
+            proxy_seconds: 0.0,
+            cached_units: 0,
+            variant: "paper".into(),
+            truth: Vec::new(),
+            downstream: Vec::new(),
+        };
+        let v = validation(vec![measured("a", 0, 20), measured("b", 10, 20)]);
+        let mut paper = table.clone();
+        let mut p = downstream_preset();
+        p.quality.variant = "paper".into();
+        apply_variant(&p, &mut paper, &v).unwrap();
+        assert_eq!(paper.datasets, table.datasets, "q untouched");
+        assert_eq!(paper.downstream, vec![Some(0.0), Some(0.5)]);
+        let mut down = table.clone();
+        apply_variant(&downstream_preset(), &mut down, &v).unwrap();
+        let q: Vec<f64> = down.datasets.iter().map(|d| d.q().unwrap()).collect();
+        assert_eq!(q, vec![1.0 / 22.0, 11.0 / 22.0]);
+        assert_eq!(down.variant, "downstream");
+        let tiers: Vec<usize> = down
+            .datasets
+            .iter()
+            .map(|d| d.scores.as_ref().unwrap().tier)
+            .collect();
+        assert_eq!(tiers, vec![2, 1], "the proxy's order reversed");
+        let mut missing = table;
+        let none = validation(vec![measured("a", 0, 20), None]);
+        assert!(apply_variant(&downstream_preset(), &mut missing, &none).is_err());
+    }
+}
