@@ -24,40 +24,33 @@ fn ci(c: Option<Correlation>) -> String {
     )
 }
 
-/// The validity section of `rows` (one per dataset, as in `quality.json`).
-pub fn section(rows: &[QualityRow]) -> Section {
-    let variant = rows
-        .iter()
-        .find_map(|r| r.variant.clone())
-        .unwrap_or_else(|| "paper (not recorded)".into());
-    let mut s = Section::default();
-    // Each measure's goodness (higher = better by the ground truth): lower tier, label error
-    // and failed share are better, higher downstream success is.
-    let measures: [(&str, Measure); 4] = [
-        ("intended tier (1 = best)", |r| {
-            r.intended_tier.map(|t| -(t as f64))
-        }),
-        ("label error vs clean expert", |r| r.label_error.map(|e| -e)),
-        ("failed or truncated share of attempts", |r| {
-            r.failed_share.map(|f| -f)
-        }),
-        (DOWNSTREAM, |r| r.downstream),
-    ];
+/// Each ground-truth measure's goodness (higher = better by the ground truth): lower tier,
+/// label error and failed share are better, higher downstream success is.
+const MEASURES: [(&str, Measure); 4] = [
+    ("intended tier (1 = best)", |r| {
+        r.intended_tier.map(|t| -(t as f64))
+    }),
+    ("label error vs clean expert", |r| r.label_error.map(|e| -e)),
+    ("failed or truncated share of attempts", |r| {
+        r.failed_share.map(|f| -f)
+    }),
+    (DOWNSTREAM, |r| r.downstream),
+];
+
+/// τ-b and ρ of `score` (one per row, NaN = none) against every ground-truth measure.
+fn agreement_table(caption: String, rows: &[QualityRow], score: &[f64]) -> Table {
     let mut t = Table::new(
-        format!(
-            "Validity of q (proxy variant '{variant}'): rank agreement with the ground truth \
-             (+1 = q orders the datasets exactly as the measure does, best first; 95% bootstrap \
-             intervals over datasets, {BOOTSTRAP_RESAMPLES} resamples, seed {BOOTSTRAP_SEED})"
-        ),
+        caption,
         &["Ground truth", "Datasets", "Kendall τ-b", "Spearman ρ"],
     );
-    for (name, get) in measures {
+    for (name, get) in MEASURES {
         if name == DOWNSTREAM && rows.iter().all(|r| r.downstream.is_none()) {
             continue;
         }
         let (q, good): (Vec<f64>, Vec<f64>) = rows
             .iter()
-            .filter_map(|r| Some((r.q, get(r)?)))
+            .zip(score)
+            .filter_map(|(r, &q)| Some((q, get(r)?)))
             .filter(|(q, g)| q.is_finite() && g.is_finite())
             .unzip();
         let (tau, rho) = agreement(&q, &good);
@@ -68,7 +61,62 @@ pub fn section(rows: &[QualityRow]) -> Section {
             Cell::new(ci(rho)),
         ]);
     }
-    s.push_table(&t);
+    t
+}
+
+/// The validity section of `rows` (one per dataset, as in `quality.json`).
+pub fn section(rows: &[QualityRow]) -> Section {
+    let variant = rows
+        .iter()
+        .find_map(|r| r.variant.clone())
+        .unwrap_or_else(|| "paper (not recorded)".into());
+    let mut s = Section::default();
+    let bootstrap = format!(
+        "95% bootstrap intervals over datasets, {BOOTSTRAP_RESAMPLES} resamples, seed {BOOTSTRAP_SEED}"
+    );
+    let q: Vec<f64> = rows.iter().map(|r| r.q).collect();
+    if variant == crate::quality::DOWNSTREAM {
+        s.push_table(&agreement_table(
+            format!(
+                "Validity of q (variant 'downstream': q = (s + 1) / (n + 2) of each dataset's \
+                 downstream successes s of n trials, so q is the downstream value itself and its \
+                 downstream row agrees by construction, not evidence; the other rows say how the \
+                 downstream tiers agree with the collection's ground truth): rank agreement \
+                 (+1 = q orders the datasets exactly as the measure does, best first; {bootstrap})"
+            ),
+            rows,
+            &q,
+        ));
+        // The proxies still trained: their own q (the paper's), mean over seeds.
+        let proxy: Vec<f64> = rows
+            .iter()
+            .map(|r| {
+                if r.q_per_seed.is_empty() {
+                    f64::NAN
+                } else {
+                    r.q_per_seed.iter().sum::<f64>() / r.q_per_seed.len() as f64
+                }
+            })
+            .collect();
+        s.push_table(&agreement_table(
+            format!(
+                "Validity of the proxies' own q in this run (the paper's q = 1 / held-out loss, \
+                 mean over proxy seeds; not what tiered the datasets): rank agreement with the \
+                 ground truth ({bootstrap})"
+            ),
+            rows,
+            &proxy,
+        ));
+    } else {
+        s.push_table(&agreement_table(
+            format!(
+                "Validity of q (proxy variant '{variant}'): rank agreement with the ground truth \
+                 (+1 = q orders the datasets exactly as the measure does, best first; {bootstrap})"
+            ),
+            rows,
+            &q,
+        ));
+    }
     if rows.iter().all(|r| r.downstream.is_none()) {
         s.push_text(
             "Downstream value (success of a policy trained on each dataset alone): not measured \
@@ -189,5 +237,53 @@ mod tests {
             .contains("failed or truncated share of attempts | 0 | n/a"));
         assert!(s.md.contains("across 2 proxy seeds (mean pairwise): 1.000"));
         assert!(s.md.contains("| Tier 2 | 0 | 1 | 0 |"), "{}", s.md);
+    }
+
+    #[test]
+    fn a_downstream_run_says_q_is_the_downstream_value_and_scores_the_proxy_apart() {
+        // q = downstream q of 3 datasets, the proxies' own q (per seed) in the opposite order.
+        let mut rows: Vec<QualityRow> = [(20.0 / 22.0, 0.95, 1.0), (3.0 / 22.0, 0.1, 2.0)]
+            .iter()
+            .chain(&[(1.0 / 42.0, 0.0, 3.0)])
+            .enumerate()
+            .map(|(i, &(q, d, proxy))| {
+                let mut r = row(q, i as u64 + 1, i as u64 + 1, 0.1 * (i + 1) as f64);
+                r.variant = Some("downstream".into());
+                r.downstream = Some(d);
+                r.q_per_seed = vec![proxy, proxy + 0.5];
+                r
+            })
+            .collect();
+        let s = section(&rows);
+        assert!(s.md.contains("variant 'downstream'"), "{}", s.md);
+        assert!(
+            s.md.contains("agrees by construction, not evidence"),
+            "{}",
+            s.md
+        );
+        // Table 1 (q = downstream): +1 on every measure; table 2 (the proxy, mean per seed
+        // 1.25 < 2.25 < 3.25 where the truth says the opposite): −1.
+        let downstream_rows: Vec<&str> =
+            s.md.lines()
+                .filter(|l| l.starts_with("| downstream success"))
+                .collect();
+        assert_eq!(downstream_rows.len(), 2, "{}", s.md);
+        assert!(downstream_rows[0].contains("| 3 | +1.00"), "{}", s.md);
+        assert!(downstream_rows[1].contains("| 3 | -1.00"), "{}", s.md);
+        assert!(s.md.contains("the proxies' own q"), "{}", s.md);
+        assert!(
+            s.md.contains("| label error vs clean expert | 3 | -1.00"),
+            "{}",
+            s.md
+        );
+        assert!(s.md.contains("| Tier 1 | 1 | 0 | 0 |"), "{}", s.md);
+        // A proxy without per-seed q (a run written before them) is left out of its table.
+        rows[0].q_per_seed.clear();
+        let s = section(&rows);
+        assert!(
+            s.md.contains("| label error vs clean expert | 2 | -1.00"),
+            "{}",
+            s.md
+        );
     }
 }
