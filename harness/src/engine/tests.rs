@@ -308,6 +308,25 @@ fn the_stages_run_in_order_and_every_trial_is_logged_once() {
 }
 
 #[test]
+fn a_downstream_run_with_no_cached_values_is_refused_before_any_proxy_trains() {
+    let mut f = fixture(&["uniform"], 2);
+    f.req.preset.quality.variant = crate::quality::DOWNSTREAM.into();
+    f.req.validation_grid = Some(f.plan.clone());
+    let (exec, rec) = (FakeExecutor::new(), Recorder::default());
+    let e = format!("{:#}", run_with(&f, &exec, &rec).unwrap_err());
+    assert!(!e.contains('\n'), "{e}");
+    assert!(
+        e.contains("quality.variant 'downstream'")
+            && e.contains("3 of 3 datasets have none cached at 2 trials per own cell (a, bb, ccc)")
+            && e.ends_with("bench quality --preset smoke --validate"),
+        "{e}"
+    );
+    assert_eq!(exec.count("pycall:quality_score"), 0, "no proxy trained");
+    assert_eq!(exec.count("train"), 0);
+    assert!(!f.req.out.join(results::QUALITY_FILE).exists());
+}
+
+#[test]
 fn a_rerun_resumes_without_redoing_anything() {
     let f = fixture(&["uniform"], 2);
     run_with(&f, &FakeExecutor::new(), &Recorder::default()).unwrap();

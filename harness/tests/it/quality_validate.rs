@@ -210,3 +210,138 @@ fn validate_measures_each_dataset_once_resumes_and_rereads_its_cache() {
     );
     assert_eq!(entries(&cache).len(), DATASETS);
 }
+
+/// `bench <args> --preset <preset>` on `cache`: (success, stdout, stderr).
+fn bench_any(cache: &Path, preset: &Path, args: &[&str]) -> (bool, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_bench"))
+        .args(args)
+        .arg("--preset")
+        .arg(preset)
+        .env("PYRAMIDBENCH_CACHE", cache)
+        .env("RAY_USAGE_STATS_ENABLED", "0")
+        .env_remove("RAY_ADDRESS")
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// The quality table's rows: dataset → (q, tier).
+fn quality_rows(out: &str) -> Vec<(String, f64, u64)> {
+    out.lines()
+        .skip_while(|l| !l.starts_with("| dataset | profile"))
+        .skip(2)
+        .take_while(|l| l.starts_with("| "))
+        .map(|l| {
+            let c: Vec<&str> = l.split('|').map(str::trim).collect();
+            (
+                c[1].to_string(),
+                c[5].parse().unwrap(),
+                c[7].parse().unwrap(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn the_downstream_variant_is_refused_until_validated_then_tiers_by_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let preset = tmp.path().join("preset.toml");
+    let text = small_preset("downstream-test", 2, "[]", 25).replace(
+        "seeds = 1\nmodel = \"mlp\"",
+        "seeds = 1\nmodel = \"mlp\"\nvariant = \"downstream\"",
+    );
+    assert!(text.contains("variant = \"downstream\""), "{text}");
+    std::fs::write(&preset, text).unwrap();
+    let cache = tmp.path().join("cache");
+    std::fs::create_dir_all(&cache).unwrap();
+    let shared = std::env::var_os("PYRAMIDBENCH_CACHE").map_or_else(
+        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../cache"),
+        PathBuf::from,
+    );
+    std::fs::create_dir_all(shared.join("corpus")).unwrap();
+    std::os::unix::fs::symlink(shared.join("corpus"), cache.join("corpus")).unwrap();
+
+    // Nothing cached: `bench quality` refuses in one line naming the datasets and the command,
+    // before any proxy trains (`bench run`'s refusal: `engine::tests`).
+    let refusal = |err: &str| {
+        let line: Vec<&str> = err
+            .lines()
+            .filter(|l| l.contains("quality.variant 'downstream'"))
+            .collect();
+        assert_eq!(line.len(), 1, "{err}");
+        let l = line[0];
+        assert!(
+            l.contains("3 of 3 datasets have none cached at 2 trials per own cell (smoke-"),
+            "{l}"
+        );
+        assert!(l.contains("smoke-kin-panda-pick_place"), "{l}");
+        assert!(
+            l.ends_with("bench quality --preset <the file of preset 'downstream-test'> --validate"),
+            "{l}"
+        );
+    };
+    let (ok, _, err) = bench_any(&cache, &preset, &["quality", "--workers", "1"]);
+    assert!(!ok);
+    refusal(&err);
+    assert!(
+        !cache.join("quality").exists()
+            || std::fs::read_dir(cache.join("quality")).unwrap().all(|e| e
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "lock")),
+        "no proxy score computed before the refusal"
+    );
+
+    // Measured: q is (s + 1) / (n + 2) of each dataset's downstream count, tiers follow q.
+    let (ok, first, err) = bench_any(
+        &cache,
+        &preset,
+        &["quality", "--validate", "--workers", "1"],
+    );
+    assert!(ok, "{err}");
+    assert!(first.contains("proxy variant: downstream"), "{first}");
+    assert!(
+        first.contains("| q (downstream) | paper proxy's q per seed | tier |"),
+        "{first}"
+    );
+    assert!(
+        first.contains("Validity of q (variant 'downstream'"),
+        "{first}"
+    );
+    assert!(first.contains("Validity of the proxies' own q"), "{first}");
+    let counts: Vec<(String, u64, u64)> = downstream_rows(&first)
+        .iter()
+        .map(|r| {
+            let c: Vec<&str> = r.split('|').map(str::trim).collect();
+            let (s, n) = c[3].split_once(" / ").unwrap();
+            (c[1].to_string(), s.parse().unwrap(), n.parse().unwrap())
+        })
+        .collect();
+    assert_eq!(counts.len(), DATASETS, "{first}");
+    let rows = quality_rows(&first);
+    assert_eq!(rows.len(), DATASETS, "{first}");
+    for (name, s, n) in &counts {
+        let (_, q, _) = rows.iter().find(|r| &r.0 == name).unwrap();
+        let want = (*s as f64 + 1.0) / (*n as f64 + 2.0);
+        assert!(
+            (q - want).abs() < 5e-4,
+            "{name}: q {q} against ({s} + 1) / ({n} + 2)"
+        );
+    }
+    for a in &rows {
+        for b in &rows {
+            if a.1 > b.1 + 1e-9 {
+                assert!(a.2 <= b.2, "higher q, no worse tier: {a:?} {b:?}");
+            }
+        }
+    }
+    // Again without --validate: every value from the cache, the same q and tiers.
+    let (ok, again, err) = bench_any(&cache, &preset, &["quality", "--workers", "1"]);
+    assert!(ok, "{err}");
+    assert_eq!(quality_rows(&again), rows);
+}
