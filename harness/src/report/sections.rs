@@ -432,8 +432,19 @@ pub fn quality(rows: Option<(&str, &[QualityRow])>) -> Section {
     };
     let mut rows: Vec<&QualityRow> = rows.iter().collect();
     rows.sort_by(|a, b| a.tier.cmp(&b.tier).then(b.q.total_cmp(&a.q)));
+    let downstream = rows
+        .iter()
+        .any(|r| r.variant.as_deref() == Some(crate::quality::DOWNSTREAM));
+    let caption = if downstream {
+        format!(
+            "Datasets, quality q = (s + 1) / (n + 2) of each dataset's downstream successes s of n \
+             trials (variant 'downstream', not a proxy) and tiers (from {dir}/quality.json)"
+        )
+    } else {
+        format!("Datasets, proxy quality q and tiers (from {dir}/quality.json)")
+    };
     let mut t = Table::new(
-        format!("Datasets, proxy quality q and tiers (from {dir}/quality.json)"),
+        caption,
         &[
             "Dataset",
             "Profile",
