@@ -89,6 +89,28 @@ impl<'py> Controller<'py> for PolicyPhase<'py> {
     }
 }
 
+/// A trained policy's or an expert's controller, counting its steps for the deadline's message
+/// ("in the simulator at step N") without a phase-file write per step ([`watchdog::at_step`]).
+struct Counted<'py> {
+    inner: Box<dyn Controller<'py> + 'py>,
+    steps: u64,
+}
+
+impl<'py> Controller<'py> for Counted<'py> {
+    fn reset(&mut self, obs: &crate::sim::Observation<'py>, seed: u64) -> Result<()> {
+        self.steps = 0;
+        watchdog::at_step(0);
+        self.inner.reset(obs, seed)
+    }
+
+    fn act(&mut self, obs: &crate::sim::Observation<'py>) -> Result<Bound<'py, PyAny>> {
+        watchdog::at_step(self.steps);
+        let r = self.inner.act(obs);
+        self.steps += 1;
+        r
+    }
+}
+
 /// Where and under which identity an episode is recorded.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RecordSpec {
@@ -108,7 +130,10 @@ impl Job for EpisodeJob {
             let mut controller: Box<dyn Controller<'_>> = match &self.controller {
                 ControllerSpec::Expert { params } => {
                     let env = ctx.env(py, &self.env)?;
-                    Box::new(ExpertController::new(env.expert(py, params)?))
+                    Box::new(Counted {
+                        inner: Box::new(ExpertController::new(env.expert(py, params)?)),
+                        steps: 0,
+                    })
                 }
                 ControllerSpec::Policy { path, task_text } => {
                     let key = format!("policy:{path}");
@@ -119,7 +144,10 @@ impl Job for EpisodeJob {
                             .map_err(|e| py_err(py, &format!("load policy {path}"), e))
                     })?;
                     let task = task_text.as_deref().unwrap_or(&self.env.task);
-                    Box::new(PolicyController::new(obj, task, &self.env.robot))
+                    Box::new(Counted {
+                        inner: Box::new(PolicyController::new(obj, task, &self.env.robot)),
+                        steps: 0,
+                    })
                 }
                 ControllerSpec::Outside { policy, task_text } => {
                     let key = format!(

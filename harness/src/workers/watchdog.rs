@@ -175,6 +175,13 @@ pub fn enter(what: &str, blame: Blame, step: u64) {
     });
 }
 
+/// Records the steps taken in the current phase without writing the phase file (the watch
+/// thread writes it, step included, when the deadline passes): the hot path of a trained policy
+/// or an expert, where one file write per step would cost more than the step count is worth.
+pub fn at_step(step: u64) {
+    with_state(|s| s.phase.step = step);
+}
+
 /// Ends the armed deadline (after every unit).
 pub fn disarm() {
     with_state(|s| {
@@ -277,5 +284,17 @@ mod tests {
         );
         assert!(classify(None, "", "").1);
         assert_eq!(trial_deadline(199, 0.5), Duration::from_secs(100));
+    }
+
+    #[test]
+    fn the_step_count_of_a_trained_policy_reaches_the_deadline_message() {
+        arm(Duration::from_secs(60), "the simulator", Blame::Infra);
+        at_step(37);
+        let mut p = with_state(|s| s.phase.clone());
+        disarm();
+        assert_eq!((p.step, p.what.as_str()), (37, "the simulator"));
+        p.expired = true;
+        let (r, _) = classify(Some(&p), "exit status: 124", "");
+        assert!(r.contains("in the simulator at step 37"), "{r}");
     }
 }
