@@ -636,16 +636,27 @@ fn gram_at(rows: &[WeightRow], step: u64) -> GramSummary {
         .map(|((a, _), v)| (*a, *v))
         .collect();
     let norm = |t: u64| diag.iter().find(|x| x.0 == t).map(|x| x.1);
+    // As the update reads it (`theory::online`): a squared norm <= 0 (a two-batch cross Gram's
+    // unbiased |g_k|^2 can be, where the tier's gradient is not distinguishable from 0) gives
+    // norm 0 and cosine 0; an estimated cosine is clamped to [-1, 1].
     let mut cos = Vec::new();
     for (&(a, b), &v) in &m {
         if a < b {
             if let (Some(na), Some(nb)) = (norm(a), norm(b)) {
-                let d = (na * nb).sqrt();
-                cos.push((a, b, if d > 0.0 { v / d } else { 0.0 }));
+                let c = if na > 0.0 && nb > 0.0 {
+                    (v / (na.sqrt() * nb.sqrt())).clamp(-1.0, 1.0)
+                } else {
+                    0.0
+                };
+                cos.push((a, b, c));
             }
         }
     }
-    (cos, diag.into_iter().map(|(t, v)| (t, v.sqrt())).collect())
+    let norms = diag
+        .into_iter()
+        .map(|(t, v)| (t, if v > 0.0 { v.sqrt() } else { 0.0 }))
+        .collect();
+    (cos, norms)
 }
 
 /// Per training run with online updates: the collapse step and the tier-gradient Gram matrix
@@ -653,7 +664,7 @@ fn gram_at(rows: &[WeightRow], step: u64) -> GramSummary {
 pub fn gram_table(runs: &[&RunFolder]) -> Option<Table> {
     let mut t = Table::new(
         format!(
-            "Tier gradients at the online updates (issue 29): the step at which a tier first passed {COLLAPSE}, and the Gram matrix of the per-tier gradients as pairwise cosines cos(g_i, g_j) and norms |g_k| at the first and last update (— where the log predates the Gram rows; the norms then come from its grad_norm rows)."
+            "Tier gradients at the online updates (issue 29): the step at which a tier first passed {COLLAPSE}, and the Gram matrix of the per-tier gradients as pairwise cosines cos(g_i, g_j) and norms |g_k| at the first and last update (— where the log predates the Gram rows; the norms then come from its grad_norm rows; a two-batch cross Gram's |g_k|² can be ≤ 0 where a tier's gradient is not distinguishable from 0: norm and cosines 0 there, as the update reads them, estimated cosines clamped to [−1, 1])."
         ),
         &[
             "Method",
@@ -1284,6 +1295,26 @@ mod tests {
         assert_eq!((cos[0].0, cos[0].1), (1, 2));
         assert!((cos[0].2 - 1.0 / 3.0).abs() < 1e-12);
         assert_eq!(norms, vec![(1, 2.0), (2, 3.0)]);
+        // A two-batch cross Gram (not PSD): M = [[1, 3, 2], [3, 4, 1], [2, 1, -0.5]]. Tiers 1, 2:
+        // 3 / (1 · 2) = 1.5, clamped to 1; tier 3's squared norm < 0: norm 0, its cosines 0.
+        let cross = [
+            (1, 1, 1.0),
+            (1, 2, 3.0),
+            (1, 3, 2.0),
+            (2, 2, 4.0),
+            (2, 3, 1.0),
+            (3, 3, -0.5),
+        ];
+        let mut rows = Vec::new();
+        for &(a, b, v) in &cross {
+            rows.push(wrow(7, g, 0, &format!("tier{a}.tier{b}"), v));
+            if a != b {
+                rows.push(wrow(7, g, 0, &format!("tier{b}.tier{a}"), v));
+            }
+        }
+        let (cos, norms) = gram_at(&rows, 7);
+        assert_eq!(cos, vec![(1, 2, 1.0), (1, 3, 0.0), (2, 3, 0.0)]);
+        assert_eq!(norms, vec![(1, 1.0), (2, 2.0), (3, 0.0)]);
     }
 
     /// `n` trials of one seed on stack/Panda, episode i = trial i, success iff `win(i)`.
