@@ -49,33 +49,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let trials = args.validate_trials.unwrap_or(preset.trials);
     let grid = engine::validate::full_grid(&preset)?;
     // Without --validate, downstream values already in the cache are shown, nothing is run.
-    let mut validation = engine::validate::validate(
-        &cx,
-        &preset,
-        &prepared.datasets,
-        &prepared.heldout,
-        &grid,
-        engine::validate::Ask {
-            trials,
-            compute: args.validate,
-            only: args.validate_datasets.as_deref(),
-        },
-    )?;
-    let downstream = engine::validate::is_downstream(&preset);
-    if downstream && args.validate_datasets.is_some() {
-        // q needs every dataset's value: the ones not named now come from the cache.
-        let all = engine::validate::validate(
+    let measure = |ask| {
+        engine::validate::validate(
             &cx,
             &preset,
             &prepared.datasets,
             &prepared.heldout,
             &grid,
-            engine::validate::Ask {
-                trials,
-                compute: false,
-                only: None,
-            },
-        )?;
+            ask,
+        )
+    };
+    let mut validation = measure(engine::validate::Ask {
+        trials,
+        compute: args.validate,
+        only: args.validate_datasets.as_deref(),
+    })?;
+    let downstream = engine::validate::is_downstream(&preset);
+    if downstream && args.validate_datasets.is_some() {
+        // q needs every dataset's value: the ones not named now come from the cache.
+        let all = measure(engine::validate::Ask {
+            trials,
+            compute: false,
+            only: None,
+        })?;
         for (mine, cached) in validation.rows.iter_mut().zip(all.rows) {
             if mine.is_none() {
                 *mine = cached;

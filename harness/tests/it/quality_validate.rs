@@ -10,6 +10,20 @@ use std::time::{Duration, Instant};
 
 const DATASETS: usize = 3;
 
+/// A fresh cache under `dir` for proxies, policies and validate entries, sharing the usual
+/// cache's smoke corpus (built there if missing).
+fn fresh_cache(dir: &Path) -> PathBuf {
+    let cache = dir.join("cache");
+    std::fs::create_dir_all(&cache).unwrap();
+    let shared = std::env::var_os("PYRAMIDBENCH_CACHE").map_or_else(
+        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../cache"),
+        PathBuf::from,
+    );
+    std::fs::create_dir_all(shared.join("corpus")).unwrap();
+    std::os::unix::fs::symlink(shared.join("corpus"), cache.join("corpus")).unwrap();
+    cache
+}
+
 fn bench(cache: &Path, preset: &Path) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_bench"));
     c.args(["quality", "--validate", "--workers", "1", "--preset"])
@@ -90,14 +104,7 @@ fn validate_measures_each_dataset_once_resumes_and_rereads_its_cache() {
     std::fs::write(&preset, small_preset("validate-test", 2, "[]", 25)).unwrap();
     // The smoke corpus of the usual cache (built there if missing); proxies, policies and
     // validate entries in a fresh one.
-    let cache = tmp.path().join("cache");
-    std::fs::create_dir_all(&cache).unwrap();
-    let shared = std::env::var_os("PYRAMIDBENCH_CACHE").map_or_else(
-        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../cache"),
-        PathBuf::from,
-    );
-    std::fs::create_dir_all(shared.join("corpus")).unwrap();
-    std::os::unix::fs::symlink(shared.join("corpus"), cache.join("corpus")).unwrap();
+    let cache = fresh_cache(tmp.path());
 
     // Killed once a first trial is logged.
     let mut child = bench(&cache, &preset)
@@ -256,14 +263,7 @@ fn the_downstream_variant_is_refused_until_validated_then_tiers_by_it() {
     );
     assert!(text.contains("variant = \"downstream\""), "{text}");
     std::fs::write(&preset, text).unwrap();
-    let cache = tmp.path().join("cache");
-    std::fs::create_dir_all(&cache).unwrap();
-    let shared = std::env::var_os("PYRAMIDBENCH_CACHE").map_or_else(
-        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../cache"),
-        PathBuf::from,
-    );
-    std::fs::create_dir_all(shared.join("corpus")).unwrap();
-    std::os::unix::fs::symlink(shared.join("corpus"), cache.join("corpus")).unwrap();
+    let cache = fresh_cache(tmp.path());
 
     // Nothing cached: `bench quality` refuses in one line naming the datasets and the command,
     // before any proxy trains (`bench run`'s refusal: `engine::tests`).
